@@ -329,9 +329,39 @@ pub struct Scratch {
     c: Vec<f32>,
 }
 
-#[inline]
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+/// tanh as a branch-free rational approximation (Eigen's `generic_fast_tanh_float`,
+/// within a few ulp of `f32::tanh`; pinned by a unit test), so the gate loops vectorize.
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the published coefficients, as written
+pub fn fast_tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    const A1: f32 = 4.893_524_6e-3;
+    const A3: f32 = 6.372_619_3e-4;
+    const A5: f32 = 1.485_722_4e-5;
+    const A7: f32 = 5.122_297e-8;
+    const A9: f32 = -8.604_671_5e-11;
+    const A11: f32 = 2.000_187_9e-13;
+    const A13: f32 = -2.760_768_5e-16;
+    const B0: f32 = 4.893_525_2e-3;
+    const B2: f32 = 2.268_434_6e-3;
+    const B4: f32 = 1.185_347_1e-4;
+    const B6: f32 = 1.198_258_4e-6;
+    let xc = x.clamp(-CLAMP, CLAMP);
+    let x2 = xc * xc;
+    let p = ((((((A13 * x2 + A11) * x2 + A9) * x2 + A7) * x2 + A5) * x2 + A3) * x2 + A1) * xc;
+    let q = ((B6 * x2 + B4) * x2 + B2) * x2 + B0;
+    let r = p / q;
+    if x.abs() < 4e-4 {
+        x
+    } else {
+        r
+    }
+}
+
+/// The logistic function through [`fast_tanh`]: σ(x) = ½·tanh(x/2) + ½.
+#[inline(always)]
+pub fn fast_sigmoid(x: f32) -> f32 {
+    0.5 * fast_tanh(0.5 * x) + 0.5
 }
 
 impl LstmWeights {
@@ -377,7 +407,27 @@ impl LstmWeights {
 impl FusedLstm {
     /// Runs the LSTM over `seq` (`steps × input`, row-major, normalized) and the
     /// head on the last hidden state; writes `output` values into `out`.
+    /// Uses AVX2 when the CPU has it (same arithmetic, wider lanes).
     pub fn forward(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above).
+                unsafe { self.forward_avx2(seq, scratch, out) };
+                return;
+            }
+        }
+        self.forward_portable(seq, scratch, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_avx2(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
+        self.forward_portable(seq, scratch, out)
+    }
+
+    #[inline(always)]
+    fn forward_portable(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
         let (i_n, h_n) = (self.input, self.hidden);
         let g_n = 4 * h_n;
         scratch.gates.resize(g_n, 0.0);
@@ -405,14 +455,19 @@ impl FusedLstm {
                     }
                 }
             }
+            let (ifg, rest) = gates.split_at_mut(2 * h_n);
+            let (gg, og) = rest.split_at_mut(h_n);
+            for x in ifg.iter_mut().chain(og.iter_mut()) {
+                *x = fast_sigmoid(*x);
+            }
+            for x in gg.iter_mut() {
+                *x = fast_tanh(*x);
+            }
+            let (ig, fg) = ifg.split_at(h_n);
             for j in 0..h_n {
-                let ig = sigmoid(gates[j]);
-                let fg = sigmoid(gates[h_n + j]);
-                let gg = gates[2 * h_n + j].tanh();
-                let og = sigmoid(gates[3 * h_n + j]);
-                let c = fg * scratch.c[j] + ig * gg;
+                let c = fg[j] * scratch.c[j] + ig[j] * gg[j];
                 scratch.c[j] = c;
-                scratch.h[j] = og * c.tanh();
+                scratch.h[j] = og[j] * fast_tanh(c);
             }
         }
         for (o, slot) in out.iter_mut().enumerate().take(self.output) {
@@ -831,6 +886,20 @@ mod tests {
         assert!((scale_at(&k, 3.0) - 2.0).abs() < 1e-12);
         assert!((scale_at(&k, 20.0) - 18.0).abs() < 1e-12);
         assert_eq!(scale_at(&[], 3.0), 1.0);
+    }
+
+    #[test]
+    fn fast_tanh_and_sigmoid_match_std_within_5e_7() {
+        let mut worst = (0f32, 0f32);
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            let e = (fast_tanh(x) - x.tanh()).abs();
+            let s = (fast_sigmoid(x) - 1.0 / (1.0 + (-x).exp())).abs();
+            worst = (worst.0.max(e), worst.1.max(s));
+        }
+        assert!(worst.0 < 5e-7 && worst.1 < 5e-7, "max error tanh {} sigmoid {}", worst.0, worst.1);
+        assert!((fast_tanh(1e9) - 1.0).abs() < 2e-7 && (fast_tanh(-1e9) + 1.0).abs() < 2e-7);
+        assert!(fast_tanh(f32::NAN).is_nan());
     }
 
     #[test]
