@@ -6,6 +6,15 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use dvl_gapfill::node::cli::{run_demo, run_node, DemoArgs, NodeArgs};
 
+const NODE_ENV_HELP: &str = "Environment:
+  ROS_DOMAIN_ID                  DDS domain (default 0)
+  ROS_LOCALHOST_ONLY=1           loopback only (also ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+  ROS_SECURITY_ENABLE=true       DDS Security from an SROS2 keystore (needs a build with --features security)
+  ROS_SECURITY_KEYSTORE=DIR      keystore root; the enclave directory is DIR/enclaves/<enclave>
+  ROS_SECURITY_ENCLAVE_OVERRIDE  enclave name, wins over `--ros-args -e NAME` (default: the node's /ns/name)
+  ROS_SECURITY_STRATEGY          Enforce (default: refuse to start without the enclave files) or Permissive (warn, run unsecured)
+See docs/security.md.";
+
 /// Keeps an AUV's DVL velocity alive when beams drop out.
 #[derive(Debug, Parser)]
 #[command(name = "dvl_gapfill", version, about, long_about = None)]
@@ -17,6 +26,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Run the live ROS 2 node: `dvl_gapfill node --ros-args --params-file config/params.yaml ...`.
+    #[command(after_help = NODE_ENV_HELP)]
     Node(NodeArgs),
     /// Simulated DVL -> node -> live console view, loopback only, no ROS install needed.
     Demo(DemoArgs),

@@ -93,6 +93,59 @@ pub struct DepthConfig {
     pub timeout_s: f64,
 }
 
+/// `ROS_SECURITY_STRATEGY`: what to do when DDS Security was asked for but
+/// cannot be set up (files missing, feature not built).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SecurityStrategy {
+    /// Refuse to start (the default here; rcl's default is `Permissive`).
+    Enforce,
+    /// Log a warning and run without security.
+    Permissive,
+}
+
+/// DDS Security (SROS2 enclave) for the node's participant, from
+/// `ROS_SECURITY_ENABLE=true`, `ROS_SECURITY_KEYSTORE`, `ROS_SECURITY_ENCLAVE_OVERRIDE`,
+/// `ROS_SECURITY_STRATEGY` and `--ros-args -e/--enclave` (see [`RosEnv::security`]).
+#[derive(Clone, PartialEq)]
+pub struct SecurityConfig {
+    /// The enclave name (`/dvl_gapfill`): the override, else `-e/--enclave`, else the
+    /// node's fully-qualified name.
+    pub enclave: String,
+    /// `<keystore>/enclaves/<enclave>`, holding the SROS2 file names
+    /// ([`SECURITY_FILES`]); `None` when `ROS_SECURITY_KEYSTORE` is unset, which
+    /// only `Permissive` accepts (the node then warns and runs unsecured).
+    pub enclave_dir: Option<PathBuf>,
+    /// Password of `key.pem`, handed to RustDDS (which, in 0.15.1, does not decrypt
+    /// keys: the key must be unencrypted PKCS#8 PEM, as `ros2 security create_enclave`
+    /// writes it). Empty by default; never printed.
+    pub key_password: String,
+    /// What to do when security cannot be set up.
+    pub strategy: SecurityStrategy,
+}
+
+impl std::fmt::Debug for SecurityConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SecurityConfig")
+            .field("enclave", &self.enclave)
+            .field("enclave_dir", &self.enclave_dir)
+            .field("key_password", &if self.key_password.is_empty() { "" } else { "<redacted>" })
+            .field("strategy", &self.strategy)
+            .finish()
+    }
+}
+
+/// The files an SROS2 enclave directory must hold (the names RustDDS's
+/// `DomainParticipantSecurityConfigFiles::with_ros_default_names` uses), with
+/// what each one is.
+pub const SECURITY_FILES: [(&str, &str); 6] = [
+    ("identity_ca.cert.pem", "identity CA certificate"),
+    ("cert.pem", "participant identity certificate"),
+    ("key.pem", "participant private key"),
+    ("permissions_ca.cert.pem", "permissions CA certificate"),
+    ("governance.p7s", "signed governance document"),
+    ("permissions.p7s", "signed permissions document"),
+];
+
 /// Everything the node needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NodeConfig {
@@ -138,6 +191,8 @@ pub struct NodeConfig {
     pub log_level: Option<String>,
     /// Every declared parameter with its final value (declared on the ROS node).
     pub parameters: Vec<(String, ParamValue)>,
+    /// DDS Security; `None` = plain DDS (`ROS_SECURITY_ENABLE` is not `true`).
+    pub security: Option<SecurityConfig>,
 }
 
 /// Errors building a [`NodeConfig`].
@@ -159,6 +214,9 @@ pub enum ConfigError {
     /// `ROS_DOMAIN_ID` is not a valid domain.
     #[error("ROS_DOMAIN_ID=`{0}` is not a domain id 0..=232")]
     BadDomain(String),
+    /// The `ROS_SECURITY_*` variables or the enclave name are unusable.
+    #[error("DDS Security: {0}")]
+    Security(String),
 }
 
 macro_rules! p {
@@ -350,7 +408,7 @@ fn arr4(p: &ResolvedParams, k: &str) -> [f64; BEAMS] {
 }
 
 /// Environment settings the node honours (`ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY`,
-/// `ROS_AUTOMATIC_DISCOVERY_RANGE`).
+/// `ROS_AUTOMATIC_DISCOVERY_RANGE`, `ROS_SECURITY_*`).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct RosEnv {
     /// `ROS_DOMAIN_ID`.
@@ -359,6 +417,14 @@ pub struct RosEnv {
     pub localhost_only: Option<String>,
     /// `ROS_AUTOMATIC_DISCOVERY_RANGE`.
     pub discovery_range: Option<String>,
+    /// `ROS_SECURITY_ENABLE` (`true` enables DDS Security).
+    pub security_enable: Option<String>,
+    /// `ROS_SECURITY_KEYSTORE` (the keystore root, holding `enclaves/`).
+    pub security_keystore: Option<String>,
+    /// `ROS_SECURITY_ENCLAVE_OVERRIDE` (an enclave name; wins over `-e/--enclave`).
+    pub security_enclave_override: Option<String>,
+    /// `ROS_SECURITY_STRATEGY` (`Enforce`, the default here, or `Permissive`).
+    pub security_strategy: Option<String>,
 }
 
 impl RosEnv {
@@ -368,7 +434,46 @@ impl RosEnv {
             domain_id: std::env::var("ROS_DOMAIN_ID").ok(),
             localhost_only: std::env::var("ROS_LOCALHOST_ONLY").ok(),
             discovery_range: std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok(),
+            security_enable: std::env::var("ROS_SECURITY_ENABLE").ok(),
+            security_keystore: std::env::var("ROS_SECURITY_KEYSTORE").ok(),
+            security_enclave_override: std::env::var("ROS_SECURITY_ENCLAVE_OVERRIDE").ok(),
+            security_strategy: std::env::var("ROS_SECURITY_STRATEGY").ok(),
         }
+    }
+
+    /// DDS Security as rcl reads it: off unless `ROS_SECURITY_ENABLE=true`; the
+    /// enclave is `ROS_SECURITY_ENCLAVE_OVERRIDE`, else `enclave_arg`
+    /// (`--ros-args -e`), else `fqn` (the node's fully-qualified name; rcl's
+    /// default is `/`); its directory is `<ROS_SECURITY_KEYSTORE>/enclaves/<enclave>`.
+    /// `ROS_SECURITY_STRATEGY` is `Enforce` (default) or `Permissive`
+    /// (case-insensitive). Whether the files exist is checked when the
+    /// participant is built (`node::make_secure_context`).
+    pub fn security(&self, enclave_arg: Option<&str>, fqn: &str) -> Result<Option<SecurityConfig>, ConfigError> {
+        let nonempty = |v: &Option<String>| v.as_deref().map(str::trim).filter(|s| !s.is_empty()).map(str::to_string);
+        if nonempty(&self.security_enable).as_deref() != Some("true") {
+            return Ok(None);
+        }
+        let strategy = match nonempty(&self.security_strategy) {
+            None => SecurityStrategy::Enforce,
+            Some(s) if s.eq_ignore_ascii_case("enforce") => SecurityStrategy::Enforce,
+            Some(s) if s.eq_ignore_ascii_case("permissive") => SecurityStrategy::Permissive,
+            Some(s) => return Err(ConfigError::Security(format!("ROS_SECURITY_STRATEGY=`{s}` is neither `Enforce` nor `Permissive`"))),
+        };
+        let enclave = nonempty(&self.security_enclave_override)
+            .or_else(|| enclave_arg.map(str::trim).filter(|s| !s.is_empty()).map(str::to_string))
+            .unwrap_or_else(|| fqn.to_string());
+        let rel = enclave_rel_path(&enclave)?;
+        let enclave = format!("/{}", rel.to_string_lossy());
+        let enclave_dir = match nonempty(&self.security_keystore) {
+            Some(k) => Some(PathBuf::from(k).join("enclaves").join(rel)),
+            None if strategy == SecurityStrategy::Enforce => {
+                return Err(ConfigError::Security(
+                    "ROS_SECURITY_ENABLE=true but ROS_SECURITY_KEYSTORE is not set (set it to the keystore made by `ros2 security create_keystore`, or ROS_SECURITY_STRATEGY=Permissive to run unsecured)".into(),
+                ))
+            }
+            None => None,
+        };
+        Ok(Some(SecurityConfig { enclave, enclave_dir, key_password: String::new(), strategy }))
     }
 
     /// The domain id (default 0).
@@ -386,12 +491,33 @@ impl RosEnv {
     }
 }
 
+/// `/ns/name` from a node name and namespace.
+fn fqn(node: &str, ns: &str) -> String {
+    if ns == "/" {
+        format!("/{node}")
+    } else {
+        format!("{ns}/{node}")
+    }
+}
+
+/// An enclave name (`/a/b`, leading `/` optional) as a relative path `a/b`;
+/// `.`/`..`, empty components and characters other than alphanumerics, `_`
+/// and `-` are refused (an enclave is a path below the keystore).
+fn enclave_rel_path(enclave: &str) -> Result<PathBuf, ConfigError> {
+    let parts: Vec<&str> = enclave.trim_start_matches('/').split('/').collect();
+    let ok = |c: &str| !c.is_empty() && c.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-');
+    if parts.iter().all(|c| ok(c)) {
+        Ok(parts.iter().collect())
+    } else {
+        Err(ConfigError::Security(format!("enclave `{enclave}` is not a name like `/dvl_gapfill` or `/ns/dvl_gapfill`")))
+    }
+}
+
 impl NodeConfig {
     /// Builds the configuration from the command line and environment.
     pub fn from_args(args: &RosArgs, env: &RosEnv) -> Result<NodeConfig, ConfigError> {
         let (node_name, namespace) = args.node_identity(DEFAULT_NODE_NAME, "/");
-        let fqn = if namespace == "/" { format!("/{node_name}") } else { format!("{namespace}/{node_name}") };
-        let p = resolve_params(args, &fqn, &table())?;
+        let p = resolve_params(args, &fqn(&node_name, &namespace), &table())?;
         Self::from_resolved(&p, args, &node_name, &namespace, env)
     }
 
@@ -474,6 +600,7 @@ impl NodeConfig {
             domain_id: env.domain()?,
             log_level: args.default_log_level().map(str::to_string),
             parameters: p.values.iter().map(|(k, a)| (k.clone(), a.value.clone())).collect(),
+            security: env.security(args.enclave.as_deref(), &fqn(node, ns))?,
         })
     }
 }
@@ -569,5 +696,55 @@ mod tests {
         assert!(RosEnv { localhost_only: Some("1".into()), ..RosEnv::default() }.localhost_only());
         assert!(!RosEnv { localhost_only: Some("0".into()), ..RosEnv::default() }.localhost_only());
         assert!(RosEnv { domain_id: Some("300".into()), ..RosEnv::default() }.domain().is_err());
+    }
+
+    #[test]
+    fn security_env_follows_rcl() {
+        let on = |keystore: Option<&str>| RosEnv {
+            security_enable: Some("true".into()),
+            security_keystore: keystore.map(str::to_string),
+            ..RosEnv::default()
+        };
+        // off unless exactly `true`
+        assert_eq!(RosEnv::default().security(Some("/x"), "/dvl_gapfill").unwrap(), None);
+        let one = RosEnv { security_enable: Some("1".into()), ..RosEnv::default() };
+        assert_eq!(one.security(None, "/dvl_gapfill").unwrap(), None);
+        // default enclave = the node's fully-qualified name; Enforce by default
+        let s = on(Some("/ks")).security(None, "/ns/dvl_gapfill").unwrap().unwrap();
+        assert_eq!(s.enclave, "/ns/dvl_gapfill");
+        assert_eq!(s.enclave_dir.as_deref(), Some(Path::new("/ks/enclaves/ns/dvl_gapfill")));
+        assert_eq!(s.strategy, SecurityStrategy::Enforce);
+        // -e wins over the name, the override wins over -e
+        let s = on(Some("/ks")).security(Some("/fleet/auv1"), "/dvl_gapfill").unwrap().unwrap();
+        assert_eq!(s.enclave_dir.as_deref(), Some(Path::new("/ks/enclaves/fleet/auv1")));
+        let env = RosEnv { security_enclave_override: Some("/over".into()), ..on(Some("/ks")) };
+        assert_eq!(env.security(Some("/fleet/auv1"), "/dvl_gapfill").unwrap().unwrap().enclave, "/over");
+        // no keystore: error under Enforce, None-dir under Permissive
+        let e = on(None).security(None, "/dvl_gapfill").unwrap_err();
+        assert!(e.to_string().contains("ROS_SECURITY_KEYSTORE"), "{e}");
+        let perm = RosEnv { security_strategy: Some("Permissive".into()), ..on(None) };
+        let s = perm.security(None, "/dvl_gapfill").unwrap().unwrap();
+        assert_eq!((s.strategy, s.enclave_dir), (SecurityStrategy::Permissive, None));
+        // bad strategy and path-escaping enclaves are refused
+        let bad = RosEnv { security_strategy: Some("Sometimes".into()), ..on(Some("/ks")) };
+        assert!(bad.security(None, "/dvl_gapfill").is_err());
+        assert!(on(Some("/ks")).security(Some("/../etc"), "/dvl_gapfill").is_err());
+        assert!(on(Some("/ks")).security(Some("/a//b"), "/dvl_gapfill").is_err());
+    }
+
+    #[test]
+    fn security_config_debug_hides_the_password() {
+        let s = SecurityConfig { enclave: "/e".into(), enclave_dir: None, key_password: "hunter2".into(), strategy: SecurityStrategy::Enforce };
+        assert!(!format!("{s:?}").contains("hunter2"));
+    }
+
+    #[test]
+    fn enclave_from_ros_args() {
+        let args = RosArgs::parse(["--ros-args", "-e", "/fleet/auv1", "-r", "__ns:=/auv1"]).unwrap();
+        let env = RosEnv { security_enable: Some("true".into()), security_keystore: Some("/ks".into()), ..RosEnv::default() };
+        let c = NodeConfig::from_args(&args, &env).unwrap();
+        assert_eq!(c.security.unwrap().enclave, "/fleet/auv1");
+        let c = NodeConfig::from_args(&RosArgs::parse(["--ros-args", "-r", "__ns:=/auv1"]).unwrap(), &env).unwrap();
+        assert_eq!(c.security.unwrap().enclave, "/auv1/dvl_gapfill");
     }
 }

@@ -14,7 +14,9 @@
 //!   (`dvl_gapfill`, `/ns/dvl_gapfill`, `/**`, `/ns/*`, `/**/dvl_gapfill`) each
 //!   holding `ros__parameters:`; nested maps become dotted names.
 //! * `--log-level LEVEL` or `--log-level logger:=LEVEL`.
-//! * accepted and ignored: `-e/--enclave X`, `--log-config-file X`,
+//! * `-e/--enclave X` — the DDS Security enclave (used when
+//!   `ROS_SECURITY_ENABLE=true`, see [`crate::params::RosEnv::security`]).
+//! * accepted and ignored: `--log-config-file X`,
 //!   `--log-file-name X`, `--{enable,disable}-{rosout,stdout,external-lib}-logs`.
 //!
 //! Any other flag inside a `--ros-args` block is an error (as in rcl).
@@ -441,7 +443,7 @@ pub struct RosArgs {
     pub params: Vec<ParamSource>,
     /// `--log-level` settings.
     pub log_levels: Vec<LogLevel>,
-    /// `-e/--enclave`, accepted for compatibility (security is not used).
+    /// `-e/--enclave`: the DDS Security enclave name (used only with `ROS_SECURITY_ENABLE=true`).
     pub enclave: Option<String>,
     /// Arguments outside `--ros-args` blocks (program name excluded).
     pub other: Vec<String>,

@@ -21,7 +21,7 @@ pub struct NodeArgs {
     /// Validate the parameters, print the resolved configuration and exit.
     #[arg(long)]
     pub check: bool,
-    /// ROS arguments: `--ros-args [-r from:=to] [-p name:=value] [--params-file FILE] [--log-level L] [--]`.
+    /// ROS arguments: `--ros-args [-r from:=to] [-p name:=value] [--params-file FILE] [--log-level L] [-e ENCLAVE] [--]`.
     #[arg(trailing_var_arg = true, allow_hyphen_values = true, value_name = "ROS_ARGS")]
     pub ros_args: Vec<String>,
 }
@@ -103,6 +103,8 @@ pub fn run_demo(args: &DemoArgs) -> Result<(), CliError> {
         None => config.domain_id,
     };
     config.localhost_only = true;
+    // the demo's simulated peer is a plain participant: the demo never runs secured
+    config.security = None;
     config.input_type = InputType::DvlBeams;
     config.model_dir = args.model_dir.clone();
     let geometry = BeamGeometry::new(config.engine.geometry.clone()).map_err(|e| CliError::Usage(e.to_string()))?;

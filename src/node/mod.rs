@@ -33,6 +33,11 @@
 //!   the participant loopback-only (RustDDS `with_only_networks([127.0.0.1])`:
 //!   only 127.0.0.1 is advertised and no multicast interface is used; discovery
 //!   then runs over RustDDS's localhost SPDP peers).
+//! * **Security** (cargo feature `security`): `ROS_SECURITY_ENABLE=true`,
+//!   `ROS_SECURITY_KEYSTORE`, `ROS_SECURITY_ENCLAVE_OVERRIDE`, `-e/--enclave`
+//!   and `ROS_SECURITY_STRATEGY` select an SROS2 enclave and the participant
+//!   uses RustDDS's DDS Security plugins ([`make_secure_context`],
+//!   `docs/security.md`).
 //! * **Parameters** are declared on the ros2-client node, so `ros2 param list/get`
 //!   see them; ros2-client 0.12 cannot attach descriptions or ranges to them
 //!   (its `describe_parameters` answers a placeholder), and changing one at run
@@ -45,7 +50,7 @@ pub mod fake;
 pub mod cli;
 
 pub use self::core::{level, twist_covariance, Counters, NodeCore, Outputs};
-pub use self::dds::{make_context, qos_profile, type_name};
+pub use self::dds::{make_context, make_secure_context, qos_profile, type_name};
 
 use std::future::Future;
 use std::time::{Duration, Instant};
@@ -89,6 +94,30 @@ pub enum NodeError {
     /// The node task failed to start or panicked.
     #[error("node thread: {0}")]
     Thread(String),
+    /// A file of the DDS Security enclave is missing or unusable.
+    #[error("DDS Security: {what} `{}`: {reason}", .path.display())]
+    SecurityFile {
+        /// Which SROS2 file (e.g. "participant private key").
+        what: &'static str,
+        /// Its path.
+        path: std::path::PathBuf,
+        /// Why it cannot be used.
+        reason: String,
+    },
+    /// DDS Security could not be set up for the enclave.
+    #[error("DDS Security (enclave `{enclave}`): {reason}")]
+    Security {
+        /// The enclave name.
+        enclave: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// Security was requested but this binary has no DDS Security.
+    #[error("DDS Security requested (ROS_SECURITY_ENABLE=true, enclave `{enclave}`) but dvl_gapfill was built without it: rebuild with `cargo build --release --features security` (needs libssl-dev and pkg-config), or unset ROS_SECURITY_ENABLE")]
+    SecurityNotBuilt {
+        /// The enclave name.
+        enclave: String,
+    },
 }
 
 impl NodeError {
@@ -172,9 +201,10 @@ enum DepthEvent {
 }
 
 /// Runs the node until `shutdown` resolves. Creates its own DDS participant on
-/// `config.domain_id` (loopback-only when `config.localhost_only`).
+/// `config.domain_id` (loopback-only when `config.localhost_only`, secured by
+/// `config.security`, see [`make_secure_context`]).
 pub async fn run(config: NodeConfig, shutdown: impl Future<Output = ()>) -> Result<NodeReport, NodeError> {
-    let context = make_context(config.domain_id, config.localhost_only)?;
+    let context = make_secure_context(config.domain_id, config.localhost_only, config.security.as_ref())?;
     run_with_context(&context, config, shutdown).await
 }
 
