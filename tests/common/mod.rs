@@ -9,8 +9,8 @@ use std::time::Duration;
 use dvl_gapfill::msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill::msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill::msgs::RosMessage;
-use dvl_gapfill::node::{make_context, qos_profile, type_name};
-use dvl_gapfill::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv};
+use dvl_gapfill::node::{make_secure_context, qos_profile, type_name};
+use dvl_gapfill::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv, SecurityConfig};
 use futures::StreamExt;
 use ros2_client::{Name, NodeName, NodeOptions};
 use serde::Serialize;
@@ -53,9 +53,21 @@ pub fn exchange<T: RosMessage + Clone + Serialize + Send + 'static>(
     period: Duration,
     timeout: Duration,
 ) -> Received {
+    exchange_with(config, None, msgs, period, timeout)
+}
+
+/// [`exchange`] from a peer whose participant is secured by `security` (an
+/// SROS2 enclave of its own), or plain with `None`.
+pub fn exchange_with<T: RosMessage + Clone + Serialize + Send + 'static>(
+    config: &NodeConfig,
+    security: Option<&SecurityConfig>,
+    msgs: Vec<T>,
+    period: Duration,
+    timeout: Duration,
+) -> Received {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     rt.block_on(async {
-        let ctx = make_context(config.domain_id, true).expect("peer context");
+        let ctx = make_secure_context(config.domain_id, true, security).expect("peer context");
         let mut node = ctx
             .new_node(
                 NodeName::new("/", &format!("peer_{}", config.domain_id)).expect("name"),
