@@ -2,6 +2,9 @@
 # Runs the whole test suite inside a private network namespace, so no DDS
 # traffic (discovery multicast included) can leave loopback. Needs root or
 # unprivileged user namespaces (`unshare -rn` is tried when not root).
+# Builds with the `security` feature (DDS Security, needs libssl-dev and
+# pkg-config) so tests/security.rs runs too; DVL_GAPFILL_TEST_FEATURES=""
+# builds without it (tests/security.rs is then compiled out).
 # Usage: scripts/test.sh [extra cargo test args]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,4 +21,9 @@ if ip -o link show | awk -F': ' '{print $2}' | grep -qv '^lo$'; then
 fi
 export ROS_LOCALHOST_ONLY=1
 export RAYON_NUM_THREADS=1
-cargo test --locked "$@"
+features="${DVL_GAPFILL_TEST_FEATURES-security}"
+if [ -n "$features" ]; then
+  cargo test --locked --features "$features" "$@"
+else
+  cargo test --locked "$@"
+fi
