@@ -689,7 +689,8 @@ mod tests {
 
     #[test]
     fn environment_domain_and_localhost() {
-        let env = RosEnv { domain_id: Some("42".into()), localhost_only: None, discovery_range: Some("localhost".into()) };
+        let env =
+            RosEnv { domain_id: Some("42".into()), localhost_only: None, discovery_range: Some("localhost".into()), ..RosEnv::default() };
         let c = NodeConfig::defaults(&env).unwrap();
         assert_eq!(c.domain_id, 42);
         assert!(c.localhost_only);
@@ -734,7 +735,8 @@ mod tests {
 
     #[test]
     fn security_config_debug_hides_the_password() {
-        let s = SecurityConfig { enclave: "/e".into(), enclave_dir: None, key_password: "hunter2".into(), strategy: SecurityStrategy::Enforce };
+        let s =
+            SecurityConfig { enclave: "/e".into(), enclave_dir: None, key_password: "hunter2".into(), strategy: SecurityStrategy::Enforce };
         assert!(!format!("{s:?}").contains("hunter2"));
     }
 

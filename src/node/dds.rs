@@ -67,14 +67,18 @@ fn check_security(sec: &SecurityConfig) -> Result<&Path, NodeError> {
     if !cfg!(feature = "security") {
         return Err(NodeError::SecurityNotBuilt { enclave: sec.enclave.clone() });
     }
-    let dir = sec.enclave_dir.as_deref().ok_or_else(|| NodeError::Security {
-        enclave: sec.enclave.clone(),
-        reason: "ROS_SECURITY_KEYSTORE is not set".into(),
-    })?;
+    let dir = sec
+        .enclave_dir
+        .as_deref()
+        .ok_or_else(|| NodeError::Security { enclave: sec.enclave.clone(), reason: "ROS_SECURITY_KEYSTORE is not set".into() })?;
     if !dir.is_dir() {
         return Err(NodeError::Security {
             enclave: sec.enclave.clone(),
-            reason: format!("enclave directory `{}` does not exist (create it with `ros2 security create_enclave <keystore> {}`)", dir.display(), sec.enclave),
+            reason: format!(
+                "enclave directory `{}` does not exist (create it with `ros2 security create_enclave <keystore> {}`)",
+                dir.display(),
+                sec.enclave
+            ),
         });
     }
     for (name, what) in SECURITY_FILES {
@@ -88,7 +92,8 @@ fn check_security(sec: &SecurityConfig) -> Result<&Path, NodeError> {
             let text = std::fs::read_to_string(&path).map_err(|e| bad(e.to_string()))?;
             if text.contains("ENCRYPTED") {
                 return Err(bad(
-                    "the key is password-encrypted; RustDDS 0.15.1 reads only unencrypted PKCS#8 keys (`openssl pkcs8 -topk8 -nocrypt`)".into(),
+                    "the key is password-encrypted; RustDDS 0.15.1 reads only unencrypted PKCS#8 keys (`openssl pkcs8 -topk8 -nocrypt`)"
+                        .into(),
                 ));
             }
         }
