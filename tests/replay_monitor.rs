@@ -143,13 +143,13 @@ fn monitor_live_against_demo_in_a_private_network_namespace() {
         "unshare {flags} sh -c 'ip link set lo up; ip route add 224.0.0.0/4 dev lo 2>/dev/null; {bin} demo --duration 60 --quiet --domain {domain} >/dev/null 2>&1 & ROS_LOCALHOST_ONLY=1 exec {bin} monitor --domain {domain}'"
     );
     let t = Tmux::start("live", &cmd);
-    let screen =
-        t.wait_for(60, "live twists and diagnostics", |s| s.contains("speed ") && s.contains(" m/s  ± ") && s.contains("DVL gap fill"));
+    // the demo publishes at 5 Hz; the rate shows once a diagnostics period has passed
+    // (on a loaded machine the first diagnostics may still say 0.00 Hz), so wait for it too
+    let rate_5hz = |s: &str| s.contains("input rate 4.") || s.contains("input rate 5.");
+    let screen = t.wait_for(60, "live twists, diagnostics and a 5 Hz input rate", |s| {
+        s.contains("speed ") && s.contains(" m/s  ± ") && s.contains("DVL gap fill") && rate_5hz(s)
+    });
     assert!(screen.contains(&format!("live, domain {domain} (loopback only)")), "{screen}");
     assert!(screen.contains("beam 1: "), "{screen}");
-    assert!(
-        screen.contains("input rate 5.00 Hz") || screen.contains("input rate 4.") || screen.contains("input rate 5."),
-        "demo publishes at 5 Hz:\n{screen}"
-    );
     t.quit_and_wait();
 }
