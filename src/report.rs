@@ -63,6 +63,42 @@ fn draw_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> ReportError + '_ 
     move |e| ReportError::Draw { path: path.to_path_buf(), reason: e.to_string() }
 }
 
+/// A time-series panel (f64 time since start × f64 value) on the bitmap backend.
+type TimeChart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>;
+
+/// A captioned panel over `[0, t1] × [lo, hi]` with the time axis and `y_desc` labelled.
+fn time_chart<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    caption: String,
+    y_desc: String,
+    t1: f64,
+    (lo, hi): (f64, f64),
+    e: &impl Fn(&dyn std::fmt::Display) -> ReportError,
+) -> Result<TimeChart<'a, 'b>, ReportError> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FAMILY, 22))
+        .margin(8)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..t1.max(1.0), lo..hi)
+        .map_err(|x| e(&x))?;
+    chart.configure_mesh().x_desc("time since start [s]").y_desc(y_desc).label_style((FAMILY, 15)).draw().map_err(|x| e(&x))?;
+    Ok(chart)
+}
+
+/// The series legend, upper right, on a translucent white box.
+fn draw_legend<'a, 'b: 'a>(chart: &mut TimeChart<'a, 'b>, e: &impl Fn(&dyn std::fmt::Display) -> ReportError) -> Result<(), ReportError> {
+    chart
+        .configure_series_labels()
+        .label_font((FAMILY, 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|x| e(&x))
+}
+
 fn decimate(recs: &[SampleRecord]) -> Vec<&SampleRecord> {
     let step = recs.len().div_ceil(MAX_POINTS).max(1);
     recs.iter().step_by(step).collect()
@@ -183,20 +219,7 @@ fn velocity_png(path: &Path, recs: &[SampleRecord], t0: f64) -> Result<(), Repor
                 .flat_map(|(_, v, s)| [v - 2.0 * s.max(0.0), v + 2.0 * s.max(0.0), *v])
                 .chain(pts.iter().filter_map(|r| r.reference.map(|v| v[c]))),
         );
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("{} (DVL frame)", names[c]), (FAMILY, 22))
-            .margin(8)
-            .x_label_area_size(40)
-            .y_label_area_size(70)
-            .build_cartesian_2d(0.0..t1.max(1.0), lo..hi)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("time since start [s]")
-            .y_desc(format!("{} [m/s]", names[c]))
-            .label_style((FAMILY, 15))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = time_chart(area, format!("{} (DVL frame)", names[c]), format!("{} [m/s]", names[c]), t1, (lo, hi), &e)?;
         let shade = RGBColor(255, 165, 0).mix(0.25);
         chart
             .draw_series(spans.iter().map(|(a, b)| Rectangle::new([(a - t0 - 0.5, lo), (b - t0 + 0.5, hi)], shade.filled())))
@@ -229,14 +252,7 @@ fn velocity_png(path: &Path, recs: &[SampleRecord], t0: f64) -> Result<(), Repor
             .map_err(|x| e(&x))?
             .label("published velocity")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FAMILY, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart, &e)?;
     }
     root.present().map_err(|x| e(&x))
 }
@@ -261,20 +277,7 @@ fn beams_png(path: &Path, recs: &[SampleRecord], t0: f64) -> Result<(), ReportEr
         let hidden: Vec<(f64, f64)> =
             pts.iter().filter(|r| r.masked.is_missing(i)).filter_map(|r| r.input_beams[i].map(|b| (r.stamp - t0, b))).collect();
         let (lo, hi) = range(measured.iter().chain(&filled).chain(&hidden).map(|p| p.1));
-        let mut chart = ChartBuilder::on(area)
-            .caption(format!("beam {}", i + 1), (FAMILY, 20))
-            .margin(6)
-            .x_label_area_size(36)
-            .y_label_area_size(70)
-            .build_cartesian_2d(0.0..t1.max(1.0), lo..hi)
-            .map_err(|x| e(&x))?;
-        chart
-            .configure_mesh()
-            .x_desc("time since start [s]")
-            .y_desc("along-beam velocity [m/s]")
-            .label_style((FAMILY, 14))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut chart = time_chart(area, format!("beam {}", i + 1), "along-beam velocity [m/s]".into(), t1, (lo, hi), &e)?;
         chart
             .draw_series(measured.iter().map(|p| Circle::new(*p, 1, BLUE.filled())))
             .map_err(|x| e(&x))?
@@ -292,14 +295,7 @@ fn beams_png(path: &Path, recs: &[SampleRecord], t0: f64) -> Result<(), ReportEr
             .map_err(|x| e(&x))?
             .label("filled by the engine")
             .legend(|(x, y)| Cross::new((x + 10, y), 4, RED.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FAMILY, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|x| e(&x))?;
+        draw_legend(&mut chart, &e)?;
     }
     root.present().map_err(|x| e(&x))
 }
