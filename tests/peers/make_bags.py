@@ -22,6 +22,7 @@ try:
     import numpy as np
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from typestore import make_store
 except ImportError as exc:  # pragma: no cover
     print(f"rosbags is not importable ({exc}): run `pip install rosbags==0.11.9`", file=sys.stderr)
     sys.exit(2)
@@ -29,19 +30,6 @@ except ImportError as exc:  # pragma: no cover
 N = 60
 RATE = 5.0
 T0 = 1000.0
-
-
-def make_store(repo: Path):
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    types = {}
-    ours = repo / "msg" / "msg"
-    for name in ("DvlBeams", "GapFillStatus"):
-        types.update(get_types_from_msg((ours / f"{name}.msg").read_text(), f"dvl_gapfill_msgs/msg/{name}"))
-    ext = repo / "tests" / "data" / "msg_defs"
-    for pkg, name in (("marine_acoustic_msgs", "Dvl"), ("dvl_msgs", "DVLBeam"), ("dvl_msgs", "DVL")):
-        types.update(get_types_from_msg((ext / pkg / "msg" / f"{name}.msg").read_text(), f"{pkg}/msg/{name}"))
-    ts.register(types)
-    return ts
 
 
 def missing(k):

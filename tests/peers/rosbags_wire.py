@@ -27,25 +27,13 @@ from pathlib import Path
 
 try:
     import numpy as np
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import get_types_from_msg
+    from typestore import make_store
 except ImportError as exc:  # pragma: no cover
     print(f"rosbags is not importable ({exc}): run `pip install rosbags`", file=sys.stderr)
     sys.exit(2)
 
 NAN = float("nan")
-
-
-def make_store(repo: Path):
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    types = {}
-    ours = repo / "msg" / "msg"
-    for name in ("DvlBeams", "GapFillStatus"):
-        types.update(get_types_from_msg((ours / f"{name}.msg").read_text(), f"dvl_gapfill_msgs/msg/{name}"))
-    ext = repo / "tests" / "data" / "msg_defs"
-    for pkg, name in (("marine_acoustic_msgs", "Dvl"), ("dvl_msgs", "DVLBeam"), ("dvl_msgs", "DVL")):
-        types.update(get_types_from_msg((ext / pkg / "msg" / f"{name}.msg").read_text(), f"{pkg}/msg/{name}"))
-    ts.register(types)
-    return ts
 
 
 def samples(ts):
