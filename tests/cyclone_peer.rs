@@ -11,12 +11,11 @@ use std::path::Path;
 use std::process::Command;
 
 use dvl_gapfill::engine::{DvlSample, Engine};
-use dvl_gapfill::geometry::BeamGeometry;
 use dvl_gapfill::model::ModelBank;
 use dvl_gapfill::msgs::{convert, RosMessage};
 use dvl_gapfill::node::{self, fake, twist_covariance};
 use dvl_gapfill::params::InputType;
-use dvl_gapfill::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill::sim::SimPing;
 use serde_json::{json, Value};
 
 fn python() -> String {
@@ -34,26 +33,11 @@ fn loopback_uri(domain: u16) -> String {
     )
 }
 
-fn pings(seed: u64) -> Vec<SimPing> {
-    let cfg = SimConfig {
-        seed,
-        rate_hz: 5.0,
-        single_dropout_prob: 0.12,
-        outage_rate_per_s: 0.2,
-        outage_s: [0.6, 2.0],
-        beam_noise_mps: 0.005,
-        ..SimConfig::default()
-    };
-    let mut v = Simulator::new(cfg, BeamGeometry::new(Default::default()).unwrap()).take_pings(60);
-    v[30].pattern = dvl_gapfill::pattern::Pattern::NONE_MEASURED;
-    v
-}
-
 fn run(input: InputType, kind: &str, to_sample: impl Fn(&SimPing) -> DvlSample) {
     require_cyclonedds();
     let domain = common::unique_domain();
     let config = common::node_config(input, domain);
-    let pings = pings(21 + domain as u64);
+    let pings = common::pings(60, 21 + domain as u64);
     let samples: Vec<DvlSample> = pings.iter().map(&to_sample).collect();
     let msgs: Vec<Value> = pings
         .iter()

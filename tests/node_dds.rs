@@ -7,31 +7,12 @@ mod common;
 use std::time::Duration;
 
 use dvl_gapfill::engine::{DvlSample, Engine};
-use dvl_gapfill::geometry::BeamGeometry;
 use dvl_gapfill::model::ModelBank;
 use dvl_gapfill::msgs::builtin_interfaces::Time;
 use dvl_gapfill::msgs::{convert, RosMessage};
 use dvl_gapfill::node::{self, fake, twist_covariance};
 use dvl_gapfill::params::InputType;
-use dvl_gapfill::sim::{SimConfig, SimPing, Simulator};
 use serde::Serialize;
-
-fn pings(n: usize, seed: u64) -> Vec<SimPing> {
-    let cfg = SimConfig {
-        seed,
-        rate_hz: 5.0,
-        single_dropout_prob: 0.12,
-        outage_rate_per_s: 0.2,
-        outage_s: [0.6, 2.0],
-        beam_noise_mps: 0.005,
-        ..SimConfig::default()
-    };
-    let mut s = Simulator::new(cfg, BeamGeometry::new(Default::default()).unwrap());
-    let mut v = s.take_pings(n);
-    // make sure the run has a no-beam sample (status only, no twist)
-    v[n / 2].pattern = dvl_gapfill::pattern::Pattern::NONE_MEASURED;
-    v
-}
 
 fn check<T: RosMessage + Clone + Serialize + Send + 'static>(input: InputType, msgs: Vec<T>, to_sample: impl Fn(&T) -> DvlSample) {
     let domain = common::unique_domain();
@@ -66,19 +47,19 @@ fn check<T: RosMessage + Clone + Serialize + Send + 'static>(input: InputType, m
 
 #[test]
 fn dvl_beams_in_twist_out() {
-    let msgs: Vec<_> = pings(80, 11).iter().map(|p| fake::dvl_beams(p, "dvl_link")).collect();
+    let msgs: Vec<_> = common::pings(80, 11).iter().map(|p| fake::dvl_beams(p, "dvl_link")).collect();
     check(InputType::DvlBeams, msgs, convert::from_dvl_beams);
 }
 
 #[test]
 fn marine_acoustic_dvl_in_twist_out() {
-    let msgs: Vec<_> = pings(80, 12).iter().map(|p| fake::marine_dvl(p, "dvl_link")).collect();
+    let msgs: Vec<_> = common::pings(80, 12).iter().map(|p| fake::marine_dvl(p, "dvl_link")).collect();
     check(InputType::MarineAcousticDvl, msgs, convert::from_marine_dvl);
 }
 
 #[test]
 fn water_linked_dvl_in_twist_out() {
-    let msgs: Vec<_> = pings(80, 13).iter().map(|p| fake::waterlinked_dvl(p, "dvl_link")).collect();
+    let msgs: Vec<_> = common::pings(80, 13).iter().map(|p| fake::waterlinked_dvl(p, "dvl_link")).collect();
     check(InputType::WaterLinkedDvl, msgs, |m| convert::from_waterlinked_dvl(m).expect("4 beams"));
 }
 

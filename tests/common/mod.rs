@@ -6,14 +6,33 @@
 use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::Duration;
 
+use dvl_gapfill::geometry::BeamGeometry;
 use dvl_gapfill::msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill::msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill::msgs::RosMessage;
 use dvl_gapfill::node::{make_secure_context, qos_profile, type_name};
 use dvl_gapfill::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv, SecurityConfig};
+use dvl_gapfill::sim::{SimConfig, SimPing, Simulator};
 use futures::StreamExt;
 use ros2_client::{Name, NodeName, NodeOptions};
 use serde::Serialize;
+
+/// `n` simulated 5 Hz pings (noise, single dropouts and outages of 0.6–2 s) with
+/// the middle one made a no-beam sample (status only, no twist).
+pub fn pings(n: usize, seed: u64) -> Vec<SimPing> {
+    let cfg = SimConfig {
+        seed,
+        rate_hz: 5.0,
+        single_dropout_prob: 0.12,
+        outage_rate_per_s: 0.2,
+        outage_s: [0.6, 2.0],
+        beam_noise_mps: 0.005,
+        ..SimConfig::default()
+    };
+    let mut v = Simulator::new(cfg, BeamGeometry::new(Default::default()).expect("default geometry")).take_pings(n);
+    v[n / 2].pattern = dvl_gapfill::pattern::Pattern::NONE_MEASURED;
+    v
+}
 
 static NEXT: AtomicU16 = AtomicU16::new(0);
 
