@@ -88,7 +88,10 @@ fn time_chart<'a, 'b>(
 }
 
 /// The series legend, upper right, on a translucent white box.
-fn draw_legend<'a, 'b: 'a>(chart: &mut TimeChart<'a, 'b>, e: &impl Fn(&dyn std::fmt::Display) -> ReportError) -> Result<(), ReportError> {
+fn draw_legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, BitMapBackend<'b>, CT>,
+    e: &impl Fn(&dyn std::fmt::Display) -> ReportError,
+) -> Result<(), ReportError> {
     chart
         .configure_series_labels()
         .label_font((FAMILY, 14))
@@ -350,14 +353,7 @@ fn patterns_png(path: &Path, recs: &[SampleRecord], t0: f64) -> Result<(), Repor
             .label(label)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .label_font((FAMILY, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|x| e(&x))?;
+    draw_legend(&mut chart, &e)?;
     root.present().map_err(|x| e(&x))
 }
 
