@@ -19,12 +19,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use dvl_gapfill::msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
-use dvl_gapfill::node::{self, fake, make_context, make_secure_context, qos_profile, type_name, NodeError};
+use dvl_gapfill::msgs::dvl_gapfill_msgs::DvlBeams;
+use dvl_gapfill::node::{self, fake, make_context, make_secure_context, NodeError};
 use dvl_gapfill::params::{InputType, NodeConfig, QosConfig, Reliability, SecurityConfig, SecurityStrategy, SECURITY_FILES};
 use dvl_gapfill::sim::{SimConfig, Simulator};
 use futures::StreamExt;
-use ros2_client::{Name, NodeName, NodeOptions};
 
 fn openssl(dir: &Path, args: &[&str]) {
     let out = Command::new("openssl").args(args).current_dir(dir).output().expect("the openssl CLI runs");
@@ -216,20 +215,8 @@ fn plain_peer(config: &NodeConfig, msgs: Vec<DvlBeams>, match_wait: Duration) ->
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     rt.block_on(async {
         let ctx = make_context(config.domain_id, true).expect("plain peer context");
-        let mut node = ctx
-            .new_node(
-                NodeName::new("/", &format!("intruder_{}", config.domain_id)).expect("name"),
-                NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-            )
-            .expect("plain peer node");
-        let reliable = qos_profile(&QosConfig { reliability: Reliability::Reliable, depth: 1000 });
-        let in_topic =
-            node.create_topic(&Name::parse(&config.input_topic).expect("topic"), type_name::<DvlBeams>(), &reliable).expect("in topic");
-        let publisher = node.create_publisher::<DvlBeams>(&in_topic, None).expect("publisher");
-        let st_topic = node
-            .create_topic(&Name::parse(&config.status_topic).expect("topic"), type_name::<GapFillStatus>(), &reliable)
-            .expect("status topic");
-        let st_sub = node.create_subscription::<GapFillStatus>(&st_topic, None).expect("status sub");
+        let common::Peer { mut node, publisher, statuses: st_sub, .. } =
+            common::Peer::<DvlBeams>::new(&ctx, config, &format!("intruder_{}", config.domain_id));
         let spinner = node.spinner().expect("spinner").spin();
         let body = async {
             let matched = tokio::time::timeout(match_wait, publisher.wait_for_subscription(&node)).await.is_ok();

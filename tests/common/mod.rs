@@ -14,7 +14,8 @@ use dvl_gapfill::node::{make_secure_context, qos_profile, type_name};
 use dvl_gapfill::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv, SecurityConfig};
 use dvl_gapfill::sim::{SimConfig, SimPing, Simulator};
 use futures::StreamExt;
-use ros2_client::{Name, NodeName, NodeOptions};
+use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+
 use serde::Serialize;
 
 /// `n` simulated 5 Hz pings (noise, single dropouts and outages of 0.6–2 s) with
@@ -75,6 +76,32 @@ pub fn exchange<T: RosMessage + Clone + Serialize + Send + 'static>(
     exchange_with(config, None, msgs, period, timeout)
 }
 
+/// A test peer's node on `ctx` with a reliable publisher on the node's input topic
+/// and a reliable subscription to its status topic.
+pub struct Peer<T: RosMessage> {
+    pub node: Node,
+    pub publisher: Publisher<T>,
+    pub statuses: Subscription<GapFillStatus>,
+    /// The reliable QoS (depth 1000) the endpoints use, for further topics.
+    pub reliable: QosProfile,
+}
+
+impl<T: RosMessage + Serialize> Peer<T> {
+    pub fn new(ctx: &Context, config: &NodeConfig, name: &str) -> Self {
+        let mut node = ctx
+            .new_node(NodeName::new("/", name).expect("name"), NodeOptions::new().enable_rosout(false).start_parameter_services(false))
+            .expect("peer node");
+        let reliable = qos_profile(&QosConfig { reliability: Reliability::Reliable, depth: 1000 });
+        let in_topic = node.create_topic(&Name::parse(&config.input_topic).expect("topic"), type_name::<T>(), &reliable).expect("in topic");
+        let publisher = node.create_publisher::<T>(&in_topic, None).expect("publisher");
+        let st_topic = node
+            .create_topic(&Name::parse(&config.status_topic).expect("topic"), type_name::<GapFillStatus>(), &reliable)
+            .expect("status topic");
+        let statuses = node.create_subscription::<GapFillStatus>(&st_topic, None).expect("status sub");
+        Peer { node, publisher, statuses, reliable }
+    }
+}
+
 /// [`exchange`] from a peer whose participant is secured by `security` (an
 /// SROS2 enclave of its own), or plain with `None`.
 pub fn exchange_with<T: RosMessage + Clone + Serialize + Send + 'static>(
@@ -87,23 +114,13 @@ pub fn exchange_with<T: RosMessage + Clone + Serialize + Send + 'static>(
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
     rt.block_on(async {
         let ctx = make_secure_context(config.domain_id, true, security).expect("peer context");
-        let mut node = ctx
-            .new_node(
-                NodeName::new("/", &format!("peer_{}", config.domain_id)).expect("name"),
-                NodeOptions::new().enable_rosout(false).start_parameter_services(false),
-            )
-            .expect("peer node");
-        let reliable = qos_profile(&QosConfig { reliability: Reliability::Reliable, depth: 1000 });
-        let in_topic = node.create_topic(&Name::parse(&config.input_topic).expect("topic"), type_name::<T>(), &reliable).expect("in topic");
-        let publisher = node.create_publisher::<T>(&in_topic, None).expect("publisher");
-        let tw_topic = node
-            .create_topic(&Name::parse(&config.twist_topic).expect("topic"), type_name::<TwistWithCovarianceStamped>(), &reliable)
+        let mut peer = Peer::<T>::new(&ctx, config, &format!("peer_{}", config.domain_id));
+        let tw_topic = peer
+            .node
+            .create_topic(&Name::parse(&config.twist_topic).expect("topic"), type_name::<TwistWithCovarianceStamped>(), &peer.reliable)
             .expect("twist topic");
-        let tw_sub = node.create_subscription::<TwistWithCovarianceStamped>(&tw_topic, None).expect("twist sub");
-        let st_topic = node
-            .create_topic(&Name::parse(&config.status_topic).expect("topic"), type_name::<GapFillStatus>(), &reliable)
-            .expect("status topic");
-        let st_sub = node.create_subscription::<GapFillStatus>(&st_topic, None).expect("status sub");
+        let tw_sub = peer.node.create_subscription::<TwistWithCovarianceStamped>(&tw_topic, None).expect("twist sub");
+        let Peer { mut node, publisher, statuses: st_sub, .. } = peer;
         let spinner = node.spinner().expect("spinner").spin();
         let body = async {
             let matched = async {
