@@ -479,7 +479,7 @@ fn mirror_rows(seg: &[Record], g: &BeamGeometry) -> Vec<Record> {
     seg.iter()
         .map(|r| {
             let v = Vector3::new(r.velocity.x, -r.velocity.y, r.velocity.z);
-            Record { beams: std::array::from_fn(|i| g.row(i).dot(&v)), altitude: r.altitude, velocity: v }
+            Record { beams: g.beams_from_velocity(&v), altitude: r.altitude, velocity: v }
         })
         .collect()
 }
@@ -842,7 +842,7 @@ mod tests {
     fn mirrored_rows_negate_y_and_swap_beams_port_and_starboard() {
         let g = BeamGeometry::new(GeometryConfig::missbeamnet()).expect("geometry");
         let v = Vector3::new(1.7, 0.3, -0.1);
-        let r = Record { beams: std::array::from_fn(|i| g.row(i).dot(&v)), altitude: 20.0, velocity: v };
+        let r = Record { beams: g.beams_from_velocity(&v), altitude: 20.0, velocity: v };
         let m = mirror_rows(&[r], &g);
         assert_eq!(m[0].velocity, Vector3::new(1.7, -0.3, -0.1));
         assert_eq!(m[0].altitude, 20.0);
