@@ -449,22 +449,21 @@ impl RosEnv {
     /// (case-insensitive). Whether the files exist is checked when the
     /// participant is built (`node::make_secure_context`).
     pub fn security(&self, enclave_arg: Option<&str>, fqn: &str) -> Result<Option<SecurityConfig>, ConfigError> {
-        let nonempty = |v: &Option<String>| v.as_deref().map(str::trim).filter(|s| !s.is_empty()).map(str::to_string);
-        if nonempty(&self.security_enable).as_deref() != Some("true") {
+        let nonempty = |v: Option<&str>| v.map(str::trim).filter(|s| !s.is_empty()).map(str::to_string);
+        if nonempty(self.security_enable.as_deref()).as_deref() != Some("true") {
             return Ok(None);
         }
-        let strategy = match nonempty(&self.security_strategy) {
+        let strategy = match nonempty(self.security_strategy.as_deref()) {
             None => SecurityStrategy::Enforce,
             Some(s) if s.eq_ignore_ascii_case("enforce") => SecurityStrategy::Enforce,
             Some(s) if s.eq_ignore_ascii_case("permissive") => SecurityStrategy::Permissive,
             Some(s) => return Err(ConfigError::Security(format!("ROS_SECURITY_STRATEGY=`{s}` is neither `Enforce` nor `Permissive`"))),
         };
-        let enclave = nonempty(&self.security_enclave_override)
-            .or_else(|| enclave_arg.map(str::trim).filter(|s| !s.is_empty()).map(str::to_string))
-            .unwrap_or_else(|| fqn.to_string());
+        let enclave =
+            nonempty(self.security_enclave_override.as_deref()).or_else(|| nonempty(enclave_arg)).unwrap_or_else(|| fqn.to_string());
         let rel = enclave_rel_path(&enclave)?;
         let enclave = format!("/{}", rel.to_string_lossy());
-        let enclave_dir = match nonempty(&self.security_keystore) {
+        let enclave_dir = match nonempty(self.security_keystore.as_deref()) {
             Some(k) => Some(PathBuf::from(k).join("enclaves").join(rel)),
             None if strategy == SecurityStrategy::Enforce => {
                 return Err(ConfigError::Security(
