@@ -108,8 +108,11 @@ impl Default for EvalOptions {
     }
 }
 
+/// Squared-error sums of one (method, pattern): missing-beam and velocity
+/// errors, and the open-subspace NEES with its 95 % coverage. Shared by `eval`
+/// and `replay` scoring, so both report the same numbers the same way.
 #[derive(Default, Clone)]
-struct Acc {
+pub(crate) struct Acc {
     beam_se: f64,
     beam_n: usize,
     vel_se: f64,
@@ -121,7 +124,10 @@ struct Acc {
 }
 
 impl Acc {
-    fn add(
+    /// Adds one sample: the estimated beams of `p`'s missing beams against the
+    /// truth (a beam with no finite estimate is not scored), the velocity if one
+    /// was produced, and the NEES `(value, dimension)` if there is one.
+    pub(crate) fn add(
         &mut self,
         est_beams: &[f64; BEAMS],
         true_beams: &[f64; BEAMS],
@@ -130,7 +136,7 @@ impl Acc {
         truth: &Vector3<f64>,
         nees: Option<(f64, usize)>,
     ) {
-        for i in p.missing_beams() {
+        for i in p.missing_beams().filter(|&i| est_beams[i].is_finite()) {
             let e = est_beams[i] - true_beams[i];
             self.beam_se += e * e;
             self.beam_n += 1;
@@ -151,7 +157,8 @@ impl Acc {
         }
     }
 
-    fn row(&self, method: Method, p: Pattern, outage_s: f64) -> Row {
+    /// The accumulated scores as a JSON/markdown row.
+    pub(crate) fn row(&self, method: Method, p: Pattern, outage_s: f64) -> Row {
         let has = self.nees_n > 0;
         Row {
             method: method.name().into(),

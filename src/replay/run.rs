@@ -11,7 +11,7 @@ use super::mask::{MaskSpec, Masker};
 use super::ReplayError;
 use crate::bag::{Bag, BagMessage, McapBagWriter, TopicInfo};
 use crate::engine::{DvlSample, Method};
-use crate::eval::Row;
+use crate::eval::{Acc, Row};
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::msgs::builtin_interfaces::Time;
 use crate::msgs::diagnostic_msgs::DiagnosticArray;
@@ -220,14 +220,6 @@ fn type_matches(ty: InputType, found: &str) -> bool {
     found.is_empty() || found == ty.ros_name() || found.replace("/msg/", "/") == ty.ros_name().replace("/msg/", "/")
 }
 
-#[derive(Default, Clone)]
-struct Acc {
-    beam_se: f64,
-    beam_n: usize,
-    vel_se: f64,
-    n: usize,
-}
-
 struct Scorer {
     extra: Vec<(Method, NodeCore)>,
     acc: BTreeMap<(Method, Pattern), Acc>,
@@ -242,18 +234,7 @@ fn add_score(
     reference: &Vector3<f64>,
 ) {
     let Some(step) = &o.step else { return };
-    let a = acc.entry((m, p)).or_default();
-    for i in p.missing_beams() {
-        if step.beams[i].is_finite() {
-            let e = step.beams[i] - truth_beams[i];
-            a.beam_se += e * e;
-            a.beam_n += 1;
-        }
-    }
-    if let Some(v) = step.velocity {
-        a.vel_se += (v - reference).norm_squared();
-        a.n += 1;
-    }
+    acc.entry((m, p)).or_default().add(&step.beams, truth_beams, p, step.velocity, reference, None);
 }
 
 /// Replays `bag` through [`NodeCore`], writing inputs and outputs to `out` when given.
@@ -436,21 +417,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     s.wall_s = t0.elapsed().as_secs_f64();
     if let Some(sc) = scorer {
         let outage_s = o.mask.as_ref().map(MaskSpec::outage_s).unwrap_or(0.0);
-        res.rows = sc
-            .acc
-            .into_iter()
-            .map(|((m, p), a)| Row {
-                method: m.name().into(),
-                pattern: p.missing_list(),
-                outage_s,
-                beam_rmse: (a.beam_se / a.beam_n.max(1) as f64).sqrt(),
-                velocity_rmse: (a.vel_se / (3.0 * a.n.max(1) as f64)).sqrt(),
-                nees: None,
-                inside95: None,
-                open_dim: 3usize.saturating_sub(p.measured_count()),
-                samples: a.n,
-            })
-            .collect();
+        res.rows = sc.acc.into_iter().map(|((m, p), a)| a.row(m, p, outage_s)).collect();
     }
     Ok(res)
 }
