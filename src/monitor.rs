@@ -125,9 +125,9 @@ fn spawn_bag(events: Vec<(f64, Event)>, speed: f64, tx: mpsc::Sender<Event>) {
 
 fn spawn_live(config: NodeConfig, tx: mpsc::Sender<Event>) -> Result<(), CliError> {
     use futures::StreamExt;
-    use ros2_client::{Name, NodeName, NodeOptions};
+    use ros2_client::{NodeName, NodeOptions};
 
-    use crate::node::{make_context, qos_profile, type_name};
+    use crate::node::{make_context, qos_profile, subscribe};
     use crate::params::{QosConfig, Reliability};
     let ctx = make_context(config.domain_id, true)?;
     let dds = |what: &str, e: String| CliError::Node(crate::node::NodeError::Dds { what: what.into(), reason: e });
@@ -138,19 +138,9 @@ fn spawn_live(config: NodeConfig, tx: mpsc::Sender<Event>) -> Result<(), CliErro
         )
         .map_err(|e| dds("monitor node", format!("{e:?}")))?;
     let reliable = qos_profile(&QosConfig { reliability: Reliability::Reliable, depth: 10 });
-    let name = |t: &str| Name::parse(t).map_err(|e| dds("topic name", format!("{e:?}")));
-    let tw_t = node
-        .create_topic(&name(&config.twist_topic)?, type_name::<TwistWithCovarianceStamped>(), &reliable)
-        .map_err(|e| dds("twist topic", e.to_string()))?;
-    let tw = node.create_subscription::<TwistWithCovarianceStamped>(&tw_t, None).map_err(|e| dds("twist sub", e.to_string()))?;
-    let st_t = node
-        .create_topic(&name(&config.status_topic)?, type_name::<GapFillStatus>(), &reliable)
-        .map_err(|e| dds("status topic", e.to_string()))?;
-    let st = node.create_subscription::<GapFillStatus>(&st_t, None).map_err(|e| dds("status sub", e.to_string()))?;
-    let dg_t = node
-        .create_topic(&name(&config.diagnostics_topic)?, type_name::<DiagnosticArray>(), &reliable)
-        .map_err(|e| dds("diagnostics topic", e.to_string()))?;
-    let dg = node.create_subscription::<DiagnosticArray>(&dg_t, None).map_err(|e| dds("diagnostics sub", e.to_string()))?;
+    let tw = subscribe::<TwistWithCovarianceStamped>(&mut node, &config.twist_topic, &reliable, "twist")?;
+    let st = subscribe::<GapFillStatus>(&mut node, &config.status_topic, &reliable, "status")?;
+    let dg = subscribe::<DiagnosticArray>(&mut node, &config.diagnostics_topic, &reliable, "diagnostics")?;
     let spinner = node.spinner().map_err(|e| dds("spinner", e.to_string()))?;
     std::thread::spawn(move || {
         let Ok(rt) = tokio::runtime::Builder::new_current_thread().enable_all().build() else { return };

@@ -4,9 +4,9 @@ use std::collections::HashMap;
 use std::time::Duration;
 
 use futures::StreamExt;
-use ros2_client::{Name, NodeName, NodeOptions};
+use ros2_client::{NodeName, NodeOptions};
 
-use super::{fake, make_context, qos_profile, spawn, type_name};
+use super::{advertise, fake, make_context, qos_profile, spawn, subscribe};
 use crate::error::CliError;
 use crate::geometry::BeamGeometry;
 use crate::msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
@@ -129,20 +129,11 @@ async fn demo_peer(config: &NodeConfig, geometry: BeamGeometry, args: &DemoArgs)
             NodeOptions::new().enable_rosout(false),
         )
         .map_err(|e| dds("demo node", format!("{e:?}")))?;
-    let name = |t: &str| Name::parse(t).map_err(|e| dds("topic name", format!("{e:?}")));
     let sensor = qos_profile(&QosConfig { reliability: Reliability::BestEffort, depth: 10 });
     let reliable = qos_profile(&QosConfig { reliability: Reliability::Reliable, depth: 10 });
-    let in_topic =
-        node.create_topic(&name(&config.input_topic)?, type_name::<DvlBeams>(), &sensor).map_err(|e| dds("input topic", e.to_string()))?;
-    let publisher = node.create_publisher::<DvlBeams>(&in_topic, None).map_err(|e| dds("publisher", e.to_string()))?;
-    let tw_topic = node
-        .create_topic(&name(&config.twist_topic)?, type_name::<TwistWithCovarianceStamped>(), &reliable)
-        .map_err(|e| dds("twist topic", e.to_string()))?;
-    let tw_sub = node.create_subscription::<TwistWithCovarianceStamped>(&tw_topic, None).map_err(|e| dds("twist sub", e.to_string()))?;
-    let st_topic = node
-        .create_topic(&name(&config.status_topic)?, type_name::<GapFillStatus>(), &reliable)
-        .map_err(|e| dds("status topic", e.to_string()))?;
-    let st_sub = node.create_subscription::<GapFillStatus>(&st_topic, None).map_err(|e| dds("status sub", e.to_string()))?;
+    let publisher = advertise::<DvlBeams>(&mut node, &config.input_topic, &sensor, "input")?;
+    let tw_sub = subscribe::<TwistWithCovarianceStamped>(&mut node, &config.twist_topic, &reliable, "twist")?;
+    let st_sub = subscribe::<GapFillStatus>(&mut node, &config.status_topic, &reliable, "status")?;
     let spinner = node.spinner().map_err(|e| dds("spinner", e.to_string()))?.spin();
 
     let sim_cfg = SimConfig {

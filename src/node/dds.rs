@@ -4,8 +4,11 @@ use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
 
 use ros2_client::qos::{History, WhenFull};
-use ros2_client::{Context, MessageTypeName, QosProfile};
+use ros2_client::{Context, MessageTypeName, Name, Node, Publisher, QosProfile, Subscription};
 use rustdds::DomainParticipantBuilder;
+use rustdds::Topic;
+use serde::de::DeserializeOwned;
+use serde::Serialize;
 
 use super::NodeError;
 use crate::msgs::RosMessage;
@@ -130,6 +133,47 @@ pub fn type_name<T: RosMessage>() -> MessageTypeName {
     let pkg = parts.next().unwrap_or_default();
     let name = parts.nth(1).unwrap_or_default();
     MessageTypeName::new(pkg, name)
+}
+
+/// The topic `topic` carrying `M` with `qos` on `node`. A bad name is
+/// [`NodeError::Name`]; a DDS failure is [`NodeError::Dds`] on "`what` topic".
+pub fn topic<M: RosMessage>(node: &mut Node, topic: &str, qos: &QosProfile, what: &str) -> Result<Topic, NodeError> {
+    let name = Name::parse(topic).map_err(|e| NodeError::Name { name: topic.to_string(), reason: format!("{e:?}") })?;
+    node.create_topic(&name, type_name::<M>(), qos).map_err(|e| NodeError::dds(format!("{what} topic"), e))
+}
+
+/// A publisher of `M` on `topic` with `qos` (see [`topic`]); a DDS failure is
+/// [`NodeError::Dds`] on "`what` publisher".
+pub fn advertise<M: RosMessage + Serialize>(
+    node: &mut Node,
+    topic_name: &str,
+    qos: &QosProfile,
+    what: &str,
+) -> Result<Publisher<M>, NodeError> {
+    let t = topic::<M>(node, topic_name, qos, what)?;
+    node.create_publisher::<M>(&t, None).map_err(|e| NodeError::dds(format!("{what} publisher"), e))
+}
+
+/// A subscription to `M` on `topic` with `qos` (see [`topic`]); a DDS failure
+/// is [`NodeError::Dds`] on "`what` subscription".
+pub fn subscribe<M: RosMessage + DeserializeOwned + 'static>(
+    node: &mut Node,
+    topic_name: &str,
+    qos: &QosProfile,
+    what: &str,
+) -> Result<Subscription<M>, NodeError> {
+    let t = topic::<M>(node, topic_name, qos, what)?;
+    subscribe_on(node, &t, what)
+}
+
+/// A subscription to `M` on an existing topic; a DDS failure is
+/// [`NodeError::Dds`] on "`what` subscription".
+pub fn subscribe_on<M: RosMessage + DeserializeOwned + 'static>(
+    node: &mut Node,
+    t: &Topic,
+    what: &str,
+) -> Result<Subscription<M>, NodeError> {
+    node.create_subscription::<M>(t, None).map_err(|e| NodeError::dds(format!("{what} subscription"), e))
 }
 
 #[cfg(test)]

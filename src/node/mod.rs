@@ -50,13 +50,13 @@ pub mod fake;
 pub mod cli;
 
 pub use self::core::{level, twist_covariance, Counters, NodeCore, Outputs};
-pub use self::dds::{make_context, make_secure_context, qos_profile, type_name};
+pub use self::dds::{advertise, make_context, make_secure_context, qos_profile, subscribe, subscribe_on, type_name};
 
 use std::future::Future;
 use std::time::{Duration, Instant};
 
 use futures::{FutureExt, Stream, StreamExt};
-use ros2_client::{Context, Name, NodeName, NodeOptions, ParameterValue};
+use ros2_client::{Context, NodeName, NodeOptions, ParameterValue};
 
 use crate::engine::{DvlSample, Engine, EngineError};
 use crate::model::{Expectation, ModelBank};
@@ -228,23 +228,11 @@ pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: i
     let mut node = context.new_node(node_name, node_options(&config)).map_err(|e| NodeError::dds("node", format!("{e:?}")))?;
     let qos_in = qos_profile(&config.qos_in);
     let qos_out = qos_profile(&config.qos_out);
-    let name = |t: &str| Name::parse(t).map_err(|e| NodeError::Name { name: t.to_string(), reason: format!("{e:?}") });
-
-    let twist_topic = node
-        .create_topic(&name(&config.twist_topic)?, type_name::<TwistWithCovarianceStamped>(), &qos_out)
-        .map_err(|e| NodeError::dds("twist topic", e))?;
-    let twist_pub =
-        node.create_publisher::<TwistWithCovarianceStamped>(&twist_topic, None).map_err(|e| NodeError::dds("twist publisher", e))?;
-    let status_topic = node
-        .create_topic(&name(&config.status_topic)?, type_name::<GapFillStatus>(), &qos_out)
-        .map_err(|e| NodeError::dds("status topic", e))?;
-    let status_pub = node.create_publisher::<GapFillStatus>(&status_topic, None).map_err(|e| NodeError::dds("status publisher", e))?;
+    let twist_pub = advertise::<TwistWithCovarianceStamped>(&mut node, &config.twist_topic, &qos_out, "twist")?;
+    let status_pub = advertise::<GapFillStatus>(&mut node, &config.status_topic, &qos_out, "status")?;
     // /diagnostics: reliable, keep-last 10 regardless of output QoS (what the aggregator expects).
     let diag_qos = qos_profile(&crate::params::QosConfig { reliability: Reliability::Reliable, depth: 10 });
-    let diag_topic = node
-        .create_topic(&name(&config.diagnostics_topic)?, type_name::<DiagnosticArray>(), &diag_qos)
-        .map_err(|e| NodeError::dds("diagnostics topic", e))?;
-    let diag_pub = node.create_publisher::<DiagnosticArray>(&diag_topic, None).map_err(|e| NodeError::dds("diagnostics publisher", e))?;
+    let diag_pub = advertise::<DiagnosticArray>(&mut node, &config.diagnostics_topic, &diag_qos, "diagnostics")?;
 
     let pubs = Pubs { twist: twist_pub, status: status_pub, diag: diag_pub };
     let spinner = node.spinner().map_err(|e| NodeError::dds("spinner", e))?;
@@ -256,10 +244,8 @@ pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: i
 
     macro_rules! with_input {
         ($ty:ty, $conv:expr) => {{
-            let topic = node
-                .create_topic(&name(&config.input_topic)?, type_name::<$ty>(), &qos_in)
-                .map_err(|e| NodeError::dds("input topic", e))?;
-            let sub = node.create_subscription::<$ty>(&topic, None).map_err(|e| NodeError::dds("input subscription", e))?;
+            let topic = dds::topic::<$ty>(&mut node, &config.input_topic, &qos_in, "input")?;
+            let sub = subscribe_on::<$ty>(&mut node, &topic, "input")?;
             // A second, never-read reader with the same QoS on the same topic: its
             // DataReader status stream reports RequestedIncompatibleQos, which
             // ros2-client's Subscription does not expose (its spinner drops the
@@ -330,7 +316,6 @@ async fn with_depth(
     shutdown: impl Future<Output = ()>,
     models_loaded: usize,
 ) -> Result<NodeReport, NodeError> {
-    let name = |t: &str| Name::parse(t).map_err(|e| NodeError::Name { name: t.to_string(), reason: format!("{e:?}") });
     let qos_in = qos_profile(&config.qos_in);
     let d = &config.depth;
     match d.source {
@@ -338,10 +323,7 @@ async fn with_depth(
             event_loop(config, pubs, engine, inputs, futures::stream::pending(), qos_events, spin, shutdown, models_loaded).await
         }
         DepthSource::FluidPressure => {
-            let topic = node
-                .create_topic(&name(&d.topic)?, type_name::<FluidPressure>(), &qos_in)
-                .map_err(|e| NodeError::dds("pressure topic", e))?;
-            let sub = node.create_subscription::<FluidPressure>(&topic, None).map_err(|e| NodeError::dds("pressure subscription", e))?;
+            let sub = subscribe::<FluidPressure>(node, &d.topic, &qos_in, "pressure")?;
             let (pa, rho, g) = (d.p_atm_pa, d.rho_kg_m3, d.gravity_mps2);
             let depth = sub.async_stream().filter_map(move |r| async move {
                 r.ok().map(|(m, _)| DepthEvent::Stamped(m.header.stamp.to_secs_f64(), convert::depth_from_fluid_pressure(&m, pa, rho, g)))
@@ -349,9 +331,7 @@ async fn with_depth(
             event_loop(config, pubs, engine, inputs, Box::pin(depth), qos_events, spin, shutdown, models_loaded).await
         }
         DepthSource::Depth => {
-            let topic =
-                node.create_topic(&name(&d.topic)?, type_name::<Float64>(), &qos_in).map_err(|e| NodeError::dds("depth topic", e))?;
-            let sub = node.create_subscription::<Float64>(&topic, None).map_err(|e| NodeError::dds("depth subscription", e))?;
+            let sub = subscribe::<Float64>(node, &d.topic, &qos_in, "depth")?;
             let depth = sub
                 .async_stream()
                 .filter_map(|r| async move { r.ok().map(|(m, _)| DepthEvent::Unstamped(convert::depth_from_float64(&m))) });
