@@ -57,7 +57,8 @@ dvl_gapfill:
       # Model forward pass: fused (default) | candle.
       backend: fused
     engine:
-      # Fill method: model (default; falls back to hold) | hold | average | virtual_beam.
+      # Fill method: model (default; starts from the adaptive hold and falls back to it) |
+      # hold | adaptive_hold (hold from the jitter-adaptive reference, no learning) | average | virtual_beam.
       method: model
       # Nominal DVL sample period, s (0.001..60); models declare their own. Default 1.
       sample_period_s: 1.0

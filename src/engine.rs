@@ -32,11 +32,17 @@ use crate::window::{BeamSource, TimeEvent, Window, WindowConfig, WindowSample};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// The learned model for the pattern, physics-constrained (default); falls back to `hold`.
+    /// The learned model for the pattern, physics-constrained (default); it corrects the
+    /// adaptive hold and falls back to it (no model, warm-up, outside the envelope).
     #[default]
     Model,
     /// The physics hold: previous velocity minimally corrected to the measured beams.
     Hold,
+    /// The adaptive hold: the hold started from the jitter-adaptive reference
+    /// ([`crate::adaptive`]: the window mean when the window's changes look like
+    /// noise, the previous velocity when they look like motion). No learning.
+    /// The model method starts from it too.
+    AdaptiveHold,
     /// Baseline: missing beams = mean of the window's beams, then 4-beam least squares.
     Average,
     /// Baseline: missing beams = `b_iᵀ v_prev`, then 4-beam least squares.
@@ -44,11 +50,12 @@ pub enum Method {
 }
 
 impl Method {
-    /// Name used in tables and JSON (`model`, `hold`, `average`, `virtual_beam`).
+    /// Name used in tables and JSON (`model`, `hold`, `adaptive_hold`, `average`, `virtual_beam`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Model => "model",
             Method::Hold => "hold",
+            Method::AdaptiveHold => "adaptive_hold",
             Method::Average => "average",
             Method::VirtualBeam => "virtual_beam",
         }
@@ -328,6 +335,8 @@ pub struct Estimator {
     per_pattern: Vec<PatternGeom>,
     scratch: Scratch,
     seq: Vec<f32>,
+    /// Reused buffer for the window track of the adaptive reference.
+    track: Vec<Vector3<f64>>,
 }
 
 /// The gap-filling engine: an [`Estimator`] plus the window and outage state.
@@ -365,7 +374,15 @@ impl Engine {
             (0u8..16).map(|b| PatternGeom { open: geometry.open_basis(Pattern::from_bits(b).unwrap_or(Pattern::ALL_MEASURED)) }).collect();
         Ok(Engine {
             window: Window::new(config.window),
-            est: Estimator { config, geometry, bank, per_pattern, scratch: Scratch::default(), seq: Vec::with_capacity(64) },
+            est: Estimator {
+                config,
+                geometry,
+                bank,
+                per_pattern,
+                scratch: Scratch::default(),
+                seq: Vec::with_capacity(64),
+                track: Vec::with_capacity(16),
+            },
             last_full_stamp: None,
         })
     }
@@ -605,9 +622,22 @@ impl Estimator {
         if age > self.config.max_outage_s {
             return withheld(Withheld::OutageTooLong);
         }
-        let v_hold = self.geometry.minimal_correction(p, &c.beams, &last.velocity);
+        // where the hold starts: the previous velocity, or (adaptive hold and the
+        // model) the jitter-adaptive reference over the window
+        let adaptive = matches!(method, Method::AdaptiveHold | Method::Model);
+        let start = |track: &mut Vec<Vector3<f64>>, pick: fn(&WindowSample) -> Vector3<f64>, last_v: Vector3<f64>| {
+            if !adaptive {
+                return last_v;
+            }
+            track.clear();
+            track.extend(w.entries().map(pick));
+            crate::adaptive::reference(track, &last_v).0
+        };
+        let hold_start = start(&mut self.track, |e| e.velocity, last.velocity);
+        let v_hold = self.geometry.minimal_correction(p, &c.beams, &hold_start);
         // the hold track the models read: never fed by model outputs
-        let v_track = self.geometry.minimal_correction(p, &c.beams, &last.prior);
+        let track_start = start(&mut self.track, |e| e.prior, last.prior);
+        let v_track = self.geometry.minimal_correction(p, &c.beams, &track_start);
         let k = 3 - m;
         let open = self.per_pattern[p.bits() as usize].open.clone();
         let period = self.config.sample_period_s;

@@ -64,7 +64,7 @@ pub struct EvalArgs {
 /// One result row (the `eval --json` schema).
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Row {
-    /// `average`, `virtual_beam`, `hold` or `model`.
+    /// `average`, `virtual_beam`, `hold`, `adaptive_hold` or `model`.
     pub method: String,
     /// Missing beams, 1-based comma list (`"1,2"`).
     pub pattern: String,
@@ -103,7 +103,7 @@ impl Default for EvalOptions {
         EvalOptions {
             engine: EngineConfig::default(),
             outages: vec![1, 5, 10, 30],
-            methods: vec![Method::Average, Method::VirtualBeam, Method::Hold, Method::Model],
+            methods: vec![Method::Average, Method::VirtualBeam, Method::Hold, Method::AdaptiveHold, Method::Model],
         }
     }
 }
@@ -272,7 +272,7 @@ fn mean_of(rows: &[Row], method: &str, missing: usize, outage: f64, f: impl Fn(&
 
 /// Markdown tables of the rows.
 pub fn markdown(rows: &[Row], title: &str) -> String {
-    let methods = ["average", "virtual_beam", "hold", "model"];
+    let methods = ["average", "virtual_beam", "hold", "adaptive_hold", "model"];
     let present: Vec<&str> = methods.iter().copied().filter(|m| rows.iter().any(|r| r.method == *m)).collect();
     let find = |m: &str, p: &str, l: f64| rows.iter().find(|r| r.method == m && r.pattern == p && r.outage_s == l);
     let mut s = format!("### {title}: single samples (m/s)\n\n| missing | ");

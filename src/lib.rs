@@ -5,6 +5,7 @@
 //! [`engine::Engine::step`].
 #![warn(missing_docs)]
 
+pub mod adaptive;
 pub mod bag;
 pub mod data;
 pub mod engine;

@@ -111,7 +111,8 @@ pub struct HeldOut {
     pub samples: usize,
     /// Velocity RMSE of this model, pooled over x/y/z, m/s.
     pub velocity_rmse: f64,
-    /// Velocity RMSE of the physics hold on the same samples, m/s.
+    /// Velocity RMSE on the same samples of the reference the model corrects
+    /// (the adaptive hold, [`crate::adaptive`]), m/s.
     pub hold_velocity_rmse: f64,
 }
 

@@ -322,7 +322,7 @@ pub fn table() -> Vec<ParamSpec> {
         p!("model_dir", Str, s(""), "", "directory with lstm_<pattern>.safetensors; empty = physics hold only"),
         ParamSpec { choices: &["fused", "candle"], ..p!("model.backend", Str, s("fused"), "", "model forward pass") },
         ParamSpec {
-            choices: &["model", "hold", "average", "virtual_beam"],
+            choices: &["model", "hold", "adaptive_hold", "average", "virtual_beam"],
             ..p!("engine.method", Str, s(e.method.name()), "", "fill method")
         },
         p!(
@@ -544,6 +544,7 @@ impl NodeConfig {
         };
         let method = match st(p, "engine.method").as_str() {
             "hold" => Method::Hold,
+            "adaptive_hold" => Method::AdaptiveHold,
             "average" => Method::Average,
             "virtual_beam" => Method::VirtualBeam,
             _ => Method::Model,

@@ -7,8 +7,8 @@
 //!
 //! * `--mask SPEC` hides beams of four-beam pings (see [`mask`]) and scores the
 //!   filled velocity against the four-beam solution of the same ping, for the
-//!   configured method and, on the same pings, `hold`, `average` and
-//!   `virtual_beam` (one extra [`NodeCore`] each); `--json FILE` writes
+//!   configured method and, on the same pings, the other methods (`model`,
+//!   `hold`, `adaptive_hold`, `average`, `virtual_beam`; one extra [`NodeCore`] each); `--json FILE` writes
 //!   `{"mask": {...}, "seed": N, "bag": "...", "rows": [eval::Row, ...]}`.
 //! * A MissBeamNet CSV (`.csv`) is accepted as the bag: rows become
 //!   `DvlBeams` at 1 Hz, stamps `k·1 s`, on the input topic.

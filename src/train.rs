@@ -19,6 +19,7 @@ use nalgebra::{DMatrix, Vector3};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 
+use crate::adaptive;
 use crate::data::{self, Record};
 use crate::engine::{build_features, CurrentStep, DvlSample, Engine, EngineConfig, Method};
 use crate::error::CliError;
@@ -96,6 +97,13 @@ pub struct TrainOptions {
     /// validation error of all ten 2-/3-missing models by 8–20 %); `--mirror false` turns it off.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub mirror: bool,
+    /// Amplitude augmentation: every training window (history, current hold and
+    /// target) is multiplied by a factor drawn log-uniformly from [1/A, A], and the
+    /// input envelope is widened by A. Valid because the velocity-change features and
+    /// the target are linear in the velocity track; needs features `dvx,dvy,dvz` only.
+    /// 1 = off.
+    #[arg(long, default_value_t = 1.0)]
+    pub amplitude: f64,
 }
 
 impl Default for TrainOptions {
@@ -113,6 +121,7 @@ impl Default for TrainOptions {
             period: 1.0,
             features: "dvx,dvy,dvz".into(),
             mirror: true,
+            amplitude: 1.0,
         }
     }
 }
@@ -235,10 +244,16 @@ fn example(
     let mut hist: Vec<WindowSample> = (k - w..k).map(|t| seg[t].window_sample(t as f64 * period)).collect();
     let mut prev = seg[k - 1].velocity;
     if filled > 0 {
-        // the hold track of an outage that started `filled` samples before row k
+        // the hold track of an outage that started `filled` samples before row k,
+        // each step started from the adaptive reference over the track, as in the engine
         prev = seg[k - filled - 1].velocity;
+        let mut track: Vec<Vector3<f64>> = seg[(k - filled).saturating_sub(w)..k - filled].iter().map(|r| r.velocity).collect();
         for t in k - filled..k {
-            let v = g.minimal_correction(p, &seg[t].beams, &prev);
+            let v = g.minimal_correction(p, &seg[t].beams, &adaptive::reference(&track, &prev).0);
+            if track.len() >= w {
+                track.remove(0);
+            }
+            track.push(v);
             if t + w >= k {
                 let slot = &mut hist[t + w - k];
                 for i in p.missing_beams() {
@@ -255,7 +270,9 @@ fn example(
     let cur = &seg[k];
     let (v_now, target) = match meta.target {
         TargetKind::OpenVelocity => {
-            let vh = g.minimal_correction(p, &cur.beams, &prev);
+            // the engine's model track: the hold from the adaptive reference over the window
+            let track: Vec<Vector3<f64>> = hist.iter().map(|e| e.prior).collect();
+            let vh = g.minimal_correction(p, &cur.beams, &adaptive::reference(&track, &prev).0);
             let d = open.transpose() * (cur.velocity - vh);
             (vh, d.iter().copied().collect())
         }
@@ -364,7 +381,16 @@ pub fn train_pattern(
     let k = TargetKind::output_size(p);
     let features: Vec<String> = o.features.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
     let all_rows: Vec<&[Record]> = train.iter().chain(calib.iter()).copied().collect();
-    let (mean, std, envelope) = normalization(&all_rows, &features, o.period)?;
+    let (mean, std, mut envelope) = normalization(&all_rows, &features, o.period)?;
+    if o.amplitude > 1.0 {
+        if let Some(f) = features.iter().find(|f| !matches!(f.as_str(), "dvx" | "dvy" | "dvz")) {
+            return Err(CliError::Usage(format!(
+                "--amplitude {}: feature `{f}` is not linear in the velocity track (use --features dvx,dvy,dvz or --amplitude 1)",
+                o.amplitude
+            )));
+        }
+        envelope.iter_mut().for_each(|e| *e = [e[0] * o.amplitude, e[1] * o.amplitude]);
+    }
     let mut meta = ModelMeta {
         format: FORMAT.into(),
         pattern: p.name(),
@@ -515,7 +541,14 @@ fn fit(
     for seg in train {
         for kk in MAX_ROLLOUT + 1..seg.len() {
             let filled = if rng.gen_bool(o.augment.clamp(0.0, 1.0)) { rng.gen_range(1..=MAX_ROLLOUT) } else { 0 };
-            train_ex.push(example(seg, kk, p, filled, g, meta, open, o.period));
+            let mut ex = example(seg, kk, p, filled, g, meta, open, o.period);
+            if o.amplitude > 1.0 {
+                // linear features (checked in train_pattern): scaling the track scales input and target
+                let f = rng.gen_range(-o.amplitude.ln()..o.amplitude.ln()).exp();
+                ex.seq.iter_mut().for_each(|x| *x *= f as f32);
+                ex.target.iter_mut().for_each(|t| *t *= f);
+            }
+            train_ex.push(ex);
         }
     }
     if train_ex.is_empty() || val_ex.is_empty() {
@@ -802,7 +835,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     let mut report = String::new();
     report.push_str("# Model report\n\nWritten by `dvl_gapfill train`. Held-out numbers are on validation rows that are neither test rows nor training rows; test numbers come from `dvl_gapfill eval` (README).\n\n");
     report.push_str(&format!("- data: `{}`; {}\n- suspect-block rows in training/validation: {suspect_train}\n- training data fingerprint (SHA-256): `{fp}`\n- options: `{}`\n\n", a.train.display(), sp.describe, serde_json::to_string(&a.opts).unwrap_or_default()));
-    report.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | hold (m/s) | gain | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    report.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for p in patterns {
         let t = train_pattern(p, &geom, &tr_rows, &va_rows, &ca_rows, &fp, &val_desc, &a.opts, |line| eprintln!("{line}"))?;
         let file = a.out.join(format!("{}.safetensors", model::file_stem(p)));

@@ -185,3 +185,41 @@ fn simulated_dive_with_noise_and_dropouts_runs_without_errors_and_tracks_truth()
     assert!(n > 4500, "{n}");
     assert!(rmse < 0.05, "{rmse}");
 }
+
+#[test]
+fn adaptive_hold_starts_from_the_window_mean_on_noise_and_from_the_last_sample_on_motion() {
+    let cfg = GeometryConfig::missbeamnet();
+    let g = BeamGeometry::new(cfg.clone()).unwrap();
+    let engine =
+        |method| Engine::new(EngineConfig { geometry: cfg.clone(), method, ..EngineConfig::default() }, ModelBank::empty()).unwrap();
+    let p = Pattern::parse("m12").unwrap();
+    // jitter: the true velocity is constant, the samples alternate around it
+    let truth = Vector3::new(1.5, 0.1, 0.0);
+    let jitter = Vector3::new(0.1, -0.08, 0.06);
+    let (mut hold, mut adaptive) = (engine(Method::Hold), engine(Method::AdaptiveHold));
+    for k in 0..6 {
+        let v = truth + jitter * if k % 2 == 0 { 1.0 } else { -1.0 };
+        for e in [&mut hold, &mut adaptive] {
+            e.step(&DvlSample::new(k as f64, beams_for(&g, v, Pattern::ALL_MEASURED))).unwrap();
+        }
+    }
+    let now = DvlSample::new(6.0, beams_for(&g, truth, p));
+    let (h, a) = (hold.step(&now).unwrap(), adaptive.step(&now).unwrap());
+    let (vh, va) = (h.velocity.unwrap(), a.velocity.unwrap());
+    assert!((va - truth).norm() < 1e-9, "adaptive hold on pure jitter recovers the mean: {va:?}");
+    assert!((vh - truth).norm() > 0.05, "the plain hold keeps the last sample's jitter: {vh:?}");
+    for i in p.measured_beams() {
+        assert!((a.beams[i] - g.row(i).dot(&truth)).abs() < 1e-12, "measured beam {i} stays exact");
+    }
+    // steady acceleration: both start from the last sample and agree
+    let (mut hold, mut adaptive) = (engine(Method::Hold), engine(Method::AdaptiveHold));
+    for k in 0..6 {
+        let v = Vector3::new(1.0 + 0.05 * k as f64, 0.02 * k as f64, 0.0);
+        for e in [&mut hold, &mut adaptive] {
+            e.step(&DvlSample::new(k as f64, beams_for(&g, v, Pattern::ALL_MEASURED))).unwrap();
+        }
+    }
+    let now = DvlSample::new(6.0, beams_for(&g, Vector3::new(1.3, 0.12, 0.0), p));
+    let (h, a) = (hold.step(&now).unwrap(), adaptive.step(&now).unwrap());
+    assert_eq!(h.velocity, a.velocity);
+}

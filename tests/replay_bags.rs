@@ -171,7 +171,7 @@ fn csv_input_with_mask_json_and_report_through_the_cli() {
     assert_eq!(j["mask"]["kind"], "random");
     assert_eq!(j["seed"], 7);
     let rows: Vec<dvl_gapfill::eval::Row> = serde_json::from_value(j["rows"].clone()).unwrap();
-    for m in ["model", "hold", "average", "virtual_beam"] {
+    for m in ["model", "hold", "adaptive_hold", "average", "virtual_beam"] {
         assert!(rows.iter().any(|r| r.method == m && r.samples > 0), "{m}: {rows:?}");
     }
     assert!(rep.join("report.md").exists() && rep.join("error_hist.png").exists());

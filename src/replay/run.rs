@@ -267,7 +267,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     let mut scorer = match &o.mask {
         Some(_) => {
             let mut extra = Vec::new();
-            for m in [Method::Hold, Method::Average, Method::VirtualBeam, Method::Model] {
+            for m in [Method::Hold, Method::AdaptiveHold, Method::Average, Method::VirtualBeam, Method::Model] {
                 if m == cfg.engine.method {
                     continue;
                 }
