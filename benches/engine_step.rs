@@ -25,9 +25,12 @@ fn step_bench(c: &mut Criterion) {
     std::env::set_var("RAYON_NUM_THREADS", "1");
     let pings = pings();
     let mut group = c.benchmark_group("engine_step");
-    for (name, method, backend) in
-        [("model", Method::Model, Backend::Fused), ("model_candle", Method::Model, Backend::Candle), ("hold", Method::Hold, Backend::Fused)]
-    {
+    for (name, method, backend) in [
+        ("model", Method::Model, Backend::Fused),
+        ("model_candle", Method::Model, Backend::Candle),
+        ("hold", Method::Hold, Backend::Fused),
+        ("adaptive_hold", Method::AdaptiveHold, Backend::Fused),
+    ] {
         for p in [Pattern::from_missing(&[0]), Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[0, 1, 2]), Pattern::ALL_MEASURED] {
             let mut engine = Engine::new(EngineConfig { method, max_outage_s: 1e12, ..EngineConfig::default() }, bank(backend)).unwrap();
             // warm the window with six full samples, then alternate masked samples with full ones

@@ -7,8 +7,10 @@
 //! * **3 beams**: the exact three-beam solution (3 equations, 3 unknowns); the
 //!   missing beam is completed from it (plus the 1-missing model's error-velocity
 //!   residual when one is loaded).
-//! * **1–2 beams**: the *physics hold* `v_h = v_prev + A_m⁺(y_m − A_m v_prev)`
-//!   reproduces the measured beams exactly; the model (when loaded and the window
+//! * **1–2 beams**: the *physics hold* `v_h = v_ref + A_m⁺(y_m − A_m v_ref)`
+//!   reproduces the measured beams exactly. `v_ref` is the previous velocity
+//!   (method `hold`) or the jitter-adaptive reference over the window (methods
+//!   `adaptive_hold` and `model`, [`crate::adaptive`]). The model (when loaded and the window
 //!   is full) adds a correction `N·d` along the orthonormal basis `N` of the
 //!   directions the measured beams leave open, so the measured beams stay exact.
 //!   The covariance is the weighted least-squares one over the measured beams and

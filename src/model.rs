@@ -2,8 +2,8 @@
 //! with its metadata in the header, validated on load, and the bank of them.
 //!
 //! A model reads a sequence of `window_len + 1` feature vectors: the window's
-//! past samples, oldest first, then the current sample as the physics hold
-//! estimated it. It outputs a correction in *target coordinates*:
+//! past samples, oldest first, then the current sample as the adaptive hold
+//! ([`crate::adaptive`]) estimated it. It outputs a correction in *target coordinates*:
 //! * `open_velocity` (2 or 3 beams missing): the velocity correction to the hold
 //!   along an orthonormal basis of the directions the measured beams leave open;
 //! * `beam_residual` (1 beam missing): the missing beam minus the value the exact

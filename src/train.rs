@@ -1,12 +1,12 @@
 //! Training the per-pattern LSTMs in Rust with candle on CPU.
 //!
-//! For each pattern the model learns the correction to the physics hold (see
+//! For each pattern the model learns the correction to the adaptive hold (see
 //! [`crate::model`]): inputs are the window's past samples and the current hold
 //! estimate; the target lives only in the directions the measured beams leave
-//! open, so measured beams stay exact by construction. Half of the training
-//! windows (by default) have their last 1–6 history samples replaced by a hold
-//! roll-out of the same pattern, so the model also sees windows filled during a
-//! sustained outage. Model selection (best epoch), error-covariance calibration
+//! open, so measured beams stay exact by construction. With `--augment F` a
+//! share F of the training windows (0 by default) have their last 1–30 history
+//! samples replaced by a hold roll-out of the same pattern, so the model also
+//! sees windows filled during a sustained outage. Model selection (best epoch), error-covariance calibration
 //! and outage growth are all done on validation rows that are neither test nor
 //! training rows.
 
