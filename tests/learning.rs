@@ -38,3 +38,21 @@ fn training_on_synthetic_data_lowers_the_loss_and_the_engine_then_beats_the_aver
         assert!(j.get(k).is_some(), "missing {k}");
     }
 }
+
+#[test]
+fn amplitude_augmentation_needs_linear_features_and_widens_the_envelope_by_its_factor() {
+    let geom = GeometryConfig::missbeamnet();
+    let rows = eval::sim_records(1200, 5, &geom).unwrap();
+    let (train, rest) = rows.split_at(800);
+    let (val, calib) = rest.split_at(200);
+    let p = Pattern::from_missing(&[0, 1]);
+    let run = |o: &TrainOptions| train_pattern(p, &geom, &[train], &[val], &[calib], "synthetic", "synthetic validation", o, |_| {});
+    let bad = TrainOptions { amplitude: 2.0, features: "dvx,dvy,dvz,altitude".into(), epochs: 1, hidden: 8, ..TrainOptions::default() };
+    let e = run(&bad).err().expect("altitude is not linear in the velocity track");
+    assert!(e.to_string().contains("--amplitude") && e.to_string().contains("altitude"), "{e}");
+    let plain = run(&TrainOptions { epochs: 1, hidden: 8, ..TrainOptions::default() }).unwrap();
+    let wide = run(&TrainOptions { amplitude: 2.0, epochs: 1, hidden: 8, ..TrainOptions::default() }).unwrap();
+    for (a, b) in plain.meta.feature_envelope.iter().zip(&wide.meta.feature_envelope) {
+        assert!((b[0] - 2.0 * a[0]).abs() < 1e-12 && (b[1] - 2.0 * a[1]).abs() < 1e-12, "{a:?} → {b:?}");
+    }
+}
