@@ -48,7 +48,7 @@ fn amplitude_augmentation_needs_linear_features_and_widens_the_envelope_by_its_f
     let p = Pattern::from_missing(&[0, 1]);
     let run = |o: &TrainOptions| train_pattern(p, &geom, &[train], &[val], &[calib], "synthetic", "synthetic validation", o, |_| {});
     let bad = TrainOptions { amplitude: 2.0, features: "dvx,dvy,dvz,altitude".into(), epochs: 1, hidden: 8, ..TrainOptions::default() };
-    let e = run(&bad).err().expect("altitude is not linear in the velocity track");
+    let e = run(&bad).expect_err("altitude is not linear in the velocity track");
     assert!(e.to_string().contains("--amplitude") && e.to_string().contains("altitude"), "{e}");
     let plain = run(&TrainOptions { epochs: 1, hidden: 8, ..TrainOptions::default() }).unwrap();
     let wide = run(&TrainOptions { amplitude: 2.0, epochs: 1, hidden: 8, ..TrainOptions::default() }).unwrap();
