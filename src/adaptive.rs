@@ -27,7 +27,8 @@ pub const MIN_SAMPLES: usize = 4;
 /// when the track is too short or shows no noise).
 pub fn reference(track: &[Vector3<f64>], last: &Vector3<f64>) -> (Vector3<f64>, f64) {
     let alpha = blend_weight(track);
-    if alpha <= 0.0 || track.is_empty() {
+    if alpha <= 0.0 {
+        // also every track shorter than MIN_SAMPLES, the empty one included
         return (*last, 0.0);
     }
     let mean = track.iter().fold(Vector3::zeros(), |s, v| s + v) / track.len() as f64;
@@ -51,7 +52,8 @@ pub fn blend_weight(track: &[Vector3<f64>]) -> f64 {
         prev = Some(d);
     }
     let rho = num / den;
-    if !rho.is_finite() || den <= 0.0 {
+    // a constant track (den = 0) or a non-finite value gives a non-finite ρ
+    if !rho.is_finite() {
         return 0.0;
     }
     (-2.0 * rho).clamp(0.0, 1.0)

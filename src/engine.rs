@@ -624,22 +624,12 @@ impl Estimator {
         if age > self.config.max_outage_s {
             return withheld(Withheld::OutageTooLong);
         }
-        // where the hold starts: the previous velocity, or (adaptive hold and the
-        // model) the jitter-adaptive reference over the window
+        // the hold (and the model's fallback); adaptive for `adaptive_hold` and `model`
         let adaptive = matches!(method, Method::AdaptiveHold | Method::Model);
-        let start = |track: &mut Vec<Vector3<f64>>, pick: fn(&WindowSample) -> Vector3<f64>, last_v: Vector3<f64>| {
-            if !adaptive {
-                return last_v;
-            }
-            track.clear();
-            track.extend(w.entries().map(pick));
-            crate::adaptive::reference(track, &last_v).0
-        };
-        let hold_start = start(&mut self.track, |e| e.velocity, last.velocity);
+        let hold_start = self.hold_start(w, |e| e.velocity, last.velocity, adaptive);
         let v_hold = self.geometry.minimal_correction(p, &c.beams, &hold_start);
-        // the hold track the models read: never fed by model outputs
-        let track_start = start(&mut self.track, |e| e.prior, last.prior);
-        let v_track = self.geometry.minimal_correction(p, &c.beams, &track_start);
+        // the hold track the model read, when it ran (never fed by model outputs)
+        let mut model_track = None;
         let k = 3 - m;
         let open = self.per_pattern[p.bits() as usize].open.clone();
         let period = self.config.sample_period_s;
@@ -654,6 +644,8 @@ impl Estimator {
                 None => fallback = Some(Fallback::NoModel),
                 Some(_) if !w.is_full() => fallback = Some(Fallback::Warmup),
                 Some(model) => {
+                    let track_start = self.hold_start(w, |e| e.prior, last.prior, true);
+                    let v_track = self.geometry.minimal_correction(p, &c.beams, &track_start);
                     let mut out = [0.0; 3];
                     let ran = self.run_model(&model, w, c, &v_track, age, &mut out);
                     if !ran {
@@ -669,6 +661,7 @@ impl Estimator {
                         c_open = &model.error_covariance * model.meta.outage_scale_at(age.max(period));
                         fill = Fill::Model;
                         model_id = Some(model.id());
+                        model_track = Some(v_track);
                     }
                 }
             }
@@ -690,7 +683,7 @@ impl Estimator {
             info.try_inverse()
         });
         let mut est = self.finish(v, cov, beams, source, Some(fill), fallback, model_id);
-        est.prior = Some(if fill == Fill::Model { v_track } else { v });
+        est.prior = Some(model_track.unwrap_or(v));
         est
     }
 
@@ -727,6 +720,17 @@ impl Estimator {
             source[i] = BeamSource::Filled;
         }
         self.finish(v, cov, beams, source, Some(Fill::Measured), None, None)
+    }
+
+    /// Where the hold starts: `last_v`, or with `adaptive` the jitter-adaptive
+    /// reference ([`crate::adaptive`]) over the window's `pick` values.
+    fn hold_start(&mut self, w: &Window, pick: fn(&WindowSample) -> Vector3<f64>, last_v: Vector3<f64>, adaptive: bool) -> Vector3<f64> {
+        if !adaptive {
+            return last_v;
+        }
+        self.track.clear();
+        self.track.extend(w.entries().map(pick));
+        crate::adaptive::reference(&self.track, &last_v).0
     }
 
     /// Builds the model input and runs it; returns false if the model failed.

@@ -135,14 +135,14 @@ pub fn type_name<T: RosMessage>() -> MessageTypeName {
     MessageTypeName::new(pkg, name)
 }
 
-/// The topic `topic` carrying `M` with `qos` on `node`. A bad name is
+/// The topic `topic_name` carrying `M` with `qos` on `node`. A bad name is
 /// [`NodeError::Name`]; a DDS failure is [`NodeError::Dds`] on "`what` topic".
-pub fn topic<M: RosMessage>(node: &mut Node, topic: &str, qos: &QosProfile, what: &str) -> Result<Topic, NodeError> {
-    let name = Name::parse(topic).map_err(|e| NodeError::Name { name: topic.to_string(), reason: format!("{e:?}") })?;
+pub fn topic<M: RosMessage>(node: &mut Node, topic_name: &str, qos: &QosProfile, what: &str) -> Result<Topic, NodeError> {
+    let name = Name::parse(topic_name).map_err(|e| NodeError::Name { name: topic_name.to_string(), reason: format!("{e:?}") })?;
     node.create_topic(&name, type_name::<M>(), qos).map_err(|e| NodeError::dds(format!("{what} topic"), e))
 }
 
-/// A publisher of `M` on `topic` with `qos` (see [`topic`]); a DDS failure is
+/// A publisher of `M` on `topic_name` with `qos` (see [`topic`]); a DDS failure is
 /// [`NodeError::Dds`] on "`what` publisher".
 pub fn advertise<M: RosMessage + Serialize>(
     node: &mut Node,
@@ -154,7 +154,7 @@ pub fn advertise<M: RosMessage + Serialize>(
     node.create_publisher::<M>(&t, None).map_err(|e| NodeError::dds(format!("{what} publisher"), e))
 }
 
-/// A subscription to `M` on `topic` with `qos` (see [`topic`]); a DDS failure
+/// A subscription to `M` on `topic_name` with `qos` (see [`topic`]); a DDS failure
 /// is [`NodeError::Dds`] on "`what` subscription".
 pub fn subscribe<M: RosMessage + DeserializeOwned + 'static>(
     node: &mut Node,
