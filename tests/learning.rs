@@ -5,7 +5,7 @@ use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{Backend, GapModel, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_tools::eval::{self, EvalOptions};
-use dvl_gapfill_tools::train::{train_pattern, TrainOptions};
+use dvl_gapfill_tools::train::{train_pattern, TrainContext, TrainOptions};
 
 #[test]
 fn training_on_synthetic_data_lowers_the_loss_and_the_engine_then_beats_the_average_baseline() {
@@ -15,7 +15,8 @@ fn training_on_synthetic_data_lowers_the_loss_and_the_engine_then_beats_the_aver
     let (val, calib) = rest.split_at(400);
     let p = Pattern::from_missing(&[0, 1]);
     let o = TrainOptions { hidden: 16, epochs: 6, batch: 64, ..TrainOptions::default() };
-    let t = train_pattern(p, &geom, &[train], &[val], &[calib], "synthetic", "synthetic validation", &o, |_| {}).unwrap();
+    let t =
+        train_pattern(p, &geom, &[train], &[val], &[calib], &TrainContext::new("synthetic", "synthetic validation"), &o, |_| {}).unwrap();
     let first = t.loss_history[0];
     let last = *t.loss_history.last().unwrap();
     assert!(last < 0.8 * first, "loss must fall: {:?}", t.loss_history);
@@ -46,7 +47,9 @@ fn amplitude_augmentation_needs_linear_features_and_widens_the_envelope_by_its_f
     let (train, rest) = rows.split_at(800);
     let (val, calib) = rest.split_at(200);
     let p = Pattern::from_missing(&[0, 1]);
-    let run = |o: &TrainOptions| train_pattern(p, &geom, &[train], &[val], &[calib], "synthetic", "synthetic validation", o, |_| {});
+    let run = |o: &TrainOptions| {
+        train_pattern(p, &geom, &[train], &[val], &[calib], &TrainContext::new("synthetic", "synthetic validation"), o, |_| {})
+    };
     let bad = TrainOptions { amplitude: 2.0, features: "dvx,dvy,dvz,altitude".into(), epochs: 1, hidden: 8, ..TrainOptions::default() };
     let e = run(&bad).expect_err("altitude is not linear in the velocity track");
     assert!(e.to_string().contains("--amplitude") && e.to_string().contains("altitude"), "{e}");

@@ -46,7 +46,7 @@ fn tiny(p: Pattern) -> (ModelMeta, LstmWeights) {
         heldout: HeldOut { split: "test".into(), samples: 1, velocity_rmse: 0.01, hold_velocity_rmse: 0.02 },
         error_covariance: (0..o * o).map(|k| if k % (o + 1) == 0 { 1e-4 } else { 0.0 }).collect(),
         outage_scale: vec![[1.0, 1.0], [10.0, 3.0]],
-        training: TrainingInfo { seed: 1, epochs: 1, windows: 1, final_loss: 0.1, tool: "test".into() },
+        training: TrainingInfo { seed: 1, epochs: 1, windows: 1, final_loss: 0.1, tool: "test".into(), sources: Vec::new() },
     };
     (meta, w)
 }

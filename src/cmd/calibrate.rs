@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use dvl_gapfill_core::beam_fit::{fit_beam_directions, GeometryCheck, GeometryVerdict, PingPair};
+use dvl_gapfill_core::engine::DvlSample;
 use dvl_gapfill_ros::params::NodeConfig;
 use dvl_gapfill_ros::pipeline::decode_input;
 use dvl_gapfill_tools::bag::{read_bag, Bag};
@@ -28,23 +29,15 @@ pub struct CalibrateArgs {
 /// Full pings of the recording with the device velocity: `(beams, velocity)`.
 fn full_pings(bag: &Bag, config: &NodeConfig, bag_name: &str) -> Result<Vec<PingPair>, CliError> {
     let topic = resolve_topic(&config.input_topic, &config.namespace);
-    let idx = bag.topic_index(&topic).ok_or_else(|| {
-        let have: Vec<String> = bag.topics.iter().map(|t| format!("{} ({})", t.name, t.type_name)).collect();
-        CliError::Usage(format!(
-            "{bag_name}: no topic `{topic}` (topics: {}); set --input-topic or input.topic in --config",
-            have.join(", ")
-        ))
-    })?;
+    let idx = bag.require_topic(&topic).map_err(|e| CliError::Usage(format!("{bag_name}: {e}")))?;
     let mut pairs = Vec::new();
     let mut with_velocity = 0usize;
     for m in bag.messages.iter().filter(|m| m.topic == idx) {
         let Ok(d) = decode_input(config.input_type, &m.data) else { continue };
         let Some(v) = d.device_velocity_mps else { continue };
         with_velocity += 1;
-        if let Ok(s) = &d.sample {
-            if let [Some(a), Some(b), Some(c), Some(e)] = s.beams {
-                pairs.push(([a, b, c, e], v));
-            }
+        if let Some(beams) = d.sample.as_ref().ok().and_then(DvlSample::full_beams) {
+            pairs.push((beams, v));
         }
     }
     if with_velocity == 0 {

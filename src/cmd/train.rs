@@ -1,25 +1,64 @@
-//! `dvl_gapfill train`: arguments and the run (load data, split, train each pattern, write the bank and REPORT.md).
+//! `dvl_gapfill train`: arguments and the run (load the data, split, train
+//! every pattern, score the held-out data, install the bank and REPORT.md).
 
-use std::path::PathBuf;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use dvl_gapfill_core::geometry::GeometryConfig;
-use dvl_gapfill_core::model::{self, TargetKind};
+use dvl_gapfill_core::model::{self, Backend, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_tools::data::{self, Record};
-use dvl_gapfill_tools::train::{split, train_pattern, TrainOptions};
+use dvl_gapfill_tools::train::from_bags::{load_bags, BagData};
+use dvl_gapfill_tools::train::heldout::{score_recording, Pool};
+use dvl_gapfill_tools::train::report::{report_markdown, ReportInput};
+use dvl_gapfill_tools::train::{compare_on, split, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions};
 
+use super::replay::NodeConfigArgs;
 use crate::error::CliError;
+
+/// The MissBeamNet training file, used when neither `--train` nor `--bag` is given.
+const DEFAULT_TRAIN_CSV: &str = "../shared/data/missbeamnet/train_data.csv";
 
 /// `dvl_gapfill train` arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// MissBeamNet-format training CSV.
-    #[arg(long, default_value = "../shared/data/missbeamnet/train_data.csv")]
-    pub train: PathBuf,
-    /// Test CSV: its rows are found inside the training file and excluded from training and validation.
+    /// MissBeamNet-format training CSV (repeatable: several data sets train one
+    /// bank). Default, without --bag: ../shared/data/missbeamnet/train_data.csv
+    /// (relative to the current folder).
+    #[arg(long = "train")]
+    pub train: Vec<PathBuf>,
+    /// Test CSV: its rows are found inside the training files and excluded from training and validation.
     #[arg(long, default_value = "../shared/data/missbeamnet/test_data.csv")]
     pub test: PathBuf,
-    /// Output folder for `lstm_<pattern>.safetensors` and `REPORT.md`.
+    /// A vehicle's recording (`.mcap`, `.db3` or a rosbag2 folder; repeatable):
+    /// trains on its full four-beam pings at the DVL's own rate, in the geometry,
+    /// input topic and type of --config. Cannot be mixed with --train.
+    #[arg(long = "bag")]
+    pub bags: Vec<PathBuf>,
+    /// ROS params file giving the geometry, input topic and type of the recordings (with --bag).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Input DVL topic of the recordings (overrides input.topic).
+    #[arg(long)]
+    pub input_topic: Option<String>,
+    /// Input type of the recordings (overrides input.type).
+    #[arg(long)]
+    pub input_type: Option<String>,
+    /// Keep this recording (by file or folder name without extension) out of
+    /// training entirely and score the bank on it (repeatable; with --bag).
+    #[arg(long)]
+    pub holdout: Vec<String>,
+    /// Fine-tune from the bank in this folder instead of a random start (each
+    /// pattern starts from the model whose open directions line up best).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Length of the time blocks the recordings are split into for training,
+    /// validation and calibration, s (with --bag).
+    #[arg(long, default_value_t = 5.0)]
+    pub block_s: f64,
+    /// Output folder for `lstm_<pattern>.safetensors` and `REPORT.md` (the old
+    /// files are replaced only after every pattern has trained).
     #[arg(long, default_value = "models")]
     pub out: PathBuf,
     /// Patterns to train (comma list of names like m12,m123); default all 14.
@@ -30,30 +69,108 @@ pub struct TrainArgs {
     pub opts: TrainOptions,
 }
 
-/// `dvl_gapfill train`.
-pub fn run(a: &TrainArgs) -> Result<(), CliError> {
-    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-        // one thread: faster for these sizes and deterministic
-        std::env::set_var("RAYON_NUM_THREADS", "1");
-    }
-    let train = data::load_csv(&a.train)?;
+/// The rows of one run and how to describe them.
+struct Prepared {
+    geometry: GeometryConfig,
+    train: Vec<Vec<Record>>,
+    val: Vec<Vec<Record>>,
+    calib: Vec<Vec<Record>>,
+    lines: Vec<String>,
+    split: String,
+    sources: Vec<String>,
+    bags: Option<BagData>,
+}
+
+fn owned(segs: &[&[Record]]) -> Vec<Vec<Record>> {
+    segs.iter().map(|s| s.to_vec()).collect()
+}
+
+/// CSV mode: every file split honestly (test rows excluded), segments concatenated.
+fn prepare_csv(a: &TrainArgs) -> Result<Prepared, CliError> {
+    let files = if a.train.is_empty() { vec![PathBuf::from(DEFAULT_TRAIN_CSV)] } else { a.train.clone() };
     let test = data::load_csv(&a.test)?;
-    let sp = split(&train, &test, a.opts.val_fraction, a.opts.calib_fraction, a.opts.window + 8);
-    eprintln!("{}", sp.describe);
-    if sp.overlap == 0 {
-        eprintln!("warning: no test rows found inside the training file");
+    let mut p = Prepared {
+        geometry: GeometryConfig::missbeamnet(),
+        train: Vec::new(),
+        val: Vec::new(),
+        calib: Vec::new(),
+        lines: Vec::new(),
+        split: String::new(),
+        sources: Vec::new(),
+        bags: None,
+    };
+    for f in &files {
+        let rows = data::load_csv(f)?;
+        let sp = split(&rows, &test, a.opts.val_fraction, a.opts.calib_fraction, a.opts.window + 8);
+        eprintln!("{}: {}", f.display(), sp.describe);
+        if sp.overlap == 0 && a.train.is_empty() {
+            eprintln!("warning: no test rows found inside the training file");
+        }
+        let seg = |r: &[(usize, usize)]| -> Vec<Vec<Record>> { r.iter().map(|&(s, e)| rows[s..e].to_vec()).collect() };
+        let suspect = seg(&sp.train).iter().chain(&seg(&sp.val)).flatten().filter(|r| data::is_suspect(r)).count();
+        p.train.extend(seg(&sp.train));
+        p.val.extend(seg(&sp.val));
+        p.calib.extend(seg(&sp.calib));
+        p.lines.push(format!("data: `{}`; {}; suspect-block rows in training/validation: {suspect}", f.display(), sp.describe));
+        p.split.push_str(&format!("validation rows {:?} of {}; ", sp.val, f.display()));
+        p.sources.push(f.display().to_string());
     }
-    let tr_rows: Vec<&[Record]> = sp.train.iter().map(|&(s, e)| &train[s..e]).collect();
-    let va_rows: Vec<&[Record]> = sp.val.iter().map(|&(s, e)| &train[s..e]).collect();
-    let ca_rows: Vec<&[Record]> = sp.calib.iter().map(|&(s, e)| &train[s..e]).collect();
-    let suspect_train = tr_rows.iter().chain(&va_rows).map(|s| s.iter().filter(|r| data::is_suspect(r)).count()).sum::<usize>();
-    let mut used: Vec<Record> = Vec::new();
-    for s in &tr_rows {
-        used.extend_from_slice(s);
+    a.opts.period.is_finite().then_some(()).ok_or_else(|| CliError::Usage("--period: not a number".into()))?;
+    Ok(p)
+}
+
+/// Bag mode: the recordings' full pings, split in time blocks.
+fn prepare_bags(a: &TrainArgs, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
+    let node = NodeConfigArgs {
+        config: a.config.clone(),
+        input_topic: a.input_topic.clone(),
+        input_type: a.input_type.clone(),
+        ..NodeConfigArgs::default()
+    };
+    let config = node.resolve()?;
+    let d = load_bags(&a.bags, &a.holdout, &config, a.block_s, opts)?;
+    opts.period = d.period_s;
+    let mut lines = Vec::new();
+    for r in d.train.iter().chain(d.holdout.iter().map(|(r, _)| r)) {
+        let role = if d.holdout.iter().any(|(h, _)| h.name == r.name) { "held out" } else { "training" };
+        let line = format!("recording `{}` ({role}): period {:.4} s; {}", r.path.display(), r.period_s, r.counts);
+        eprintln!("{line}");
+        lines.push(line);
     }
-    let fp = data::fingerprint(&used);
-    let patterns: Vec<Pattern> = match &a.patterns {
-        None => Pattern::partial(),
+    let t = BlockSplit::rows(&d.train, &d.split.train);
+    let v = BlockSplit::rows(&d.train, &d.split.val);
+    let c = BlockSplit::rows(&d.train, &d.split.calib);
+    let split = format!(
+        "time blocks of {:.1} s: {} training blocks ({} pings), {} validation ({} pings), {} calibration ({} pings)",
+        a.block_s,
+        d.split.train.len(),
+        BlockSplit::count(&d.split.train),
+        d.split.val.len(),
+        BlockSplit::count(&d.split.val),
+        d.split.calib.len(),
+        BlockSplit::count(&d.split.calib)
+    );
+    eprintln!("{split}");
+    lines.push(format!(
+        "geometry: tilt {} deg, azimuths {:?} deg (from the configuration); DVL period {:.4} s (measured)",
+        config.engine.geometry.tilt_deg, config.engine.geometry.azimuths_deg, d.period_s
+    ));
+    lines.push(split.clone());
+    Ok(Prepared {
+        geometry: config.engine.geometry.clone(),
+        train: owned(&t),
+        val: owned(&v),
+        calib: owned(&c),
+        lines,
+        split: format!("validation blocks of {}", d.train.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", ")),
+        sources: d.train.iter().map(|r| r.name.clone()).collect(),
+        bags: Some(BagData { split: d.split.clone(), ..d }),
+    })
+}
+
+fn patterns(list: &Option<String>) -> Result<Vec<Pattern>, CliError> {
+    match list {
+        None => Ok(Pattern::partial()),
         Some(list) => list
             .split(',')
             .map(|s| {
@@ -61,43 +178,158 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
                     .filter(|p| p.is_partial())
                     .ok_or_else(|| CliError::Usage(format!("--patterns: `{s}` is not a partial pattern name (m1..m234)")))
             })
-            .collect::<Result<_, _>>()?,
-    };
-    std::fs::create_dir_all(&a.out).map_err(CliError::io(&a.out))?;
-    let geom = GeometryConfig::missbeamnet();
-    let val_desc = format!("validation rows {:?} of {}", sp.val, a.train.display());
-    let mut report = String::new();
-    report.push_str("# Model report\n\nWritten by `dvl_gapfill train`. Held-out numbers are on validation rows that are neither test rows nor training rows; test numbers come from `dvl_gapfill eval` (README).\n\n");
-    report.push_str(&format!("- data: `{}`; {}\n- suspect-block rows in training/validation: {suspect_train}\n- training data fingerprint (SHA-256): `{fp}`\n- options: `{}`\n\n", a.train.display(), sp.describe, serde_json::to_string(&a.opts).unwrap_or_default()));
-    report.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
-    for p in patterns {
-        let t = train_pattern(p, &geom, &tr_rows, &va_rows, &ca_rows, &fp, &val_desc, &a.opts, |line| eprintln!("{line}"))?;
-        let file = a.out.join(format!("{}.safetensors", model::file_stem(p)));
-        model::save(&file, &t.meta, &t.weights)?;
-        let sig: Vec<String> =
-            (0..t.meta.output_size()).map(|j| format!("{:.4}", t.meta.error_covariance[j * t.meta.output_size() + j].sqrt())).collect();
-        let h = &t.meta.heldout;
-        let gain = if h.hold_velocity_rmse > 0.0 && t.meta.target == TargetKind::OpenVelocity {
-            format!("{:+.1} %", 100.0 * (h.velocity_rmse / h.hold_velocity_rmse - 1.0))
-        } else {
-            "exact".into()
-        };
-        report.push_str(&format!(
-            "| {} | {:?} | {} | {} | {:.4} | {:.4} | {} | {} | {:.2} | {:.0} |\n",
-            p,
-            t.meta.target,
-            t.meta.training.windows,
-            t.meta.training.epochs,
-            h.velocity_rmse,
-            h.hold_velocity_rmse,
-            gain,
-            sig.join(", "),
-            t.meta.outage_scale_at(10.0),
-            t.seconds
-        ));
-        eprintln!("wrote {} ({:.0} s)", file.display(), t.seconds);
+            .collect(),
     }
-    let report_file = a.out.join("REPORT.md");
-    std::fs::write(&report_file, report).map_err(CliError::io(&report_file))?;
+}
+
+/// Progress on stderr: a bar with the ETA on a terminal, every epoch line otherwise.
+struct Progress {
+    total: usize,
+    done: usize,
+    start: Instant,
+    tty: bool,
+}
+
+impl Progress {
+    fn on(&mut self, e: &TrainEvent) {
+        let TrainEvent::Epoch { pattern, twin, epoch, epochs, .. } = e else {
+            self.clear();
+            eprintln!("{e}");
+            return;
+        };
+        self.done += 1;
+        let frac = self.done as f64 / self.total.max(1) as f64;
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let eta = elapsed / frac.max(1e-9) - elapsed;
+        let tag = format!("{pattern}{} epoch {epoch}/{epochs}", if *twin { " (twin)" } else { "" });
+        if self.tty {
+            let filled = (frac * 30.0).round() as usize;
+            eprint!(
+                "\r[{}{}] {:>5.1} % {tag:<24} ETA {}   ",
+                "#".repeat(filled),
+                ".".repeat(30 - filled.min(30)),
+                100.0 * frac,
+                clock(eta)
+            );
+        } else {
+            eprintln!("{e}  [{:.0} %, ETA {}]", 100.0 * frac, clock(eta));
+        }
+    }
+
+    fn clear(&self) {
+        if self.tty && self.done > 0 {
+            eprintln!();
+        }
+    }
+}
+
+fn clock(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    format!("{}m{:02}s", s / 60, s % 60)
+}
+
+fn load_init(dir: &Path) -> Result<ModelBank, CliError> {
+    let mut bank = ModelBank::default();
+    let mut first_problem = None;
+    for p in Pattern::partial() {
+        let f = dir.join(format!("{}.safetensors", model::file_stem(p)));
+        match model::load_as_trained(&f, Backend::Fused) {
+            Ok(m) => bank.insert(m),
+            Err(e) => {
+                first_problem.get_or_insert(e.to_string());
+            }
+        }
+    }
+    if bank.is_empty() {
+        return Err(CliError::Usage(format!(
+            "--init {}: no usable model in the folder ({})",
+            dir.display(),
+            first_problem.unwrap_or_default()
+        )));
+    }
+    Ok(bank)
+}
+
+/// `dvl_gapfill train`.
+pub fn run(a: &TrainArgs) -> Result<(), CliError> {
+    let t0 = Instant::now();
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        // one thread: faster for these sizes and deterministic
+        std::env::set_var("RAYON_NUM_THREADS", "1");
+    }
+    let mut opts = a.opts.clone();
+    let prep = match (a.bags.is_empty(), a.train.is_empty()) {
+        (false, false) => {
+            return Err(CliError::Usage(
+                "--bag and --train in one run: a bank serves one DVL rate and geometry; train the recordings and the CSV files in separate runs".into(),
+            ))
+        }
+        (false, true) => prepare_bags(a, &mut opts)?,
+        (true, _) => prepare_csv(a)?,
+    };
+    let pats = patterns(&a.patterns)?;
+    let init = a.init.as_deref().map(load_init).transpose()?;
+    let tr: Vec<&[Record]> = prep.train.iter().map(Vec::as_slice).collect();
+    let va: Vec<&[Record]> = prep.val.iter().map(Vec::as_slice).collect();
+    let ca: Vec<&[Record]> = prep.calib.iter().map(Vec::as_slice).collect();
+    let fp = data::fingerprint(&prep.train.concat());
+    let mut sources = prep.sources.clone();
+    if let Some(d) = &a.init {
+        sources.push(format!("init bank {}", d.display()));
+    }
+    let ctx = TrainContext { fingerprint: &fp, split: &prep.split, sources: &sources, init: init.as_ref() };
+    let mut progress =
+        Progress { total: pats.len() * 2 * opts.epochs, done: 0, start: Instant::now(), tty: std::io::stderr().is_terminal() };
+    let trained = train_bank(&pats, &prep.geometry, Rows { train: &tr, val: &va, calib: &ca }, &ctx, &opts, &mut |e| progress.on(e))?;
+    progress.clear();
+    let staged = stage(&a.out, &trained).map_err(dvl_gapfill_tools::train::TrainError::from)?;
+    let mut report = ReportInput { trained: &trained, ..ReportInput::default() };
+    for (p, t) in &trained {
+        report.validation.push((*p, compare_on(*p, &prep.geometry, t, &va, &opts)?));
+    }
+    if let Some(d) = &prep.bags {
+        score_holdouts(a, d, &trained, &prep.geometry, &opts, &staged.dir, &mut report)?;
+    }
+    report.data_lines = prep.lines.clone();
+    report.data_lines.push(format!("training data fingerprint (SHA-256): `{fp}`"));
+    report.data_lines.push(format!("options: `{}`", serde_json::to_string(&opts).unwrap_or_default()));
+    if let Some(d) = &a.init {
+        report.data_lines.push(format!("fine-tuned from the bank in `{}` (--init)", d.display()));
+    }
+    report.seconds = t0.elapsed().as_secs_f64();
+    let text = report_markdown(&report);
+    let installed = staged.install(&text).map_err(dvl_gapfill_tools::train::TrainError::from)?;
+    eprintln!("wrote {} models and REPORT.md to {} ({:.0} s)", installed.len(), a.out.display(), report.seconds);
+    Ok(())
+}
+
+/// Scores the staged bank on every held-out recording: single samples per
+/// pattern, and masked replay through the node pipeline.
+fn score_holdouts(
+    a: &TrainArgs,
+    d: &BagData,
+    trained: &[(Pattern, dvl_gapfill_tools::train::Trained)],
+    geometry: &GeometryConfig,
+    opts: &TrainOptions,
+    staged_dir: &Path,
+    report: &mut ReportInput<'_>,
+) -> Result<(), CliError> {
+    let node = NodeConfigArgs {
+        config: a.config.clone(),
+        input_topic: a.input_topic.clone(),
+        input_type: a.input_type.clone(),
+        ..NodeConfigArgs::default()
+    };
+    let config = node.resolve()?;
+    let mut pool = Pool::default();
+    for (rec, bag) in &d.holdout {
+        let segs: Vec<&[Record]> = rec.segments.iter().map(Vec::as_slice).collect();
+        for (p, t) in trained {
+            report.holdout_single.push((rec.name.clone(), *p, compare_on(*p, geometry, t, &segs, opts)?));
+        }
+        eprintln!("scoring held-out recording {} by masked replay", rec.name);
+        score_recording(bag, &rec.name, &config, staged_dir, &mut pool).map_err(dvl_gapfill_tools::train::TrainError::from)?;
+    }
+    report.holdout_replay = pool.scores();
     Ok(())
 }

@@ -195,6 +195,14 @@ pub struct DvlSample {
 }
 
 impl DvlSample {
+    /// The four beam velocities when all four are present (a "full ping"), m/s.
+    pub fn full_beams(&self) -> Option<[f64; BEAMS]> {
+        match self.beams {
+            [Some(a), Some(b), Some(c), Some(d)] => Some([a, b, c, d]),
+            _ => None,
+        }
+    }
+
     /// The same sample with the beams `hidden` marks missing removed (value
     /// and σ): how training, evaluation and replay hide beams, the way a DVL
     /// that lost bottom lock on them would report.

@@ -126,10 +126,28 @@ pub struct Bag {
     pub messages: Vec<BagMessage>,
 }
 
+/// A topic a tool needs is not in the bag.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("no topic `{topic}` in the bag (topics: {available}); set --input-topic or input.topic in --config")]
+pub struct MissingTopic {
+    /// The topic looked for.
+    pub topic: String,
+    /// The bag's topics with their types, comma-separated.
+    pub available: String,
+}
+
 impl Bag {
     /// Index of `name` in [`Bag::topics`].
     pub fn topic_index(&self, name: &str) -> Option<usize> {
         self.topics.iter().position(|t| t.name == name)
+    }
+
+    /// Index of `name` in [`Bag::topics`], or an error listing the topics the bag has.
+    pub fn require_topic(&self, name: &str) -> Result<usize, MissingTopic> {
+        self.topic_index(name).ok_or_else(|| MissingTopic {
+            topic: name.to_string(),
+            available: self.topics.iter().map(|t| format!("{} ({})", t.name, t.type_name)).collect::<Vec<_>>().join(", "),
+        })
     }
 
     fn sort(&mut self) {

@@ -26,14 +26,13 @@ pub enum ReplayError {
     #[error(transparent)]
     Bag(#[from] crate::bag::BagError),
     /// The input topic is not in the bag.
-    #[error("{bag}: no topic `{topic}` in the bag (topics: {available}); set --input-topic or input.topic in --config")]
+    #[error("{bag}: {source}")]
     NoInputTopic {
         /// Bag path.
         bag: String,
-        /// Topic looked for.
-        topic: String,
-        /// Topics present.
-        available: String,
+        /// The topic looked for and the topics present.
+        #[source]
+        source: crate::bag::MissingTopic,
     },
     /// The input topic has another type than configured.
     #[error("{bag}: topic `{topic}` has type `{found}` but input.type is `{expected}`; set --input-type")]
@@ -58,6 +57,9 @@ pub enum ReplayError {
         /// Cause.
         source: dvl_gapfill_msgs::MsgError,
     },
+    /// A mask specification does not parse.
+    #[error(transparent)]
+    Mask(#[from] MaskError),
     /// CSV input unreadable.
     #[error(transparent)]
     Data(#[from] crate::data::DataError),

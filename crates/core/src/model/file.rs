@@ -38,10 +38,24 @@ pub fn to_bytes(meta: &ModelMeta, w: &LstmWeights) -> Result<Vec<u8>, ModelError
     safetensors::serialize(views, Some(meta.to_header())).map_err(|e| ModelError::Format { file: "<memory>".into(), why: e.to_string() })
 }
 
-/// Writes a model file.
+/// Writes a model file atomically: the bytes go to a temporary file beside
+/// `path`, which is then renamed over it, so an interrupted write never leaves
+/// a half-written model (the old file stays until the rename).
 pub fn save(path: &Path, meta: &ModelMeta, w: &LstmWeights) -> Result<(), ModelError> {
     let b = to_bytes(meta, w)?;
-    std::fs::write(path, b).map_err(|e| ModelError::Io { file: path.to_path_buf(), source: e })
+    write_atomic(path, &b).map_err(|e| ModelError::Io { file: path.to_path_buf(), source: e })
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder
+/// (`.<name>.tmp-<pid>`) and a rename; the temporary file is removed on failure.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into());
+    let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
 }
 
 /// Parses and validates a model file's bytes against the expectation.
@@ -151,6 +165,18 @@ fn validate_meta(file: &Path, m: &ModelMeta, e: &Expectation) -> Result<(), Mode
         return Err(mismatch(file, "outage_scale", "finite (age, positive scale) knots", format!("{:?}", m.outage_scale)));
     }
     Ok(())
+}
+
+/// Loads one file checked for consistency only, not against a configuration
+/// (its own geometry, window and period are the expectation): for fine-tuning
+/// from, or inspecting, a bank trained for another DVL.
+pub fn load_as_trained(path: &Path, backend: Backend) -> Result<GapModel, ModelError> {
+    let bytes = std::fs::read(path).map_err(|e| ModelError::Io { file: path.to_path_buf(), source: e })?;
+    let (_, header) =
+        safetensors::SafeTensors::read_metadata(&bytes).map_err(|e| ModelError::Format { file: path.to_path_buf(), why: e.to_string() })?;
+    let meta = ModelMeta::from_header(path, &header.metadata().clone().unwrap_or_default())?;
+    let own = Expectation { geometry: meta.geometry.clone(), window_len: meta.window_len, sample_period_s: Some(meta.sample_period_s) };
+    from_bytes(path, &bytes, &own, backend)
 }
 
 /// Loads one file.

@@ -73,6 +73,10 @@ pub struct TrainingInfo {
     pub final_loss: f64,
     /// Tool and version.
     pub tool: String,
+    /// The recordings or data files trained on (names; empty in models written
+    /// before this field existed).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sources: Vec<String>,
 }
 
 /// Everything the safetensors header says about a model.

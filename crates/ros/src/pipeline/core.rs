@@ -204,9 +204,9 @@ impl NodeCore {
     /// carries the DVL's own velocity, then [`NodeCore::on_input`].
     pub fn on_decoded(&mut self, decoded: Decoded) -> Outputs {
         if let (Ok(sample), Some(v), Some(check)) = (&decoded.sample, decoded.device_velocity_mps, self.geometry_check.as_mut()) {
-            if let [Some(a), Some(b), Some(c), Some(d)] = sample.beams {
+            if let Some(beams) = sample.full_beams() {
                 self.device_velocity_pings += 1;
-                check.push([a, b, c, d], v);
+                check.push(beams, v);
             }
         }
         self.on_input(decoded.sample, &decoded.header)

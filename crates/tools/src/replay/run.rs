@@ -234,11 +234,7 @@ fn find_topics(bag: &Bag, o: &ReplayOptions) -> Result<Topics, ReplayError> {
     let cfg = &o.config;
     let ns = &cfg.namespace;
     let input_name = resolve_topic(&cfg.input_topic, ns);
-    let input = bag.topic_index(&input_name).ok_or_else(|| ReplayError::NoInputTopic {
-        bag: o.bag_name.clone(),
-        topic: input_name.clone(),
-        available: bag.topics.iter().map(|t| format!("{} ({})", t.name, t.type_name)).collect::<Vec<_>>().join(", "),
-    })?;
+    let input = bag.require_topic(&input_name).map_err(|source| ReplayError::NoInputTopic { bag: o.bag_name.clone(), source })?;
     let found = &bag.topics[input].type_name;
     if !cfg.input_type.matches_type_name(found) {
         return Err(ReplayError::WrongType {

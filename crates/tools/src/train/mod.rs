@@ -19,6 +19,17 @@ use nalgebra::{DMatrix, Vector3};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 
+pub mod bank;
+pub mod blocks;
+pub mod from_bags;
+pub mod heldout;
+pub mod init;
+pub mod report;
+pub mod ridge;
+
+pub use bank::{stage, train_bank, Rows, Staged};
+pub use blocks::{split_blocks, BlockSplit};
+
 use crate::data::{self, Record};
 use dvl_gapfill_core::adaptive;
 use dvl_gapfill_core::consistency::open_nees;
@@ -29,6 +40,7 @@ use dvl_gapfill_core::model::{
 };
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::window::{BeamSource, WindowSample};
+use ridge::Ridge;
 
 /// Why training could not run or finish.
 #[derive(Debug, thiserror::Error)]
@@ -65,6 +77,27 @@ pub enum TrainError {
     /// A data file could not be read.
     #[error(transparent)]
     Data(#[from] crate::data::DataError),
+    /// A recording could not be read as training data.
+    #[error(transparent)]
+    Recording(#[from] crate::recording::RecordingError),
+    /// The training recordings hold too few full pings.
+    #[error(
+        "the training recordings hold {found} full (four-beam) pings; need at least {needed}: record longer or add recordings ({detail})"
+    )]
+    TooFewPings {
+        /// Full pings found.
+        found: usize,
+        /// Full pings needed.
+        needed: usize,
+        /// Per recording.
+        detail: String,
+    },
+    /// A held-out recording could not be replayed.
+    #[error(transparent)]
+    Replay(#[from] crate::replay::ReplayError),
+    /// The bank could not be staged or installed.
+    #[error(transparent)]
+    Install(#[from] bank::InstallError),
 }
 
 /// Hyper-parameters.
@@ -157,6 +190,8 @@ pub struct Trained {
     pub val_history: Vec<f64>,
     /// Seconds spent.
     pub seconds: f64,
+    /// The linear anchor fitted on the same rows ([`ridge`]); `None` for one missing beam.
+    pub ridge: Option<Ridge>,
 }
 
 /// The per-feature normalization computed from training rows.
@@ -242,6 +277,8 @@ struct Example {
     seq: Vec<f32>,
     target: Vec<f64>,
     v_hold: Vector3<f64>,
+    /// The plain hold's velocity (from the previous velocity, measured beams exact).
+    v_plain: Vector3<f64>,
     v_true: Vector3<f64>,
 }
 
@@ -313,7 +350,8 @@ fn example(
         },
         &mut seq,
     );
-    Example { seq, target, v_hold: v_now, v_true: cur.velocity }
+    let v_plain = g.minimal_correction(p, &cur.beams, &prev);
+    Example { seq, target, v_hold: v_now, v_plain, v_true: cur.velocity }
 }
 
 fn seeded_varmap(rng: &mut rand::rngs::StdRng, input: usize, hidden: usize, output: usize) -> candle_core::Result<VarMap> {
@@ -326,6 +364,20 @@ fn seeded_varmap(rng: &mut rand::rngs::StdRng, input: usize, hidden: usize, outp
             let n: usize = shape.iter().product();
             let v: Vec<f32> = (0..n).map(|_| rng.gen_range(-bound..bound) as f32).collect();
             let t = Tensor::from_vec(v, shape.as_slice(), &Device::Cpu)?;
+            data.insert(name.to_string(), Var::from_tensor(&t)?);
+        }
+    }
+    Ok(vm)
+}
+
+/// A VarMap holding `w` (fine-tuning start).
+fn varmap_of(w: &LstmWeights) -> candle_core::Result<VarMap> {
+    let vm = VarMap::new();
+    let shapes = LstmWeights::shapes(w.input, w.hidden, w.output);
+    {
+        let mut data = vm.data().lock().map_err(|_| candle_core::Error::Msg("varmap lock poisoned".into()))?;
+        for ((name, shape), values) in TENSOR_NAMES.iter().zip(shapes).zip(w.tensors()) {
+            let t = Tensor::from_slice(values, shape.as_slice(), &Device::Cpu)?;
             data.insert(name.to_string(), Var::from_tensor(&t)?);
         }
     }
@@ -379,6 +431,66 @@ fn predict_all(net: &CandleLstm, x: &Tensor, scale: &[f64]) -> candle_core::Resu
     Ok(out.into_iter().map(|row| row.iter().zip(scale).map(|(o, s)| *o as f64 * s).collect()).collect())
 }
 
+/// What training reports while it runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrainEvent {
+    /// One epoch of one network finished.
+    Epoch {
+        /// The pattern.
+        pattern: Pattern,
+        /// The calibration twin (trained without the calibration rows) rather than the shipped network.
+        twin: bool,
+        /// Epoch number, 1-based.
+        epoch: usize,
+        /// Epochs per network.
+        epochs: usize,
+        /// Mean training loss (normalized MSE).
+        loss: f64,
+        /// Validation score: velocity RMSE, m/s (beam residual RMSE for one missing beam).
+        val: f64,
+        /// The adaptive hold's score on the same rows.
+        hold: f64,
+        /// The score is a beam residual RMSE (one missing beam).
+        beam_residual: bool,
+    },
+    /// A remark (fine-tuning start, ...).
+    Note(String),
+}
+
+impl std::fmt::Display for TrainEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrainEvent::Epoch { pattern, twin, epoch, epochs, loss, val, hold, beam_residual } => write!(
+                f,
+                "{pattern}{}: epoch {epoch:>3}/{epochs} loss {loss:.4} val {} {val:.5} (hold {hold:.5})",
+                if *twin { " (calibration twin)" } else { "" },
+                if *beam_residual { "beam residual rmse" } else { "velocity rmse" }
+            ),
+            TrainEvent::Note(s) => f.write_str(s),
+        }
+    }
+}
+
+/// Where the training data came from, and where training starts.
+#[derive(Debug, Clone, Copy)]
+pub struct TrainContext<'a> {
+    /// SHA-256 of the training rows ([`data::fingerprint`]).
+    pub fingerprint: &'a str,
+    /// What the validation rows are (for the model's `heldout.split`).
+    pub split: &'a str,
+    /// Names of the recordings or files trained on (metadata `training.sources`).
+    pub sources: &'a [String],
+    /// Fine-tune from this bank ([`init`]); `None` = random initialization.
+    pub init: Option<&'a ModelBank>,
+}
+
+impl<'a> TrainContext<'a> {
+    /// Random initialization, no source names.
+    pub fn new(fingerprint: &'a str, split: &'a str) -> Self {
+        TrainContext { fingerprint, split, sources: &[], init: None }
+    }
+}
+
 /// Trains one pattern on `train` segments, selecting and calibrating on `val` segments.
 #[allow(clippy::too_many_arguments)]
 pub fn train_pattern(
@@ -387,11 +499,11 @@ pub fn train_pattern(
     train: &[&[Record]],
     val: &[&[Record]],
     calib: &[&[Record]],
-    fingerprint: &str,
-    split: &str,
+    ctx: &TrainContext<'_>,
     o: &TrainOptions,
-    mut progress: impl FnMut(&str),
+    mut progress: impl FnMut(&TrainEvent),
 ) -> Result<Trained, TrainError> {
+    let (fingerprint, split) = (ctx.fingerprint, ctx.split);
     let t0 = Instant::now();
     let g = BeamGeometry::new(geometry.clone())?;
     let open = g.open_basis(p);
@@ -401,6 +513,7 @@ pub fn train_pattern(
     // outage growth are calibrated on (cross-validation style).
     let full: Vec<&[Record]> = train.iter().chain(calib.iter()).copied().collect();
     let mut meta = initial_meta(p, geometry, &full, fingerprint, o)?;
+    meta.training.sources = ctx.sources.to_vec();
     let val = if val.is_empty() { calib } else { val };
     let val_ex = examples(val, p, &g, &meta, &open, o);
     let hold_pred = vec![vec![0.0; meta.output_size()]; val_ex.len()];
@@ -411,8 +524,18 @@ pub fn train_pattern(
         segs.iter().copied().chain(mirrored.iter().take(segs.len()).map(|m| m.as_slice())).collect()
     }
     // `train` is a prefix of `full`, so the first train.len() mirrored segments are its mirror
-    let twin = fit(p, &g, &meta, &open, &with_mirror(train, &mirrored), &val_ex, o, 1, &mut progress)?;
-    let fitted = fit(p, &g, &meta, &open, &with_mirror(&full, &mirrored), &val_ex, o, 0, &mut progress)?;
+    let start = ctx.init.and_then(|bank| init::transferred(bank, p, &g, &meta));
+    if let Some(t) = &start {
+        progress(&TrainEvent::Note(format!("{p}: fine-tuning from {} (alignment {:.3})", t.from, t.alignment)));
+        meta.training.sources.push(format!("init: {}", t.from));
+    } else if ctx.init.is_some() {
+        progress(&TrainEvent::Note(format!(
+            "{p}: no model of the --init bank fits (features, hidden size, open directions); random start"
+        )));
+    }
+    let init_w = start.as_ref().map(|t| &t.weights);
+    let twin = fit(p, &g, &meta, &open, &with_mirror(train, &mirrored), &val_ex, o, init_w, 1, &mut progress)?;
+    let fitted = fit(p, &g, &meta, &open, &with_mirror(&full, &mirrored), &val_ex, o, init_w, 0, &mut progress)?;
     // every row the twin did not train on: the calibration blocks and the validation rows
     let held_out: Vec<&[Record]> =
         calib.iter().chain(val.iter().filter(|v| !calib.iter().any(|c| std::ptr::eq(*c, **v)))).copied().collect();
@@ -428,8 +551,10 @@ pub fn train_pattern(
     if kind == TargetKind::OpenVelocity {
         meta.outage_scale = calibrate_outage(&meta, &twin.weights, geometry, &held_out, o)?;
     }
+    let anchor =
+        if kind == TargetKind::OpenVelocity { fit_ridge(&examples(&full, p, &g, &meta, &open, o), &val_ex, &open, &meta) } else { None };
     let Fitted { weights, loss_history, val_history, .. } = fitted;
-    Ok(Trained { meta, weights, loss_history, val_history, seconds: t0.elapsed().as_secs_f64() })
+    Ok(Trained { meta, weights, loss_history, val_history, seconds: t0.elapsed().as_secs_f64(), ridge: anchor })
 }
 
 /// The model's metadata before fitting: features and their normalization over
@@ -476,6 +601,7 @@ fn initial_meta(
             windows: 0,
             final_loss: 0.0,
             tool: format!("dvl_gapfill {}", env!("CARGO_PKG_VERSION")),
+            sources: Vec::new(),
         },
     })
 }
@@ -489,6 +615,80 @@ fn examples(segs: &[&[Record]], p: Pattern, g: &BeamGeometry, meta: &ModelMeta, 
         }
     }
     out
+}
+
+/// The ridge anchor on `train_ex`, λ chosen by velocity RMSE on `val_ex`
+/// (targets normalized by the model's target scale, as the LSTM sees them).
+fn fit_ridge(train_ex: &[Example], val_ex: &[Example], open: &DMatrix<f64>, meta: &ModelMeta) -> Option<Ridge> {
+    let x: Vec<&[f32]> = train_ex.iter().map(|e| e.seq.as_slice()).collect();
+    let ys: Vec<Vec<f64>> = train_ex.iter().map(|e| e.target.iter().zip(&meta.target_scale).map(|(t, s)| t / s).collect()).collect();
+    let y: Vec<&[f64]> = ys.iter().map(Vec::as_slice).collect();
+    let scale = &meta.target_scale;
+    Ridge::select(&x, &y, |r| {
+        let pred: Vec<Vec<f64>> = val_ex.iter().map(|e| r.predict(&e.seq).iter().zip(scale).map(|(o, s)| o * s).collect()).collect();
+        velocity_rmse(val_ex, &pred, open, meta.target)
+    })
+}
+
+/// Velocity RMSE (m/s, pooled over x/y/z) of the methods on the same held-out single samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Comparison {
+    /// Samples scored.
+    pub samples: usize,
+    /// The plain hold.
+    pub hold: f64,
+    /// The adaptive hold (what the model corrects).
+    pub adaptive_hold: f64,
+    /// The ridge anchor (NaN when none).
+    pub ridge: f64,
+    /// The trained model.
+    pub model: f64,
+}
+
+/// Scores the plain hold, the adaptive hold, the ridge anchor and the trained
+/// model on every single-sample window of `segs` (full history, pattern `p`
+/// hidden on the current ping), the examples training itself builds.
+pub fn compare_on(
+    p: Pattern,
+    geometry: &GeometryConfig,
+    t: &Trained,
+    segs: &[&[Record]],
+    o: &TrainOptions,
+) -> Result<Comparison, TrainError> {
+    let g = BeamGeometry::new(geometry.clone())?;
+    let open = g.open_basis(p);
+    let ex = examples(segs, p, &g, &t.meta, &open, o);
+    if ex.is_empty() {
+        return Ok(Comparison::default());
+    }
+    let rmse = |f: &dyn Fn(&Example) -> Vector3<f64>| {
+        (ex.iter().map(|e| (f(e) - e.v_true).norm_squared()).sum::<f64>() / (3.0 * ex.len() as f64)).sqrt()
+    };
+    let ce = |source: candle_core::Error| TrainError::Candle { pattern: p, source };
+    let (x, _) = to_tensor(&ex, o.window + 1, t.meta.features.len(), &t.meta.target_scale).map_err(ce)?;
+    let net = CandleLstm::from_weights(&t.weights).map_err(ce)?;
+    let pred = predict_all(&net, &x, &t.meta.target_scale).map_err(ce)?;
+    let ridge = match &t.ridge {
+        Some(r) => {
+            let rp: Vec<Vec<f64>> =
+                ex.iter().map(|e| r.predict(&e.seq).iter().zip(&t.meta.target_scale).map(|(o, s)| o * s).collect()).collect();
+            velocity_rmse(&ex, &rp, &open, t.meta.target)
+        }
+        None => f64::NAN,
+    };
+    let model = match t.meta.target {
+        TargetKind::OpenVelocity => velocity_rmse(&ex, &pred, &open, t.meta.target),
+        TargetKind::BeamResidual => {
+            // the engine fills the beam (three-beam value + residual) and solves all four
+            let i = p.missing_beams().next().unwrap_or(0);
+            let mut unit = [0.0; BEAMS];
+            unit[i] = 1.0;
+            let along = g.solve_all(&unit);
+            let se: f64 = ex.iter().zip(&pred).map(|(e, d)| (e.v_hold + along * d[0] - e.v_true).norm_squared()).sum();
+            (se / (3.0 * ex.len() as f64)).sqrt()
+        }
+    };
+    Ok(Comparison { samples: ex.len(), hold: rmse(&|e| e.v_plain), adaptive_hold: rmse(&|e| e.v_hold), ridge, model })
 }
 
 /// Target scale: RMS of the target per output (floored so a zero target stays finite).
@@ -563,8 +763,10 @@ fn training_examples(
     rng: &mut rand::rngs::StdRng,
 ) -> Vec<Example> {
     let mut train_ex = Vec::new();
+    // roll-outs need MAX_ROLLOUT rows of history before the window; single samples only the window
+    let first = if o.augment > 0.0 { MAX_ROLLOUT + 1 } else { o.window };
     for seg in train {
-        for kk in MAX_ROLLOUT + 1..seg.len() {
+        for kk in first..seg.len() {
             let filled = if rng.gen_bool(o.augment.clamp(0.0, 1.0)) { rng.gen_range(1..=MAX_ROLLOUT) } else { 0 };
             let mut ex = example(seg, kk, p, filled, g, meta, open, o.period);
             if o.amplitude > 1.0 {
@@ -619,8 +821,9 @@ fn fit(
     train: &[&[Record]],
     val_ex: &[Example],
     o: &TrainOptions,
+    init: Option<&LstmWeights>,
     twin_tag: usize,
-    progress: &mut impl FnMut(&str),
+    progress: &mut impl FnMut(&TrainEvent),
 ) -> Result<Fitted, TrainError> {
     let kind = meta.target;
     let k = meta.output_size();
@@ -638,7 +841,11 @@ fn fit(
     let ce = |source: candle_core::Error| TrainError::Candle { pattern: p, source };
     let (xt, yt) = to_tensor(&train_ex, steps, feats, &meta.target_scale).map_err(ce)?;
     let (xv, _) = to_tensor(val_ex, steps, feats, &meta.target_scale).map_err(ce)?;
-    let vm = seeded_varmap(&mut rng, feats, o.hidden, k).map_err(ce)?;
+    let vm = match init {
+        Some(w) => varmap_of(w),
+        None => seeded_varmap(&mut rng, feats, o.hidden, k),
+    }
+    .map_err(ce)?;
     let vb = candle_nn::VarBuilder::from_varmap(&vm, DType::F32, &Device::Cpu);
     let net = CandleLstm::new(vb, feats, o.hidden, k).map_err(ce)?;
     let mut opt = optimizer(&vm, o.lr).map_err(|e| match e {
@@ -680,13 +887,16 @@ fn fit(
         if best.as_ref().is_none_or(|(b, _)| vr < *b || o.val_fraction <= 0.0) {
             best = Some((vr, weights_of(&vm, feats, o.hidden, k).map_err(ce)?));
         }
-        progress(&format!(
-            "{p}{}: epoch {:>3}/{} loss {loss:.4} val {} {vr:.5} (hold {hold_rmse:.5})",
-            if twin_tag > 0 { " (calibration twin)" } else { "" },
-            epoch + 1,
-            o.epochs,
-            if kind == TargetKind::OpenVelocity { "velocity rmse" } else { "beam residual rmse" }
-        ));
+        progress(&TrainEvent::Epoch {
+            pattern: p,
+            twin: twin_tag > 0,
+            epoch: epoch + 1,
+            epochs: o.epochs,
+            loss,
+            val: vr,
+            hold: hold_rmse,
+            beam_residual: kind == TargetKind::BeamResidual,
+        });
     }
     let (best_val, weights) = best.ok_or_else(|| TrainError::Option("--epochs 0: no epochs run (use --epochs 1 or more)".into()))?;
     Ok(Fitted { best_val, weights, loss_history, val_history, windows: n })

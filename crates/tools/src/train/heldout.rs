@@ -1,0 +1,81 @@
+//! Held-out recordings scored the way the node runs: masked replay
+//! ([`crate::replay::replay`]) of each held-out recording with the freshly
+//! trained bank, every method on the same masked pings, pooled per number of
+//! missing beams.
+
+use std::path::Path;
+
+use dvl_gapfill_core::engine::Method;
+use dvl_gapfill_ros::params::NodeConfig;
+
+use crate::bag::Bag;
+use crate::replay::{replay, MaskSpec, ReplayError, ReplayOptions};
+
+/// The masks held-out recordings are scored with: hidden beams on random
+/// single pings (three seeds) and 2 s outages every 8 s.
+pub const HELDOUT_MASKS: [(&str, u64); 4] = [("random:0.3", 1), ("random:0.3", 2), ("random:0.3", 3), ("outage:2s:every=8s", 1)];
+
+/// Pooled velocity RMSE of one method for one mask kind and missing count.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PooledScore {
+    /// The mask kind (`random:0.3` pooled over its seeds, or the outage spec).
+    pub mask: String,
+    /// Missing beams (1, 2, 3).
+    pub missing: usize,
+    /// The method.
+    pub method: String,
+    /// Samples scored.
+    pub samples: usize,
+    /// Velocity RMSE pooled over x/y/z and samples, m/s.
+    pub velocity_rmse: f64,
+}
+
+/// Sums of squared errors per (mask, missing, method).
+#[derive(Debug, Default, Clone)]
+pub struct Pool {
+    sums: std::collections::BTreeMap<(String, usize, String), (f64, usize)>,
+}
+
+impl Pool {
+    /// Adds one replay's score rows under `mask`.
+    pub fn add(&mut self, mask: &str, rows: &[crate::eval::Row]) {
+        for r in rows.iter().filter(|r| r.samples > 0 && r.velocity_rmse.is_finite()) {
+            let missing = r.pattern.split(',').count();
+            let e = self.sums.entry((mask.to_string(), missing, r.method.clone())).or_default();
+            e.0 += r.velocity_rmse * r.velocity_rmse * r.samples as f64;
+            e.1 += r.samples;
+        }
+    }
+
+    /// The pooled scores.
+    pub fn scores(&self) -> Vec<PooledScore> {
+        self.sums
+            .iter()
+            .map(|((mask, missing, method), (se, n))| PooledScore {
+                mask: mask.clone(),
+                missing: *missing,
+                method: method.clone(),
+                samples: *n,
+                velocity_rmse: (se / (*n).max(1) as f64).sqrt(),
+            })
+            .collect()
+    }
+}
+
+/// Replays `bag` with every [`HELDOUT_MASKS`] mask, the bank in `model_dir`
+/// and the default method of `config`, adding the score rows to `pool`.
+pub fn score_recording(bag: &Bag, name: &str, config: &NodeConfig, model_dir: &Path, pool: &mut Pool) -> Result<(), ReplayError> {
+    let mut cfg = config.clone();
+    cfg.model_dir = Some(model_dir.to_path_buf());
+    cfg.engine.method = Method::Model;
+    for (spec, seed) in HELDOUT_MASKS {
+        let mut o = ReplayOptions::new(cfg.clone());
+        o.mask = Some(MaskSpec::parse(spec)?);
+        o.seed = seed;
+        o.keep_records = false;
+        o.bag_name = name.to_string();
+        let out = replay::<std::io::Cursor<Vec<u8>>>(bag, None, &o)?;
+        pool.add(spec, &out.rows);
+    }
+    Ok(())
+}

@@ -1,0 +1,135 @@
+//! `REPORT.md` of a training run: data, split, options, the per-model table,
+//! and the held-out comparisons with the hold, the adaptive hold and the ridge anchor.
+
+use std::fmt::Write as _;
+
+use dvl_gapfill_core::model::TargetKind;
+use dvl_gapfill_core::pattern::Pattern;
+
+use super::heldout::PooledScore;
+use super::{Comparison, Trained};
+
+/// Everything the report shows.
+#[derive(Debug, Clone, Default)]
+pub struct ReportInput<'a> {
+    /// Markdown bullet lines describing the data, split and options.
+    pub data_lines: Vec<String>,
+    /// The trained models.
+    pub trained: &'a [(Pattern, Trained)],
+    /// Single-sample comparison on the validation blocks, per pattern.
+    pub validation: Vec<(Pattern, Comparison)>,
+    /// Single-sample comparison on each held-out recording, per pattern.
+    pub holdout_single: Vec<(String, Pattern, Comparison)>,
+    /// Masked replay of the held-out recordings, pooled.
+    pub holdout_replay: Vec<PooledScore>,
+    /// Wall time of the whole run, s.
+    pub seconds: f64,
+}
+
+fn gain(x: f64, reference: f64) -> String {
+    if reference > 0.0 && x.is_finite() {
+        format!("{:+.1} %", 100.0 * (x / reference - 1.0))
+    } else {
+        "–".into()
+    }
+}
+
+fn models_table(s: &mut String, trained: &[(Pattern, Trained)]) {
+    s.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    for (p, t) in trained {
+        let k = t.meta.output_size();
+        let sig: Vec<String> = (0..k).map(|j| format!("{:.4}", t.meta.error_covariance[j * k + j].sqrt())).collect();
+        let h = &t.meta.heldout;
+        let g = if t.meta.target == TargetKind::OpenVelocity { gain(h.velocity_rmse, h.hold_velocity_rmse) } else { "exact".into() };
+        let _ = writeln!(
+            s,
+            "| {p} | {:?} | {} | {} | {:.4} | {:.4} | {g} | {} | {:.2} | {:.0} |",
+            t.meta.target,
+            t.meta.training.windows,
+            t.meta.training.epochs,
+            h.velocity_rmse,
+            h.hold_velocity_rmse,
+            sig.join(", "),
+            t.meta.outage_scale_at(10.0),
+            t.seconds
+        );
+    }
+}
+
+fn comparison_table(s: &mut String, rows: &[(String, Pattern, Comparison)]) {
+    s.push_str("| rows | pattern | samples | hold (m/s) | adaptive hold | ridge anchor | model | model vs hold | ridge vs hold |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (name, p, c) in rows {
+        let _ = writeln!(
+            s,
+            "| {name} | {p} | {} | {:.4} | {:.4} | {:.4} | {:.4} | {} | {} |",
+            c.samples,
+            c.hold,
+            c.adaptive_hold,
+            c.ridge,
+            c.model,
+            gain(c.model, c.hold),
+            gain(c.ridge, c.hold)
+        );
+    }
+    let pooled = |m: usize, f: &dyn Fn(&Comparison) -> f64| {
+        let (se, n) = rows.iter().filter(|(_, p, _)| p.missing_count() == m).fold((0.0, 0usize), |(se, n), (_, _, c)| {
+            let x = f(c);
+            if x.is_finite() {
+                (se + x * x * c.samples as f64, n + c.samples)
+            } else {
+                (se, n)
+            }
+        });
+        (se / n.max(1) as f64).sqrt()
+    };
+    for m in [2, 3] {
+        if rows.iter().any(|(_, p, _)| p.missing_count() == m) {
+            let (h, a, r, md) = (pooled(m, &|c| c.hold), pooled(m, &|c| c.adaptive_hold), pooled(m, &|c| c.ridge), pooled(m, &|c| c.model));
+            let _ = writeln!(s, "| **pooled** | {m} missing | | {h:.4} | {a:.4} | {r:.4} | {md:.4} | {} | {} |", gain(md, h), gain(r, h));
+        }
+    }
+}
+
+fn replay_table(s: &mut String, scores: &[PooledScore]) {
+    s.push_str("| mask | missing | samples | hold (m/s) | adaptive hold | model (default method) | model vs hold |\n|---|---|---|---|---|---|---|\n");
+    let mut keys: Vec<(String, usize)> = scores.iter().map(|x| (x.mask.clone(), x.missing)).collect();
+    keys.dedup();
+    for (mask, missing) in keys {
+        let get = |m: &str| scores.iter().find(|x| x.mask == mask && x.missing == missing && x.method == m);
+        let (Some(h), Some(a), Some(md)) = (get("hold"), get("adaptive_hold"), get("model")) else { continue };
+        let _ = writeln!(
+            s,
+            "| {mask} | {missing} | {} | {:.4} | {:.4} | {:.4} | {} |",
+            md.samples,
+            h.velocity_rmse,
+            a.velocity_rmse,
+            md.velocity_rmse,
+            gain(md.velocity_rmse, h.velocity_rmse)
+        );
+    }
+}
+
+/// The markdown report.
+pub fn report_markdown(r: &ReportInput<'_>) -> String {
+    let mut s = String::from("# Model report\n\nWritten by `dvl_gapfill train`. Validation blocks are neither training nor calibration rows (model selection: best epoch, ridge λ); held-out recordings were used for nothing but these scores.\n\n");
+    for l in &r.data_lines {
+        let _ = writeln!(s, "- {l}");
+    }
+    let _ = writeln!(s, "- wall time of the whole run: {:.0} s\n", r.seconds);
+    s.push_str("## Models\n\n");
+    models_table(&mut s, r.trained);
+    if !r.validation.is_empty() {
+        s.push_str("\n## Validation blocks: single samples (full history, the pattern hidden on the current ping)\n\n");
+        let rows: Vec<(String, Pattern, Comparison)> = r.validation.iter().map(|(p, c)| ("validation".into(), *p, *c)).collect();
+        comparison_table(&mut s, &rows);
+    }
+    if !r.holdout_single.is_empty() {
+        s.push_str("\n## Held-out recordings: single samples\n\n");
+        comparison_table(&mut s, &r.holdout_single);
+    }
+    if !r.holdout_replay.is_empty() {
+        s.push_str("\n## Held-out recordings: masked replay through the node pipeline (pooled over recordings and seeds)\n\n");
+        replay_table(&mut s, &r.holdout_replay);
+    }
+    s
+}
