@@ -53,7 +53,9 @@ dvl_gapfill:
       max_error_velocity_mps: 0.2
     # Directory with lstm_<pattern>.safetensors models; `shipped` = the models shipped with
     # dvl_gapfill (models/ beside the binary, ../share/dvl_gapfill/models, or the source
-    # tree's models/ for a binary built there); empty = physics hold only. Default shipped.
+    # tree's models/ for a binary built there); `shipped/<bank>` = a bank shipped in a
+    # subfolder there (shipped/water_linked_a50: the A50 preset's); empty = physics hold
+    # only. Default shipped.
     model_dir: shipped
     model:
       # Model forward pass: fused (default) | candle.

@@ -64,6 +64,9 @@ pub struct TrainArgs {
     /// Patterns to train (comma list of names like m12,m123); default all 14.
     #[arg(long)]
     pub patterns: Option<String>,
+    /// Also write the held-out scores (validation blocks, held-out recordings) as JSON here.
+    #[arg(long)]
+    pub scores: Option<PathBuf>,
     /// Training options.
     #[command(flatten)]
     pub opts: TrainOptions,
@@ -298,6 +301,10 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     }
     report.seconds = t0.elapsed().as_secs_f64();
     let text = report_markdown(&report);
+    if let Some(f) = &a.scores {
+        let json = serde_json::to_string_pretty(&report.scores()).map_err(|e| CliError::Runtime(format!("scores JSON: {e}")))?;
+        std::fs::write(f, json).map_err(CliError::io(f))?;
+    }
     let installed = staged.install(&text).map_err(dvl_gapfill_tools::train::TrainError::from)?;
     eprintln!("wrote {} models and REPORT.md to {} ({:.0} s)", installed.len(), a.out.display(), report.seconds);
     Ok(())

@@ -5,6 +5,10 @@
                                            # type in dvl_beams, marine_dvl, wl_dvl; storage in mcap, sqlite3
     make_bags.py --repo ROOT check FILE    # read an MCAP written by `dvl_gapfill replay`, deserialize
                                            # every message of every topic, print JSON counts per topic
+    make_bags.py --repo ROOT pings JSON OUT --kind KIND --storage mcap|sqlite3
+                                           # a rosbag2 dir OUT of the pings in JSON
+                                           # ([{"stamp": s, "beams": [4], "valid": [4], "velocity": [3]}, ...])
+                                           # as KIND messages on /dvl/beams (training tests)
 
 Pings: 60 at 5 Hz (stamps 1000.0 + k/5 s), beams from a smooth velocity with the
 MissBeamNet geometry sign pattern, beams 1 and 2 missing on pings 20..29, beam 3
@@ -118,6 +122,53 @@ def write(repo: Path, out: Path) -> int:
     return 0
 
 
+def message_of_ping(ts, kind, ping):
+    """One ping of a JSON list as a KIND message (the DVL's own velocity only when all four beams are valid)."""
+    T = ts.types
+    sec = int(ping["stamp"])
+    hdr = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((ping["stamp"] - sec) * 1e9)) % 1_000_000_000),
+                                   frame_id="dvl_link")
+    b, ok = ping["beams"], ping["valid"]
+    v3 = T["geometry_msgs/msg/Vector3"]
+    full = all(ok)
+    vel = v3(x=ping["velocity"][0], y=ping["velocity"][1], z=ping["velocity"][2]) if full else v3(x=0.0, y=0.0, z=0.0)
+    if kind == "dvl_beams":
+        return "dvl_gapfill_msgs/msg/DvlBeams", T["dvl_gapfill_msgs/msg/DvlBeams"](
+            header=hdr, velocity=np.array([b[i] if ok[i] else 0.0 for i in range(4)], dtype=np.float64),
+            valid=np.array(ok, dtype=np.bool_), range=np.array([float("nan")] * 4, dtype=np.float64),
+            velocity_variance=np.zeros(4, dtype=np.float64), altitude=20.0)
+    if kind == "marine_dvl":
+        return "marine_acoustic_msgs/msg/Dvl", T["marine_acoustic_msgs/msg/Dvl"](
+            header=hdr, velocity_mode=1, dvl_type=0, velocity=vel,
+            velocity_covar=np.array([-1.0] * 9, dtype=np.float64), altitude=20.0, course_gnd=0.0, speed_gnd=0.0,
+            num_good_beams=sum(ok), sound_speed=1500.0, beam_ranges_valid=False, beam_velocities_valid=True,
+            beam_unit_vec=[v3(x=0.0, y=0.0, z=1.0)] * 4,
+            range=np.array([float("nan")] * 4, dtype=np.float64), range_covar=np.zeros(4, dtype=np.float32),
+            beam_quality=np.zeros(4, dtype=np.float32),
+            beam_velocity=np.array([b[i] if ok[i] else float("nan") for i in range(4)], dtype=np.float32),
+            beam_velocity_covar=np.array([-1.0] * 4, dtype=np.float32))
+    if kind == "wl_dvl":
+        bs = [T["dvl_msgs/msg/DVLBeam"](id=i, velocity=b[i] if ok[i] else 0.0, distance=20.0, rssi=-40.0, nsd=-90.0, valid=bool(ok[i]))
+              for i in range(4)]
+        return "dvl_msgs/msg/DVL", T["dvl_msgs/msg/DVL"](
+            header=hdr, time=0.0, velocity=vel, fom=0.0, covariance=np.zeros(9, dtype=np.float64), altitude=20.0, beams=bs,
+            velocity_valid=full, status=0, time_of_validity=0, time_of_transmission=0, form="json_v3")
+    raise ValueError(kind)
+
+
+def pings(repo: Path, src: Path, out: Path, kind: str, storage: str) -> int:
+    ts = make_store(repo)
+    plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+    data = json.loads(src.read_text())
+    with Writer(out, version=8, storage_plugin=plugin) as w:
+        typ, _ = message_of_ping(ts, kind, data[0])
+        conn = w.add_connection("/dvl/beams", typ, typestore=ts)
+        for ping in data:
+            typ, msg = message_of_ping(ts, kind, ping)
+            w.write(conn, int(round(ping["stamp"] * 1e9)), ts.serialize_cdr(msg, typ))
+    return 0
+
+
 def check(repo: Path, file: Path) -> int:
     counts = {}
     first = {}
@@ -144,10 +195,15 @@ def check(repo: Path, file: Path) -> int:
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repo", type=Path, required=True)
-    ap.add_argument("cmd", choices=["write", "check"])
+    ap.add_argument("cmd", choices=["write", "check", "pings"])
     ap.add_argument("path", type=Path)
+    ap.add_argument("out", type=Path, nargs="?")
+    ap.add_argument("--kind", choices=["dvl_beams", "marine_dvl", "wl_dvl"], default="dvl_beams")
+    ap.add_argument("--storage", choices=["mcap", "sqlite3"], default="mcap")
     a = ap.parse_args()
     try:
+        if a.cmd == "pings":
+            return pings(a.repo, a.path, a.out, a.kind, a.storage)
         return write(a.repo, a.path) if a.cmd == "write" else check(a.repo, a.path)
     except Exception as exc:  # noqa: BLE001
         print(f"make_bags.py {a.cmd}: {type(exc).__name__}: {exc}", file=sys.stderr)

@@ -274,7 +274,7 @@ pub fn table() -> Vec<ParamSpec> {
             range = 0.0,
             10.0
         ),
-        p!("model_dir", Str, s("shipped"), "", "directory with lstm_<pattern>.safetensors; `shipped` = the models shipped with dvl_gapfill (found beside the binary), empty = physics hold only"),
+        p!("model_dir", Str, s("shipped"), "", "directory with lstm_<pattern>.safetensors; `shipped` = the models shipped with dvl_gapfill (found beside the binary), `shipped/<bank>` = a bank shipped beside them (e.g. shipped/water_linked_a50), empty = physics hold only"),
         ParamSpec { choices: &["fused", "candle"], ..p!("model.backend", Str, s("fused"), "", "model forward pass") },
         ParamSpec {
             choices: &Method::NAMES,

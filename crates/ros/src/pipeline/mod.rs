@@ -35,12 +35,19 @@ pub fn shipped_model_dir() -> Option<PathBuf> {
 }
 
 /// The model folder `model_dir` names: [`SHIPPED_MODELS`] resolved by
-/// [`shipped_model_dir`], a path as given, `None` for empty (physics hold only).
+/// [`shipped_model_dir`], `shipped/<bank>` a bank shipped in a subfolder of it
+/// (e.g. `shipped/water_linked_a50`, the bank the A50 preset loads), a path as
+/// given, `None` for empty (physics hold only).
 pub fn resolve_model_dir(model_dir: Option<&Path>) -> Result<Option<PathBuf>, ModelDirError> {
     match model_dir {
         None => Ok(None),
         Some(d) if d.as_os_str() == SHIPPED_MODELS => shipped_model_dir().map(Some).ok_or(ModelDirError::ShippedNotFound),
-        Some(d) => Ok(Some(d.to_path_buf())),
+        Some(d) => match d.strip_prefix(SHIPPED_MODELS) {
+            Ok(sub) if !sub.as_os_str().is_empty() => {
+                shipped_model_dir().map(|dir| Some(dir.join(sub))).ok_or(ModelDirError::ShippedNotFound)
+            }
+            _ => Ok(Some(d.to_path_buf())),
+        },
     }
 }
 
@@ -57,15 +64,21 @@ pub enum ModelDirError {
 /// is missing or holds no model, one WARN naming the refused models and the
 /// first reason otherwise.
 pub fn build_engine(config: &NodeConfig) -> Result<Engine, EngineError> {
-    let bank = match resolve_model_dir(config.model_dir.as_deref()) {
+    Engine::new(config.engine.clone(), load_models(config))
+}
+
+/// The model bank `model_dir` names, checked against the configuration (see
+/// [`build_engine`], which logs the same problems). Tools that run several
+/// engines on one configuration load it once and clone it.
+pub fn load_models(config: &NodeConfig) -> ModelBank {
+    match resolve_model_dir(config.model_dir.as_deref()) {
         Ok(Some(dir)) => load_bank(&dir, config),
         Ok(None) => ModelBank::empty(),
         Err(e) => {
             log::warn!("{e}");
             ModelBank::empty()
         }
-    };
-    Engine::new(config.engine.clone(), bank)
+    }
 }
 
 fn load_bank(dir: &Path, config: &NodeConfig) -> ModelBank {

@@ -9,8 +9,9 @@ use nalgebra::Vector3;
 
 use super::mask::{MaskSpec, Masker};
 use super::ReplayError;
-use dvl_gapfill_core::engine::Method;
+use dvl_gapfill_core::engine::{Engine, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
+use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::diagnostic_msgs::DiagnosticArray;
@@ -22,7 +23,7 @@ use dvl_gapfill_msgs::{dvl_msgs, encode, marine_acoustic_msgs, RosMessage};
 use dvl_gapfill_ros::node::NodeError;
 use dvl_gapfill_ros::params::{DepthSource, NodeConfig};
 use dvl_gapfill_ros::pipeline::input::Decoded;
-use dvl_gapfill_ros::pipeline::{build_engine, decode_depth, decode_input, Counters, DepthEvent, NodeCore, Outputs};
+use dvl_gapfill_ros::pipeline::{decode_depth, decode_input, load_models, Counters, DepthEvent, NodeCore, Outputs};
 
 use crate::bag::{Bag, BagMessage, McapBagWriter, TopicInfo};
 use crate::eval::{Acc, Row};
@@ -302,12 +303,13 @@ struct Scorer {
 }
 
 impl Scorer {
-    fn new(cfg: &NodeConfig) -> Result<Self, ReplayError> {
+    fn new(cfg: &NodeConfig, bank: &ModelBank) -> Result<Self, ReplayError> {
         let mut extra = Vec::new();
         for m in Method::ALL.into_iter().filter(|&m| m != cfg.engine.method) {
             let mut c = cfg.clone();
             c.engine.method = m;
-            extra.push((m, NodeCore::new(build_engine(&c).map_err(NodeError::from)?, c)));
+            let engine = Engine::new(c.engine.clone(), bank.clone()).map_err(NodeError::from)?;
+            extra.push((m, NodeCore::new(engine, c)));
         }
         Ok(Scorer { primary: cfg.engine.method, extra, acc: BTreeMap::new() })
     }
@@ -451,10 +453,12 @@ impl Progress {
 pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>, o: &ReplayOptions) -> Result<ReplayOutput, ReplayError> {
     let cfg = &o.config;
     let topics = find_topics(bag, o)?;
-    let mut core = NodeCore::new(build_engine(cfg).map_err(NodeError::from)?, cfg.clone());
+    // one bank for the node and the scorer's other methods: its problems are logged once
+    let bank = load_models(cfg);
+    let mut core = NodeCore::new(Engine::new(cfg.engine.clone(), bank.clone()).map_err(NodeError::from)?, cfg.clone());
     let geometry = BeamGeometry::new(cfg.engine.geometry.clone()).map_err(|e| NodeError::Engine(e.into()))?;
     let mut masker = o.mask.clone().map(|m| Masker::new(m, o.seed));
-    let mut scorer = o.mask.as_ref().map(|_| Scorer::new(cfg)).transpose()?;
+    let mut scorer = o.mask.as_ref().map(|_| Scorer::new(cfg, &bank)).transpose()?;
     let channels = out.as_deref_mut().map(|w| open_channels(w, bag, &topics, o)).transpose()?;
     let mut res = ReplayOutput::default();
     res.summary.dropped_topics = dropped_topics(bag, &topics, o);

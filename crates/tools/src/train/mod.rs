@@ -155,6 +155,12 @@ pub struct TrainOptions {
     /// 1 = off.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 1.0))]
     pub amplitude: f64,
+    /// History dropout: each window sample (outside an outage roll-out) is, with
+    /// this probability, replaced by the one-ping adaptive-hold fill of a random
+    /// partial pattern, as the engine's window holds it after a real dropout.
+    /// 0 = off (clean history only).
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.0))]
+    pub history_dropout: f64,
 }
 
 impl Default for TrainOptions {
@@ -173,6 +179,7 @@ impl Default for TrainOptions {
             features: "dvx,dvy,dvz".into(),
             mirror: true,
             amplitude: 1.0,
+            history_dropout: 0.0,
         }
     }
 }
@@ -283,13 +290,16 @@ struct Example {
 }
 
 /// Builds the example for row `k` of `seg` (needs `k ≥ window`), with the last
-/// `filled` history samples replaced by a hold roll-out of pattern `p`.
+/// `filled` history samples replaced by a hold roll-out of pattern `p`, and
+/// the history slots in `holes` (index, pattern) filled by a one-ping adaptive
+/// hold of that pattern (history dropout, [`TrainOptions::history_dropout`]).
 #[allow(clippy::too_many_arguments)]
 fn example(
     seg: &[Record],
     k: usize,
     p: Pattern,
     filled: usize,
+    holes: &[(usize, Pattern)],
     g: &BeamGeometry,
     meta: &ModelMeta,
     open: &DMatrix<f64>,
@@ -319,6 +329,23 @@ fn example(
                 slot.prior = v;
                 slot.outage_age_s = (t + filled + 1 - k) as f64 * period;
             }
+            prev = v;
+        }
+    }
+    for &(j, q) in holes {
+        let t = k - w + j;
+        // the first row of a segment has no predecessor: its hold starts from itself
+        let last = if j > 0 { hist[j - 1].velocity } else { seg[t.saturating_sub(1)].velocity };
+        let track: Vec<Vector3<f64>> = hist[..j].iter().map(|e| e.prior).collect();
+        let v = adaptive::hold(g, q, &seg[t].beams, &track, &last);
+        let slot = &mut hist[j];
+        for i in q.missing_beams() {
+            slot.beams[i] = g.row(i).dot(&v);
+            slot.source[i] = BeamSource::Filled;
+        }
+        slot.velocity = v;
+        slot.prior = v;
+        if j + 1 == w {
             prev = v;
         }
     }
@@ -611,7 +638,7 @@ fn examples(segs: &[&[Record]], p: Pattern, g: &BeamGeometry, meta: &ModelMeta, 
     let mut out = Vec::new();
     for seg in segs {
         for kk in o.window..seg.len() {
-            out.push(example(seg, kk, p, 0, g, meta, open, o.period));
+            out.push(example(seg, kk, p, 0, &[], g, meta, open, o.period));
         }
     }
     out
@@ -768,7 +795,8 @@ fn training_examples(
     for seg in train {
         for kk in first..seg.len() {
             let filled = if rng.gen_bool(o.augment.clamp(0.0, 1.0)) { rng.gen_range(1..=MAX_ROLLOUT) } else { 0 };
-            let mut ex = example(seg, kk, p, filled, g, meta, open, o.period);
+            let holes = history_holes(o, filled, rng);
+            let mut ex = example(seg, kk, p, filled, &holes, g, meta, open, o.period);
             if o.amplitude > 1.0 {
                 // linear features (checked in train_pattern): scaling the track scales input and target
                 let f = rng.gen_range(-o.amplitude.ln()..o.amplitude.ln()).exp();
@@ -779,6 +807,23 @@ fn training_examples(
         }
     }
     train_ex
+}
+
+/// The history slots (not in a roll-out) hidden by history dropout, each with
+/// a random pattern of one to three missing beams; none when it is off (then
+/// no random numbers are drawn, so older trainings reproduce).
+fn history_holes(o: &TrainOptions, filled: usize, rng: &mut rand::rngs::StdRng) -> Vec<(usize, Pattern)> {
+    if o.history_dropout <= 0.0 {
+        return Vec::new();
+    }
+    let partial = Pattern::partial();
+    let mut holes = Vec::new();
+    for j in 0..o.window.saturating_sub(filled) {
+        if rng.gen_bool(o.history_dropout.clamp(0.0, 1.0)) {
+            holes.push((j, partial[rng.gen_range(0..partial.len())]));
+        }
+    }
+    holes
 }
 
 /// Why the optimizer could not be built.

@@ -109,6 +109,31 @@ fn replay_table(s: &mut String, scores: &[PooledScore]) {
     }
 }
 
+/// The scores of a report, for `train --scores FILE` (JSON).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Scores<'a> {
+    /// Validation blocks: `(pattern, comparison)`.
+    pub validation: Vec<(String, &'a Comparison)>,
+    /// Held-out recordings, single samples: `(recording, pattern, comparison)`.
+    pub holdout_single: Vec<(&'a str, String, &'a Comparison)>,
+    /// Held-out recordings, masked replay, pooled.
+    pub holdout_replay: &'a [PooledScore],
+    /// Wall time of the run, s.
+    pub seconds: f64,
+}
+
+impl<'a> ReportInput<'a> {
+    /// The scores alone.
+    pub fn scores(&'a self) -> Scores<'a> {
+        Scores {
+            validation: self.validation.iter().map(|(p, c)| (p.name(), c)).collect(),
+            holdout_single: self.holdout_single.iter().map(|(r, p, c)| (r.as_str(), p.name(), c)).collect(),
+            holdout_replay: &self.holdout_replay,
+            seconds: self.seconds,
+        }
+    }
+}
+
 /// The markdown report.
 pub fn report_markdown(r: &ReportInput<'_>) -> String {
     let mut s = String::from("# Model report\n\nWritten by `dvl_gapfill train`. Validation blocks are neither training nor calibration rows (model selection: best epoch, ridge λ); held-out recordings were used for nothing but these scores.\n\n");
