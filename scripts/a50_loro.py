@@ -75,10 +75,11 @@ def main():
                 rg = 100 * (rd / h - 1) if rd == rd else float("nan")
                 means[m].append(g)
                 rmeans[m].append(rg)
-                cells += [f"{h:.4f}", f"{md:.4f}", f"{g:+.1f} %", f"{rg:+.1f} %"]
+                cells += [f"{h:.4f}", f"{md:.4f}", f"{g:+.1f} %", f"{rg:+.1f} %" if rg == rg else "–"]
             print(f"| {held} | " + " | ".join(cells) + " |")
         mean = lambda v: sum(v) / len(v)
-        print(f"| **mean** | | | {mean(means[2]):+.1f} % | {mean(rmeans[2]):+.1f} % | | | {mean(means[3]):+.1f} % | {mean(rmeans[3]):+.1f} % |")
+        fmt = lambda v: f"{mean(v):+.1f} %" if mean(v) == mean(v) else "–"
+        print(f"| **mean** | | | {fmt(means[2])} | {fmt(rmeans[2])} | | | {fmt(means[3])} | {fmt(rmeans[3])} |")
 
     def val(f, m):
         rows = [dict(c, missing=len(p) - 1) for p, c in f["validation"]]

@@ -135,3 +135,42 @@ fn demo_shows_the_legend_and_model_fills_with_the_shipped_models() {
     assert!(model_rows > 0, "no model fill in the demo:\n{text}");
     assert!(!String::from_utf8_lossy(&out.stderr).contains("no models"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+#[test]
+fn the_a50_preset_loads_the_shipped_a50_bank_and_fills_with_it() {
+    let d = tempfile::tempdir().unwrap();
+    let mut g = GeometryConfig::janus(22.5);
+    g.azimuths_deg = [135.0, 225.0, 315.0, 45.0];
+    let cfg = SimConfig {
+        seed: 8,
+        rate_hz: 10.0,
+        beam_noise_mps: 0.003,
+        single_dropout_prob: 0.1,
+        outage_rate_per_s: 0.3,
+        outage_s: [0.3, 1.0],
+        ..SimConfig::default()
+    };
+    let mut sim = Simulator::new(cfg, BeamGeometry::new(g).unwrap());
+    let bag = pings_bag(&sim.take_pings(300), "/dvl/beams").unwrap();
+    let path = d.path().join("a50.mcap");
+    write_mcap(&bag, &path).unwrap();
+    let out = bin()
+        .arg("replay")
+        .arg(&path)
+        .arg("-o")
+        .arg(d.path().join("o.mcap"))
+        .arg("--quiet")
+        .arg("--config")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("config/presets/water_linked_a50.yaml"))
+        .args(["--input-type", "dvl_gapfill_msgs/msg/DvlBeams", "--input-topic", "/dvl/beams"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("WARN"), "every model of the A50 bank loads:\n{err}");
+    // two or three beams were missing on many pings: no pattern lacked a model
+    let patterns = err.lines().find(|l| l.starts_with("patterns:")).unwrap_or_default();
+    let multi = patterns.split([' ', ',']).filter(|w| w.starts_with('m') && w.len() >= 3 && w[1..].chars().all(|c| c.is_ascii_digit())).count();
+    assert!(multi > 0, "the simulation hides two or more beams somewhere: {patterns}");
+    assert!(err.contains("no_model 0,"), "{err}");
+}

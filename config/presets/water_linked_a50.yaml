@@ -18,10 +18,13 @@
 # the unrounded fit, so rounding costs nothing. The earlier
 # [45, 135, 225, 315] (every beam 90 deg off) rotated the published velocity by 90 deg;
 # the error velocity cannot see such a rotation, so re-fit if you change driver or mount.
-# Water Linked DVLs ping several times a second (these recordings: 10 Hz); the engine
+# Water Linked DVLs ping several times a second (these recordings: 8-10 Hz); the engine
 # keeps every ping in its history (native rate), so engine.sample_period_s is the DVL's
-# period. Models trained at 1 s (the shipped MissBeamNet ones, 30 deg) are refused:
-# geometry and period differ; train models for this DVL with `dvl_gapfill train`.
+# period. Models: the bank in models/water_linked_a50 (model_dir shipped/water_linked_a50),
+# trained with `dvl_gapfill train --bag` on the full pings of the same three recordings
+# in this geometry at 0.1 s (models/water_linked_a50/REPORT.md; leave-one-recording-out
+# scores in docs/training.md). Three recordings of one vehicle are little data: train a
+# bank on your own recordings (docs/training.md) and point model_dir at it.
 /**:
   ros__parameters:
     input:
@@ -33,3 +36,4 @@
       signs: [1.0, 1.0, 1.0, 1.0]
     engine:
       sample_period_s: 0.1
+    model_dir: shipped/water_linked_a50
