@@ -170,7 +170,8 @@ fn the_a50_preset_loads_the_shipped_a50_bank_and_fills_with_it() {
     assert!(!err.contains("WARN"), "every model of the A50 bank loads:\n{err}");
     // two or three beams were missing on many pings: no pattern lacked a model
     let patterns = err.lines().find(|l| l.starts_with("patterns:")).unwrap_or_default();
-    let multi = patterns.split([' ', ',']).filter(|w| w.starts_with('m') && w.len() >= 3 && w[1..].chars().all(|c| c.is_ascii_digit())).count();
+    let multi =
+        patterns.split([' ', ',']).filter(|w| w.starts_with('m') && w.len() >= 3 && w[1..].chars().all(|c| c.is_ascii_digit())).count();
     assert!(multi > 0, "the simulation hides two or more beams somewhere: {patterns}");
     assert!(err.contains("no_model 0,"), "{err}");
 }

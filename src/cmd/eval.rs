@@ -7,7 +7,12 @@ use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_tools::data;
 use dvl_gapfill_tools::eval::{acceptance, evaluate, markdown, sim_records, EvalOptions};
 
+use super::replay::NodeConfigArgs;
 use crate::error::CliError;
+use dvl_gapfill_ros::pipeline::resolve_model_dir;
+use dvl_gapfill_tools::bag::read_bag;
+use dvl_gapfill_tools::replay::pooled::{pooled_table, score_recording, Pool};
+use dvl_gapfill_tools::replay::ReplayError;
 
 /// `dvl_gapfill eval` arguments.
 #[derive(Debug, Clone, clap::Args)]
@@ -45,10 +50,27 @@ pub struct EvalArgs {
     /// calibration, so its tables stay comparable across versions.
     #[arg(long)]
     pub self_score: bool,
+    /// Also score a recording (repeatable; `.mcap`, `.db3` or a bag folder) by
+    /// masked replay through the node pipeline with --config (random:0.3 with
+    /// seeds 1-3, 2 s outages every 8 s): one table per recording. Without the
+    /// CSV (--data missing) only these tables are made.
+    #[arg(long = "bag")]
+    pub bags: Vec<PathBuf>,
+    /// ROS params file for --bag: geometry, input topic and type, model_dir
+    /// (--models is not used for recordings).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// `dvl_gapfill eval`.
 pub fn run(a: &EvalArgs) -> Result<(), CliError> {
+    if !a.bags.is_empty() {
+        score_bags(a)?;
+        if a.sim.is_none() && !a.data.exists() {
+            eprintln!("note: {} not found: recordings only", a.data.display());
+            return Ok(());
+        }
+    }
     let mut cfg = EngineConfig::default();
     if !a.self_score {
         cfg.self_score.tau_s = 0.0;
@@ -97,6 +119,27 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
         if !ok {
             return Err(CliError::Runtime("acceptance checks failed (see the list above)".into()));
         }
+    }
+    Ok(())
+}
+
+/// One masked-replay table per recording of `--bag`.
+fn score_bags(a: &EvalArgs) -> Result<(), CliError> {
+    let config = NodeConfigArgs { config: a.config.clone(), ..NodeConfigArgs::default() }.resolve()?;
+    let dir = resolve_model_dir(config.model_dir.as_deref()).map_err(|e| CliError::Usage(e.to_string()))?;
+    for path in &a.bags {
+        let name = path.display().to_string();
+        let bag = read_bag(path).map_err(ReplayError::from)?;
+        let mut pool = Pool::default();
+        match &dir {
+            Some(d) => score_recording(&bag, &name, &config, d, &mut pool)?,
+            None => return Err(CliError::Usage("--bag: the configuration sets no model_dir (empty); set one in --config".into())),
+        }
+        println!(
+            "### {name} (masked replay, model_dir {})\n\n{}",
+            dir.as_deref().map(|d| d.display().to_string()).unwrap_or_default(),
+            pooled_table(&pool.scores())
+        );
     }
     Ok(())
 }

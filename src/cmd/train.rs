@@ -9,8 +9,8 @@ use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, Backend, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_tools::data::{self, Record};
+use dvl_gapfill_tools::replay::pooled::{score_recording, Pool};
 use dvl_gapfill_tools::train::from_bags::{load_bags, BagData};
-use dvl_gapfill_tools::train::heldout::{score_recording, Pool};
 use dvl_gapfill_tools::train::report::{report_markdown, ReportInput};
 use dvl_gapfill_tools::train::{compare_on, split, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions};
 

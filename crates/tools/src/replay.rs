@@ -14,6 +14,7 @@
 //!   `DvlBeams` at 1 Hz, stamps `k·1 s`, on the input topic.
 
 pub mod mask;
+pub mod pooled;
 mod run;
 
 pub use mask::{MaskError, MaskSpec, Masker};

@@ -22,7 +22,6 @@ use rand::{Rng, SeedableRng};
 pub mod bank;
 pub mod blocks;
 pub mod from_bags;
-pub mod heldout;
 pub mod init;
 pub mod report;
 pub mod ridge;

@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 use dvl_gapfill_core::model::TargetKind;
 use dvl_gapfill_core::pattern::Pattern;
 
-use super::heldout::PooledScore;
 use super::{Comparison, Trained};
+use crate::replay::pooled::{pooled_table, PooledScore};
 
 /// Everything the report shows.
 #[derive(Debug, Clone, Default)]
@@ -90,25 +90,6 @@ fn comparison_table(s: &mut String, rows: &[(String, Pattern, Comparison)]) {
     }
 }
 
-fn replay_table(s: &mut String, scores: &[PooledScore]) {
-    s.push_str("| mask | missing | samples | hold (m/s) | adaptive hold | model (default method) | model vs hold |\n|---|---|---|---|---|---|---|\n");
-    let mut keys: Vec<(String, usize)> = scores.iter().map(|x| (x.mask.clone(), x.missing)).collect();
-    keys.dedup();
-    for (mask, missing) in keys {
-        let get = |m: &str| scores.iter().find(|x| x.mask == mask && x.missing == missing && x.method == m);
-        let (Some(h), Some(a), Some(md)) = (get("hold"), get("adaptive_hold"), get("model")) else { continue };
-        let _ = writeln!(
-            s,
-            "| {mask} | {missing} | {} | {:.4} | {:.4} | {:.4} | {} |",
-            md.samples,
-            h.velocity_rmse,
-            a.velocity_rmse,
-            md.velocity_rmse,
-            gain(md.velocity_rmse, h.velocity_rmse)
-        );
-    }
-}
-
 /// The scores of a report, for `train --scores FILE` (JSON).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Scores<'a> {
@@ -154,7 +135,7 @@ pub fn report_markdown(r: &ReportInput<'_>) -> String {
     }
     if !r.holdout_replay.is_empty() {
         s.push_str("\n## Held-out recordings: masked replay through the node pipeline (pooled over recordings and seeds)\n\n");
-        replay_table(&mut s, &r.holdout_replay);
+        s.push_str(&pooled_table(&r.holdout_replay));
     }
     s
 }

@@ -1,19 +1,19 @@
-//! Held-out recordings scored the way the node runs: masked replay
-//! ([`crate::replay::replay`]) of each held-out recording with the freshly
-//! trained bank, every method on the same masked pings, pooled per number of
-//! missing beams.
+//! Recordings scored the way the node runs: masked replay
+//! ([`crate::replay::replay`]) of each recording with a bank, every method on
+//! the same masked pings, pooled per number of missing beams (`train --holdout`
+//! on a freshly trained bank, `eval --bag` on any bank).
 
 use std::path::Path;
 
 use dvl_gapfill_core::engine::Method;
 use dvl_gapfill_ros::params::NodeConfig;
 
+use super::{replay, MaskSpec, ReplayError, ReplayOptions};
 use crate::bag::Bag;
-use crate::replay::{replay, MaskSpec, ReplayError, ReplayOptions};
 
-/// The masks held-out recordings are scored with: hidden beams on random
+/// The masks recordings are scored with: hidden beams on random
 /// single pings (three seeds) and 2 s outages every 8 s.
-pub const HELDOUT_MASKS: [(&str, u64); 4] = [("random:0.3", 1), ("random:0.3", 2), ("random:0.3", 3), ("outage:2s:every=8s", 1)];
+pub const SCORE_MASKS: [(&str, u64); 4] = [("random:0.3", 1), ("random:0.3", 2), ("random:0.3", 3), ("outage:2s:every=8s", 1)];
 
 /// Pooled velocity RMSE of one method for one mask kind and missing count.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -62,13 +62,13 @@ impl Pool {
     }
 }
 
-/// Replays `bag` with every [`HELDOUT_MASKS`] mask, the bank in `model_dir`
+/// Replays `bag` with every [`SCORE_MASKS`] mask, the bank in `model_dir`
 /// and the default method of `config`, adding the score rows to `pool`.
 pub fn score_recording(bag: &Bag, name: &str, config: &NodeConfig, model_dir: &Path, pool: &mut Pool) -> Result<(), ReplayError> {
     let mut cfg = config.clone();
     cfg.model_dir = Some(model_dir.to_path_buf());
     cfg.engine.method = Method::Model;
-    for (spec, seed) in HELDOUT_MASKS {
+    for (spec, seed) in SCORE_MASKS {
         let mut o = ReplayOptions::new(cfg.clone());
         o.mask = Some(MaskSpec::parse(spec)?);
         o.seed = seed;
@@ -78,4 +78,25 @@ pub fn score_recording(bag: &Bag, name: &str, config: &NodeConfig, model_dir: &P
         pool.add(spec, &out.rows);
     }
     Ok(())
+}
+
+/// The pooled scores as a markdown table: per mask and missing count, the
+/// plain hold, the adaptive hold and the default method (model).
+pub fn pooled_table(scores: &[PooledScore]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("| mask | missing | samples | hold (m/s) | adaptive hold | model (default method) | model vs hold |\n|---|---|---|---|---|---|---|\n");
+    let mut keys: Vec<(String, usize)> = scores.iter().map(|x| (x.mask.clone(), x.missing)).collect();
+    keys.dedup();
+    for (mask, missing) in keys {
+        let get = |m: &str| scores.iter().find(|x| x.mask == mask && x.missing == missing && x.method == m);
+        let (Some(h), Some(a), Some(md)) = (get("hold"), get("adaptive_hold"), get("model")) else { continue };
+        let gain =
+            if h.velocity_rmse > 0.0 { format!("{:+.1} %", 100.0 * (md.velocity_rmse / h.velocity_rmse - 1.0)) } else { "–".into() };
+        let _ = writeln!(
+            s,
+            "| {mask} | {missing} | {} | {:.4} | {:.4} | {:.4} | {gain} |",
+            md.samples, h.velocity_rmse, a.velocity_rmse, md.velocity_rmse
+        );
+    }
+    s
 }
