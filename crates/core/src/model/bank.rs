@@ -9,12 +9,54 @@ use super::file::{file_stem, load, Expectation};
 use super::gap_model::{Backend, GapModel};
 use crate::pattern::Pattern;
 
+/// What kind of problem left a pattern without a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProblemKind {
+    /// No model was loaded at all (an empty bank).
+    NotLoaded,
+    /// The folder has no file for the pattern.
+    Missing,
+    /// The file was read but its metadata does not match the configuration
+    /// (geometry, window, period, ...): a model for another DVL.
+    Refused,
+    /// The file could not be read or parsed.
+    Unreadable,
+}
+
+/// Why a pattern has no model: the kind, and the message naming the file and cause.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelProblem {
+    /// The kind.
+    pub kind: ProblemKind,
+    /// The message.
+    pub text: String,
+}
+
+impl std::ops::Deref for ModelProblem {
+    type Target = str;
+    fn deref(&self) -> &str {
+        &self.text
+    }
+}
+
+impl std::fmt::Display for ModelProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
+}
+
+impl ModelProblem {
+    fn new(kind: ProblemKind, text: String) -> Self {
+        ModelProblem { kind, text }
+    }
+}
+
 /// The model bank: at most one model per partial pattern.
 #[derive(Debug, Clone, Default)]
 pub struct ModelBank {
     models: BTreeMap<Pattern, Arc<GapModel>>,
     /// Why a pattern has no model (file missing, or the load error), per pattern.
-    pub problems: BTreeMap<Pattern, String>,
+    pub problems: BTreeMap<Pattern, ModelProblem>,
 }
 
 impl ModelBank {
@@ -22,7 +64,7 @@ impl ModelBank {
     pub fn empty() -> Self {
         let mut b = ModelBank::default();
         for p in Pattern::partial() {
-            b.problems.insert(p, "no model loaded".into());
+            b.problems.insert(p, ModelProblem::new(ProblemKind::NotLoaded, "no model loaded".into()));
         }
         b
     }
@@ -36,7 +78,8 @@ impl ModelBank {
         for p in Pattern::partial() {
             let f = dir.join(format!("{}.safetensors", file_stem(p)));
             if !f.exists() {
-                bank.problems.insert(p, format!("{}: file missing; pattern {} uses the physics hold", f.display(), p));
+                let text = format!("{}: file missing; pattern {} uses the physics hold", f.display(), p);
+                bank.problems.insert(p, ModelProblem::new(ProblemKind::Missing, text));
                 continue;
             }
             match load(&f, expect, backend) {
@@ -44,7 +87,8 @@ impl ModelBank {
                     bank.models.insert(p, Arc::new(m));
                 }
                 Err(e) => {
-                    bank.problems.insert(p, format!("{e}; pattern {p} uses the physics hold"));
+                    let kind = if matches!(e, ModelError::Mismatch { .. }) { ProblemKind::Refused } else { ProblemKind::Unreadable };
+                    bank.problems.insert(p, ModelProblem::new(kind, format!("{e}; pattern {p} uses the physics hold")));
                 }
             }
         }

@@ -24,7 +24,7 @@ pub mod fused;
 mod gap_model;
 pub mod meta;
 
-pub use bank::ModelBank;
+pub use bank::{ModelBank, ModelProblem, ProblemKind};
 #[cfg(feature = "candle")]
 pub use candle::CandleLstm;
 pub use error::ModelError;

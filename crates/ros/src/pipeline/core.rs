@@ -14,6 +14,7 @@ use dvl_gapfill_msgs::std_msgs::Header;
 
 use super::input::{Decoded, DepthEvent};
 use crate::params::{DepthSource, NodeConfig};
+use dvl_gapfill_core::model::{ModelProblem, ProblemKind};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::window::{BeamSource, TimeEvent};
 
@@ -236,7 +237,8 @@ impl NodeCore {
     /// (WARN), or simply absent (OK, physics hold only).
     fn model_problem(&self) -> Option<(u8, String)> {
         const TRAIN: &str = "train models for this DVL (`dvl_gapfill train` on its own recordings) or set model_dir empty; the self-scored hold runs meanwhile";
-        let refused: Vec<(&Pattern, &String)> = self.engine.bank().problems.iter().filter(|(_, why)| why.contains(": field `")).collect();
+        let refused: Vec<(&Pattern, &ModelProblem)> =
+            self.engine.bank().problems.iter().filter(|(_, why)| why.kind == ProblemKind::Refused).collect();
         if let Some((p, why)) = refused.first() {
             let n = refused.len();
             return Some((level::WARN, format!("{n} model(s) refused (first, {p}: {why}): {TRAIN}")));

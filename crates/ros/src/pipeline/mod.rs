@@ -14,7 +14,7 @@ pub use self::input::{decode_depth, decode_input, DepthEvent, InputType};
 use dvl_gapfill_core::engine::{Engine, EngineError};
 use std::path::{Path, PathBuf};
 
-use dvl_gapfill_core::model::{self, Expectation, ModelBank};
+use dvl_gapfill_core::model::{self, Expectation, ModelBank, ProblemKind};
 use dvl_gapfill_core::pattern::Pattern;
 
 use crate::params::NodeConfig;
@@ -92,7 +92,7 @@ fn load_bank(dir: &Path, config: &NodeConfig) -> ModelBank {
         return ModelBank::load_dir(dir, &expect, config.backend);
     }
     let bank = ModelBank::load_dir(dir, &expect, config.backend);
-    let missing = bank.problems.values().filter(|why| why.contains("file missing")).count();
+    let missing = bank.problems.values().filter(|why| why.kind == ProblemKind::Missing).count();
     if bank.is_empty() && missing == bank.problems.len() {
         log::warn!("model folder {} holds no lstm_<pattern>.safetensors file: physics hold only", dir.display());
     } else if let Some((p, why)) = bank.problems.iter().next() {
