@@ -116,6 +116,8 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
         "input rate 5.00 Hz".to_string(),
         "DVL gap fill".to_string(),
         "speed, last 60 s".to_string(),
+        // the live self-score of the current pattern (from /diagnostics)
+        "self-score m12:".to_string(),
     ] {
         assert!(screen.contains(&want), "screen lacks `{want}`:\n{screen}");
     }

@@ -169,6 +169,13 @@ fn diagnostics_lines(d: &Dashboard) -> Vec<Line<'_>> {
             }) {
                 v.push(Line::from(format!("{}: {}", kv.key, kv.value)));
             }
+            // the online self-score of the pattern the last status reported (scores, chosen method, κ)
+            if let Some(pattern) = d.status.as_ref().map(|st| st.pattern.as_str()).filter(|p| !p.is_empty() && *p != "full") {
+                let key = format!("self-score {pattern}");
+                if let Some(kv) = s.values.iter().find(|kv| kv.key == key) {
+                    v.push(Line::from(format!("{key}: {}", kv.value)));
+                }
+            }
             v
         }
         None => vec![Line::from("no /diagnostics yet")],
