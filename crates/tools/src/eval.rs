@@ -73,6 +73,20 @@ pub struct Row {
     /// Scored samples.
     #[serde(default)]
     pub samples: usize,
+    /// Mean full-state NEES (dimension 3) of the velocity against the
+    /// reference, reference noise included: `eᵀ(C_out + C_ref)⁻¹e` with
+    /// `e = v_out − v_ref` (`replay --mask` only: there the reference is the
+    /// ping's noisy four-beam solution; see `replay::run` for `C_ref`). Not
+    /// serialized when absent (`eval`, methods without a covariance).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub full_nees: Option<f64>,
+    /// Share of the samples behind [`Row::full_nees`] inside the 95 % χ²₃
+    /// ellipsoid (NEES ≤ 7.815).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub full_inside95: Option<f64>,
+    /// Samples behind [`Row::full_nees`] (for pooling rows).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub full_nees_samples: Option<usize>,
 }
 
 /// Evaluation options.
@@ -97,7 +111,8 @@ impl Default for EvalOptions {
 }
 
 /// Squared-error sums of one (method, pattern): missing-beam and velocity
-/// errors, and the open-subspace NEES with its 95 % coverage. Shared by `eval`
+/// errors, the open-subspace NEES with its 95 % coverage, and (replay only)
+/// the full-state NEES with its 95 % coverage. Shared by `eval`
 /// and `replay` scoring, so both report the same numbers the same way.
 #[derive(Default, Clone)]
 pub(crate) struct Acc {
@@ -109,6 +124,9 @@ pub(crate) struct Acc {
     nees_n: usize,
     inside: usize,
     dim: usize,
+    full_nees: f64,
+    full_n: usize,
+    full_inside: usize,
 }
 
 impl Acc {
@@ -145,6 +163,17 @@ impl Acc {
         }
     }
 
+    /// Adds one full-state NEES value (dimension 3; not finite values are skipped).
+    pub(crate) fn add_full_nees(&mut self, x: f64) {
+        if x.is_finite() {
+            self.full_nees += x;
+            self.full_n += 1;
+            if x <= chi2_95(3) {
+                self.full_inside += 1;
+            }
+        }
+    }
+
     /// The accumulated scores as a JSON/markdown row.
     pub(crate) fn row(&self, method: Method, p: Pattern, outage_s: f64) -> Row {
         let has = self.nees_n > 0;
@@ -158,6 +187,9 @@ impl Acc {
             inside95: has.then(|| self.inside as f64 / self.nees_n as f64),
             open_dim: 3usize.saturating_sub(p.measured_count()),
             samples: self.n,
+            full_nees: (self.full_n > 0).then(|| self.full_nees / self.full_n as f64),
+            full_inside95: (self.full_n > 0).then(|| self.full_inside as f64 / self.full_n as f64),
+            full_nees_samples: (self.full_n > 0).then_some(self.full_n),
         }
     }
 }

@@ -17,7 +17,7 @@ pub mod mask;
 mod run;
 
 pub use mask::{MaskError, MaskSpec, Masker};
-pub use run::{csv_bag, pings_bag, replay, resolve_topic, Episode, ReplayOptions, ReplayOutput, SampleRecord, Summary};
+pub use run::{csv_bag, pings_bag, replay, resolve_topic, Episode, FullNees, ReplayOptions, ReplayOutput, SampleRecord, Summary};
 
 /// Errors of a replay.
 #[derive(Debug, thiserror::Error)]

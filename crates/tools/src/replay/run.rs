@@ -5,7 +5,7 @@ use std::io::{Seek, Write};
 use std::path::Path;
 use std::time::Instant;
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 use super::mask::{MaskSpec, Masker};
 use super::ReplayError;
@@ -120,6 +120,53 @@ pub struct Summary {
     pub dropped_topics: Vec<String>,
     /// The default method's live self-scores at the end (empty when off).
     pub self_score: Vec<dvl_gapfill_core::self_score::PatternReport>,
+    /// With `--mask`: the beam noise σ measured from the four-beam residuals,
+    /// m/s (the reference's noise in the full-state NEES, see [`Row::full_nees`]).
+    pub reference_beam_sigma_mps: Option<f64>,
+    /// With `--mask`: the full-state NEES per method and missing count.
+    pub full_nees: Vec<FullNees>,
+}
+
+/// The full-state NEES of one method at one missing-beam count, pooled over
+/// its patterns' rows ([`Row::full_nees`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FullNees {
+    /// Method name.
+    pub method: String,
+    /// Missing beams (1–3).
+    pub missing: usize,
+    /// Mean NEES (dimension 3).
+    pub mean: f64,
+    /// Share inside the 95 % χ²₃ ellipsoid.
+    pub inside95: f64,
+    /// Samples.
+    pub samples: usize,
+}
+
+impl FullNees {
+    /// Pools `rows` (weighted by their full-NEES sample counts) per method and
+    /// missing count, in row order of first appearance.
+    pub fn pool(rows: &[Row]) -> Vec<FullNees> {
+        let mut out: Vec<FullNees> = Vec::new();
+        for r in rows {
+            let (Some(n), Some(x), Some(i)) = (r.full_nees_samples, r.full_nees, r.full_inside95) else { continue };
+            let missing = r.pattern.split(',').count();
+            let at = match out.iter().position(|f| f.method == r.method && f.missing == missing) {
+                Some(k) => k,
+                None => {
+                    out.push(FullNees { method: r.method.clone(), missing, mean: 0.0, inside95: 0.0, samples: 0 });
+                    out.len() - 1
+                }
+            };
+            let f = &mut out[at];
+            let total = (f.samples + n) as f64;
+            f.mean = (f.mean * f.samples as f64 + x * n as f64) / total;
+            f.inside95 = (f.inside95 * f.samples as f64 + i * n as f64) / total;
+            f.samples += n;
+        }
+        out.sort_by(|a, b| (a.method.as_str(), a.missing).cmp(&(b.method.as_str(), b.missing)));
+        out
+    }
 }
 
 impl Summary {
@@ -160,6 +207,22 @@ impl Summary {
             s.push_str("self-scoring (shadow fills on full pings), per pattern at the end:\n");
             for r in &self.self_score {
                 s.push_str(&format!("  {:5} {}\n", r.pattern.name(), r.text()));
+            }
+        }
+        if !self.full_nees.is_empty() {
+            s.push_str(&format!(
+                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815):\n",
+                self.reference_beam_sigma_mps.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into())
+            ));
+            for f in &self.full_nees {
+                s.push_str(&format!(
+                    "  {:13} {} missing: mean {:.2}, inside {:.1} % ({} samples)\n",
+                    f.method,
+                    f.missing,
+                    f.mean,
+                    100.0 * f.inside95,
+                    f.samples
+                ));
             }
         }
         s.push_str(&format!("throughput: {:.0} samples/s ({:.2} s wall)", self.throughput(), self.wall_s));
@@ -299,21 +362,57 @@ fn open_channels<W: Write + Seek>(
 }
 
 /// The other methods run on the same (masked) pings, and the score sums.
+///
+/// # Full-state NEES
+/// Besides the errors, every fill with a covariance is scored by its
+/// full-state NEES against the ping's four-beam solution, reference noise
+/// included: `e = v_out − v_ref`, `S = C_out + C_ref`, `NEES = eᵀS⁻¹e`
+/// (dimension 3; inside the 95 % ellipsoid when ≤ χ²₃(0.95) = 7.815).
+/// `C_out` is the covariance the node published; `C_ref = σ̂²(AᵀA)⁻¹` is the
+/// covariance of the reference, the unweighted four-beam least-squares
+/// solution, with `σ̂²` the beam noise variance measured on the same
+/// recording: the mean, over every ping that arrived with four beams, of the
+/// unit-weight residual `Σᵢ rᵢ²` of that solution (one degree of freedom, so
+/// its mean is `σ²` for white beam noise of equal σ). It is measured from the
+/// data, not taken from the engine's `beam_sigma_mps`, so a wrong configured
+/// σ shows in the score instead of cancelling; it sees only the noise along
+/// the redundant direction (beam errors that the geometry cannot see are common
+/// to fill and reference). The values are computed at the end, when `σ̂²` is
+/// known.
+///
+/// Fill and reference share the measured beams, so `e` is not independent of
+/// the reference's noise and `S` is not its covariance: even for a consistent
+/// `C_out` the mean is `tr(S⁻¹ Cov e)`, below 3 (for 1 and 2 missing beams far
+/// below: the measured directions of `e` only carry the four-beam residual).
 struct Scorer {
     primary: Method,
     extra: Vec<(Method, NodeCore)>,
     acc: BTreeMap<(Method, Pattern), Acc>,
+    geometry: BeamGeometry,
+    /// Fills awaiting `C_ref`: (method, pattern, `v_out − v_ref`, `C_out`).
+    pending: Vec<(Method, Pattern, Vector3<f64>, Matrix3<f64>)>,
+    /// Σ over four-beam pings of the unit-weight residual Σᵢ rᵢ², and their count.
+    residual_ss: f64,
+    residual_n: usize,
 }
 
 impl Scorer {
-    fn new(cfg: &NodeConfig) -> Result<Self, ReplayError> {
+    fn new(cfg: &NodeConfig, geometry: BeamGeometry) -> Result<Self, ReplayError> {
         let mut extra = Vec::new();
         for m in Method::ALL.into_iter().filter(|&m| m != cfg.engine.method) {
             let mut c = cfg.clone();
             c.engine.method = m;
             extra.push((m, NodeCore::new(build_engine(&c).map_err(NodeError::from)?, c)));
         }
-        Ok(Scorer { primary: cfg.engine.method, extra, acc: BTreeMap::new() })
+        Ok(Scorer {
+            primary: cfg.engine.method,
+            extra,
+            acc: BTreeMap::new(),
+            geometry,
+            pending: Vec::new(),
+            residual_ss: 0.0,
+            residual_n: 0,
+        })
     }
 
     fn on_depth(&mut self, event: DepthEvent) {
@@ -325,33 +424,53 @@ impl Scorer {
     /// Runs the other methods on `sample` and scores every method's fill of
     /// the hidden beams against the ping's four-beam truth.
     fn on_sample(&mut self, primary: &Outputs, sample: &Decoded, truth: Option<(&[f64; BEAMS], Vector3<f64>)>, masked: Pattern) {
+        if let Some((beams, reference)) = truth {
+            let ss: f64 = (0..BEAMS).map(|i| (beams[i] - self.geometry.row(i).dot(&reference)).powi(2)).sum();
+            if ss.is_finite() {
+                self.residual_ss += ss;
+                self.residual_n += 1;
+            }
+        }
         let scored = truth.filter(|_| masked.is_partial());
         if let Some((beams, reference)) = scored {
-            add_score(&mut self.acc, self.primary, masked, primary, beams, &reference);
+            self.add_score(self.primary, masked, primary, beams, &reference);
         }
-        for (m, c) in self.extra.iter_mut() {
+        for j in 0..self.extra.len() {
+            let (m, c) = &mut self.extra[j];
+            let m = *m;
             let out = c.on_input(sample.sample.clone(), &sample.header);
             if let Some((beams, reference)) = scored {
-                add_score(&mut self.acc, *m, masked, &out, beams, &reference);
+                self.add_score(m, masked, &out, beams, &reference);
             }
         }
     }
 
-    fn rows(self, outage_s: f64) -> Vec<Row> {
+    /// Scores one fill; its full-state NEES waits for `C_ref` ([`Scorer::rows`]).
+    fn add_score(&mut self, m: Method, p: Pattern, o: &Outputs, truth_beams: &[f64; BEAMS], reference: &Vector3<f64>) {
+        let Some(step) = &o.step else { return };
+        self.acc.entry((m, p)).or_default().add(&step.beams, truth_beams, p, step.velocity, reference, None);
+        if let (Some(v), Some(c)) = (step.velocity, step.covariance) {
+            self.pending.push((m, p, v - reference, c));
+        }
+    }
+
+    /// The beam noise variance measured from the four-beam residuals (`None`
+    /// before any four-beam ping).
+    fn beam_variance(&self) -> Option<f64> {
+        (self.residual_n > 0).then(|| self.residual_ss / self.residual_n as f64)
+    }
+
+    fn rows(mut self, outage_s: f64) -> Vec<Row> {
+        let ata = self.geometry.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]).try_inverse();
+        if let (Some(s2), Some(ata)) = (self.beam_variance(), ata) {
+            let c_ref = ata * s2;
+            for (m, p, e, c_out) in std::mem::take(&mut self.pending) {
+                let x = (c_out + c_ref).try_inverse().map_or(f64::INFINITY, |si| (e.transpose() * si * e)[(0, 0)]);
+                self.acc.entry((m, p)).or_default().add_full_nees(x);
+            }
+        }
         self.acc.into_iter().map(|((m, p), a)| a.row(m, p, outage_s)).collect()
     }
-}
-
-fn add_score(
-    acc: &mut BTreeMap<(Method, Pattern), Acc>,
-    m: Method,
-    p: Pattern,
-    o: &Outputs,
-    truth_beams: &[f64; BEAMS],
-    reference: &Vector3<f64>,
-) {
-    let Some(step) = &o.step else { return };
-    acc.entry((m, p)).or_default().add(&step.beams, truth_beams, p, step.velocity, reference, None);
 }
 
 impl Summary {
@@ -458,7 +577,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     let mut core = NodeCore::new(build_engine(cfg).map_err(NodeError::from)?, cfg.clone());
     let geometry = BeamGeometry::new(cfg.engine.geometry.clone()).map_err(|e| NodeError::Engine(e.into()))?;
     let mut masker = o.mask.clone().map(|m| Masker::new(m, o.seed));
-    let mut scorer = o.mask.as_ref().map(|_| Scorer::new(cfg)).transpose()?;
+    let mut scorer = o.mask.as_ref().map(|_| Scorer::new(cfg, geometry.clone())).transpose()?;
     let channels = out.as_deref_mut().map(|w| open_channels(w, bag, &topics, o)).transpose()?;
     let mut res = ReplayOutput::default();
     res.summary.dropped_topics = dropped_topics(bag, &topics, o);
@@ -522,7 +641,9 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         res.summary.self_score = core.engine().self_score();
     }
     if let Some(sc) = scorer {
+        res.summary.reference_beam_sigma_mps = sc.beam_variance().map(f64::sqrt);
         res.rows = sc.rows(o.mask.as_ref().map(MaskSpec::outage_s).unwrap_or(0.0));
+        res.summary.full_nees = FullNees::pool(&res.rows);
     }
     Ok(res)
 }

@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""Masked replays of the Water Linked A50 recordings with only the shipped preset,
+pooled over the recordings (docs/evaluation.md, A50 section).
+
+Usage: python3 scripts/a50_score.py [BINARY] [DATA_DIR]
+  BINARY   default target/release/dvl_gapfill
+  DATA_DIR default ../shared/data/waterlinked_a50
+
+For each mask (`random:0.3` with seeds 1-3, `outage:2s:every=8s` with seed 1) and each
+recording it runs `replay REC --config config/presets/water_linked_a50.yaml --mask M
+--seed S --json J` and pools the rows per method and missing count: velocity RMSE
+(weighted by scored samples), full-state NEES mean and share inside the 95 % ellipsoid
+(weighted by the samples behind them). Prints one markdown table. No DDS is started.
+"""
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+BIN = sys.argv[1] if len(sys.argv) > 1 else "target/release/dvl_gapfill"
+DATA = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
+PRESET = "config/presets/water_linked_a50.yaml"
+RECS = ["wl_dvl_circle", "wl_dvl_fast_rectangle", "wl_dvl_slow_rectangle"]
+MASKS = [("random:0.3", [1, 2, 3]), ("outage:2s:every=8s", [1])]
+METHODS = ["model", "hold", "adaptive_hold"]
+
+
+def run(rec, mask, seed, tmp):
+    j = os.path.join(tmp, f"{rec}_{seed}.json")
+    out = os.path.join(tmp, f"{rec}_{seed}.mcap")
+    subprocess.run(
+        [BIN, "replay", os.path.join(DATA, rec), "-o", out, "--config", PRESET, "--mask", mask,
+         "--seed", str(seed), "--json", j, "--quiet"],
+        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    with open(j) as f:
+        return json.load(f)["rows"]
+
+
+def main():
+    print("| mask | method | missing | samples | velocity RMSE (m/s) | × hold | full NEES mean (dim 3) | inside 95 % |")
+    print("|---|---|---|---|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        for mask, seeds in MASKS:
+            rows = [r for rec in RECS for s in seeds for r in run(rec, mask, s, tmp)]
+            pooled = {}
+            for r in rows:
+                if r["method"] not in METHODS or not r["samples"]:
+                    continue
+                k = (r["method"], len(r["pattern"].split(",")))
+                p = pooled.setdefault(k, [0, 0.0, 0, 0.0, 0.0])
+                p[0] += r["samples"]
+                p[1] += r["velocity_rmse"] ** 2 * r["samples"]
+                n = r.get("full_nees_samples") or 0
+                if n:
+                    p[2] += n
+                    p[3] += r["full_nees"] * n
+                    p[4] += r["full_inside95"] * n
+            for missing in (1, 2, 3):
+                hold = pooled.get(("hold", missing))
+                hold_rmse = math.sqrt(hold[1] / hold[0]) if hold else float("nan")
+                for m in METHODS:
+                    p = pooled.get((m, missing))
+                    if not p:
+                        continue
+                    rmse = math.sqrt(p[1] / p[0])
+                    nees = f"{p[3] / p[2]:.2f}" if p[2] else "–"
+                    inside = f"{100 * p[4] / p[2]:.1f} %" if p[2] else "–"
+                    print(f"| `{mask}` | {m} | {missing} | {p[0]} | {rmse:.4f} | {rmse / hold_rmse:.3f} | {nees} | {inside} |")
+
+
+if __name__ == "__main__":
+    main()
