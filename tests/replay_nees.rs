@@ -40,32 +40,38 @@ fn config(beam_sigma: f64) -> NodeConfig {
     c
 }
 
-/// `E[NEES]` of the three-beam solution against the four-beam one with
-/// `S = C₃ + C₄` for white beam noise σ (any σ: the ratio is scale-free):
-/// `e = v₃ − v₄ = G·ε`, `E = tr(S⁻¹ G Gᵀ σ²)`, mean over the four patterns.
-fn one_missing_expectation() -> f64 {
+/// `E[NEES]` with `S = C_out + C_ref` of a consistent fill with `missing`
+/// beams against the four-beam solution, white beam noise σ = 1 and the open
+/// directions' variance `q` (σ² units), mean over the patterns. Fill and
+/// reference share the measured beams: `e = G·ε + N·d` with
+/// `G = A_m⁺ (on the measured beams) − (AᵀA)⁻¹Aᵀ` and `d` the fill's own open
+/// error (variance `q`, independent of this ping's noise), so
+/// `E = tr(S⁻¹(GGᵀ + q·NNᵀ))`, below the dimension 3.
+fn consistent_expectation(missing: usize, q: f64) -> f64 {
     let g = BeamGeometry::new(a50()).unwrap();
     let a = DMatrix::from_fn(4, 3, |r, c| g.row(r)[c]);
-    let pinv4 = (a.transpose() * &a).try_inverse().unwrap() * a.transpose();
     let c4 = (a.transpose() * &a).try_inverse().unwrap();
+    let pinv4 = &c4 * a.transpose();
+    let pats: Vec<Pattern> = Pattern::partial().into_iter().filter(|p| p.missing_count() == missing).collect();
     let mut sum = 0.0;
-    for lost in 0..BEAMS {
-        let p = Pattern::from_missing(&[lost]);
+    for p in &pats {
         let keep: Vec<usize> = p.measured_beams().collect();
-        let am = DMatrix::from_fn(3, 3, |r, c| g.row(keep[r])[c]);
-        let inv = am.clone().try_inverse().unwrap();
+        let am = DMatrix::from_fn(keep.len(), 3, |r, c| g.row(keep[r])[c]);
+        let pinv = am.transpose() * (&am * am.transpose()).try_inverse().unwrap();
         let mut sel = DMatrix::zeros(3, 4);
         for (j, &k) in keep.iter().enumerate() {
             for r in 0..3 {
-                sel[(r, k)] = inv[(r, j)];
+                sel[(r, k)] = pinv[(r, j)];
             }
         }
         let gm = sel - &pinv4;
-        let c3 = &inv * inv.transpose();
-        let s = c3 + &c4;
-        sum += (s.try_inverse().unwrap() * &gm * gm.transpose()).trace();
+        let open = g.open_basis(*p);
+        let open_cov = &open * open.transpose() * q;
+        let c_out = &pinv * pinv.transpose() + &open_cov;
+        let s = c_out + &c4;
+        sum += (s.try_inverse().unwrap() * (&gm * gm.transpose() + open_cov)).trace();
     }
-    sum / BEAMS as f64
+    sum / pats.len() as f64
 }
 
 fn run(noise: f64, beam_sigma: f64) -> (Option<f64>, Vec<FullNees>) {
@@ -95,7 +101,7 @@ fn the_reference_beam_noise_is_measured_from_the_four_beam_residuals() {
 
 #[test]
 fn one_missing_full_nees_is_the_consistent_value_with_the_right_beam_sigma_and_not_with_a_wrong_one() {
-    let want = one_missing_expectation();
+    let want = consistent_expectation(1, 0.0);
     eprintln!("consistent E[NEES], 1 missing: {want:.3}");
     // shared beams: the fill's error is the four-beam residual only, far below the dimension 3
     assert!(want > 0.3 && want < 1.0, "{want}");
@@ -124,4 +130,39 @@ fn full_nees_of_every_method_with_a_covariance_is_reported_per_missing_count() {
     }
     // the baselines publish no covariance
     assert!(f.iter().all(|x| x.method != "average" && x.method != "virtual_beam"), "{f:?}");
+}
+
+/// The default method (self-scored: the beam variance from the four-beam
+/// residuals, the open directions from the shadow fills) publishes a
+/// covariance whose full-state NEES is the consistent value at 1, 2 and 3
+/// missing beams whether the DVL's beam noise is 2.5× below or 3× above the
+/// configured `beam_sigma_mps`; the plain hold with the static σ is far off.
+#[test]
+fn the_default_method_publishes_the_consistent_full_nees_whatever_the_beam_noise() {
+    // the open directions' variance is far above the beam noise here (q ≈ 100 σ²)
+    let want: Vec<f64> = (1..=3).map(|k| consistent_expectation(k, 100.0)).collect();
+    eprintln!("consistent E[NEES], 1/2/3 missing: {want:.3?}");
+    assert!((want[0] - 0.60).abs() < 0.01 && (want[1] - 1.34).abs() < 0.02 && (want[2] - 2.15).abs() < 0.02, "{want:?}");
+    for (noise, seed) in [(0.004, 11), (0.03, 12)] {
+        let bag = pings_bag(&pings(noise, 8000, seed), "/dvl/beams").unwrap();
+        let score = |method: Method| {
+            let mut c = config(0.01);
+            c.engine.method = method;
+            let mut o = ReplayOptions::new(c);
+            o.mask = Some(MaskSpec::parse("random:0.3").unwrap());
+            o.keep_records = false;
+            replay::<std::io::Cursor<Vec<u8>>>(&bag, None, &o).unwrap().summary.full_nees
+        };
+        let (default, hold) = (score(Method::Model), score(Method::Hold));
+        for k in 1..=3 {
+            let d = nees(&default, "model", k);
+            eprintln!("noise {noise}, {k} missing: default {d:?}, static hold {:?}", nees(&hold, "hold", k));
+            assert!(d.samples > 500, "{d:?}");
+            assert!((d.mean / want[k - 1] - 1.0).abs() < 0.2, "noise {noise}, {k} missing: {} vs {}", d.mean, want[k - 1]);
+            assert!(d.inside95 >= 0.95, "noise {noise}, {k} missing: {d:?}");
+        }
+        // without the online beam noise, one missing beam (no open direction) is off by the variance ratio
+        let h = nees(&hold, "hold", 1);
+        assert!((h.mean / want[0] - 1.0).abs() > 0.5, "noise {noise}: static hold {h:?}");
+    }
 }

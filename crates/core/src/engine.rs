@@ -3,7 +3,13 @@
 //! replay and evaluation all call [`Engine::step`].
 //!
 //! # How a velocity is completed
-//! * **4 beams**: weighted least squares, `Σ = (AᵀWA)⁻¹`, `W = diag(1/σ²)`.
+//! * **4 beams**: weighted least squares, `Σ = (AᵀWA)⁻¹`, `W = diag(1/σ²)`;
+//!   with the default method's self-scoring the beam variances `σ²` of every
+//!   published covariance (the measured directions) are scaled by the running
+//!   beam-noise ratio `ρ` measured from the four-beam residuals of full pings
+//!   ([`Engine::beam_noise_ratio`]), so a configured `beam_sigma_mps` that
+//!   does not match the DVL is corrected online. The velocities do not
+//!   depend on `ρ` (a common factor on all weights).
 //! * **3 beams**: the exact three-beam solution (3 equations, 3 unknowns); the
 //!   missing beam is completed from it (plus the 1-missing model's error-velocity
 //!   residual when one is loaded).
@@ -426,6 +432,10 @@ pub struct Estimator {
     seq: Vec<f32>,
     /// Reused buffer for the window track of the adaptive reference.
     track: Vec<Vector3<f64>>,
+    /// Factor on the measured beams' variance in the published covariance
+    /// (the self-scoring's beam-noise ratio ρ during [`Engine::step`], 1
+    /// otherwise: shadow fills and [`Engine::shadow_estimate`] use 1).
+    beam_var_scale: f64,
 }
 
 /// The gap-filling engine: an [`Estimator`] plus the window and outage state.
@@ -472,6 +482,7 @@ impl Engine {
                 scratch: Scratch::default(),
                 seq: Vec::with_capacity(64),
                 track: Vec::with_capacity(16),
+                beam_var_scale: 1.0,
             },
             last_full_stamp: None,
         })
@@ -516,6 +527,19 @@ impl Engine {
     /// The live self-scores of the 14 partial patterns ([`crate::self_score`]).
     pub fn self_score(&self) -> Vec<PatternReport> {
         self.score.report()
+    }
+
+    /// The factor on the measured beams' variance in the published
+    /// covariance: with the default method's self-scoring, the running
+    /// beam-noise ratio ρ (mean four-beam residual χ² over full pings, i.e.
+    /// actual / configured beam variance, [`SelfScore::noise_ratio`]; 1 until
+    /// enough full pings); 1 with self-scoring off or an explicit method.
+    pub fn beam_noise_ratio(&self) -> f64 {
+        if self.score.enabled() && self.est.config.method == Method::Model {
+            self.score.noise_ratio()
+        } else {
+            1.0
+        }
     }
 
     /// Shadow fills of every partial pattern for the full ping `c` against the
@@ -586,7 +610,9 @@ impl Engine {
         };
         let method = self.score.method(clean.pattern, self.est.config.method);
         let kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
+        self.est.beam_var_scale = self.beam_noise_ratio();
         let mut est = self.est.estimate_with(&clean, age, &self.window, method, kappa);
+        self.est.beam_var_scale = 1.0;
         // the default method with no model for this pattern: say so, as the model method always did
         let open = (1..=2).contains(&clean.pattern.measured_count());
         if self.est.config.method == Method::Model
@@ -598,7 +624,9 @@ impl Engine {
             est.fallback = Some(Fallback::NoModel);
         }
         if clean.pattern == Pattern::ALL_MEASURED {
-            if let (Ok(v), Some(cov)) = (est.velocity, est.covariance) {
+            // the reference's covariance at the configured σ (the residual rescales it)
+            let cov = self.est.geometry.normal_matrix(Pattern::ALL_MEASURED, &clean.weights).try_inverse();
+            if let (Ok(v), Some(cov)) = (est.velocity, cov) {
                 let shadow_age = self.last_full_stamp.map_or(f64::INFINITY, |t| clean.stamp - t);
                 self.shadow_score(&clean, &v, &cov, shadow_age);
             }
@@ -871,7 +899,7 @@ impl Estimator {
     /// the open directions `N` with covariance `c_open`.
     fn open_covariance(&self, c: &CleanSample, c_open: &DMatrix<f64>) -> Option<Matrix3<f64>> {
         let open = &self.per_pattern[c.pattern.bits() as usize].open;
-        let info_m = self.geometry.normal_matrix(c.pattern, &c.weights);
+        let info_m = self.geometry.normal_matrix(c.pattern, &c.weights) / self.beam_var_scale;
         c_open.clone().try_inverse().and_then(|ci| {
             let n_ci_nt = open * ci * open.transpose();
             let mut info = info_m;
@@ -911,7 +939,7 @@ impl Estimator {
     fn solved(&self, c: &CleanSample, mut beams: [f64; BEAMS], mut source: [BeamSource; BEAMS]) -> Estimate {
         let p = c.pattern;
         let v = self.geometry.solve(p, &c.beams, &c.weights).unwrap_or_else(Vector3::zeros);
-        let cov = self.geometry.normal_matrix(p, &c.weights).try_inverse();
+        let cov = self.geometry.normal_matrix(p, &c.weights).try_inverse().map(|m| m * self.beam_var_scale);
         for i in p.missing_beams() {
             beams[i] = self.geometry.row(i).dot(&v);
             source[i] = BeamSource::Filled;
