@@ -74,7 +74,9 @@ dvl_gapfill:
       # and the covariance is scaled so its running NEES stays at its dimension. This is the
       # forgetting time constant of those scores, s (0..86400; 0 = off). Default 60.
       self_score_tau_s: 60.0
-      # Beam noise sigma when the message gives none, m/s. Default 0.01.
+      # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online
+      # self-scoring (method model) the covariance scales it by the running four-beam
+      # residual of full pings (the velocity does not depend on it).
       beam_sigma_mps: 0.01
       # A beam with |value| above this is invalid, m/s. Default 20.
       max_beam_mps: 20.0

@@ -125,7 +125,9 @@ pub struct EngineConfig {
     /// (checked when they load, and at run time against the period measured
     /// from the stamps, [`Window::median_interval`]).
     pub sample_period_s: f64,
-    /// Measured-beam noise σ, m/s, when the message does not give one.
+    /// Measured-beam noise σ, m/s, when the message does not give one (with
+    /// the default method's self-scoring, its variance in the published
+    /// covariance is scaled by [`Engine::beam_noise_ratio`]).
     pub beam_sigma_mps: f64,
     /// A beam with |value| above this, m/s, is rejected as invalid.
     pub max_beam_mps: f64,

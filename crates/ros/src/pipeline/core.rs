@@ -494,6 +494,11 @@ impl NodeCore {
         ];
         values.push(kv("geometry check", self.geometry_check_text()));
         if self.config.engine.method == dvl_gapfill_core::engine::Method::Model && self.config.engine.self_score.tau_s > 0.0 {
+            let sigma = self.config.engine.beam_sigma_mps * self.engine.beam_noise_ratio().sqrt();
+            values.push(kv(
+                "beam sigma in the covariance [m/s]",
+                format!("{sigma:.4} (from the four-beam residuals when no sigma in the message)"),
+            ));
             for r in self.engine.self_score() {
                 values.push(kv(&format!("self-score {}", r.pattern), r.text()));
             }

@@ -120,6 +120,9 @@ pub struct Summary {
     pub dropped_topics: Vec<String>,
     /// The default method's live self-scores at the end (empty when off).
     pub self_score: Vec<dvl_gapfill_core::self_score::PatternReport>,
+    /// The engine's beam-noise ratio at the end ([`Engine::beam_noise_ratio`](dvl_gapfill_core::engine::Engine::beam_noise_ratio);
+    /// with the default method's self-scoring only).
+    pub beam_noise_ratio: Option<f64>,
     /// With `--mask`: the beam noise σ measured from the four-beam residuals,
     /// m/s (the reference's noise in the full-state NEES, see [`Row::full_nees`]).
     pub reference_beam_sigma_mps: Option<f64>,
@@ -202,6 +205,9 @@ impl Summary {
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
             None => s.push_str("time span: (no samples)\n"),
+        }
+        if let Some(x) = self.beam_noise_ratio {
+            s.push_str(&format!("beam variance factor in the covariance (four-beam residuals / configured sigma^2) at the end: {x:.3}\n"));
         }
         if !self.self_score.is_empty() {
             s.push_str("self-scoring (shadow fills on full pings), per pattern at the end:\n");
@@ -639,6 +645,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
     if cfg.engine.method == Method::Model && cfg.engine.self_score.tau_s > 0.0 {
         res.summary.self_score = core.engine().self_score();
+        res.summary.beam_noise_ratio = Some(core.engine().beam_noise_ratio());
     }
     if let Some(sc) = scorer {
         res.summary.reference_beam_sigma_mps = sc.beam_variance().map(f64::sqrt);
