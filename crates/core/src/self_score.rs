@@ -45,8 +45,10 @@
 //!   hold offline), the plain hold otherwise; `κ = 1`.
 //!
 //! The four-beam reference carries its own noise; for a DVL whose beam noise
-//! is small against the fill error (the A50: 0.0024 m/s residual against
-//! ≈ 0.04 m/s hold error) it adds little to the scores and to NEES.
+//! is small against the fill error (the A50: 0.0024 m/s median residual against
+//! ≈ 0.04 m/s hold error) it adds little to the scores and to NEES. The same
+//! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
+//! scales the measured beams' variance in the published covariance.
 
 use crate::engine::Method;
 use crate::pattern::Pattern;
@@ -317,7 +319,9 @@ impl SelfScore {
     /// freedom) and returns the running beam-noise variance ratio
     /// `ρ = mean χ²` (actual / configured beam variance; 1 until
     /// [`MIN_EVIDENCE`] pings): the factor on the four-beam solution's
-    /// covariance when its noise is taken out of the shadow NEES.
+    /// covariance when its noise is taken out of the shadow NEES, and on the
+    /// measured beams' variance in the published covariance
+    /// ([`crate::engine::Engine::beam_noise_ratio`]).
     pub fn observe_residual(&mut self, stamp: f64, chi2: f64) -> f64 {
         if chi2.is_finite() && stamp.is_finite() {
             let lambda = match self.residual_stamp {
