@@ -7,7 +7,7 @@ use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_tools::data;
 use dvl_gapfill_tools::eval::{acceptance, evaluate, markdown, sim_records, EvalOptions};
 
-use super::replay::NodeConfigArgs;
+use super::replay::InputConfigArgs;
 use crate::error::CliError;
 use dvl_gapfill_ros::pipeline::resolve_model_dir;
 use dvl_gapfill_tools::bag::read_bag;
@@ -125,7 +125,7 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
 
 /// One masked-replay table per recording of `--bag`.
 fn score_bags(a: &EvalArgs) -> Result<(), CliError> {
-    let config = NodeConfigArgs { config: a.config.clone(), ..NodeConfigArgs::default() }.resolve()?;
+    let config = InputConfigArgs { config: a.config.clone(), ..InputConfigArgs::default() }.resolve()?;
     let dir = resolve_model_dir(config.model_dir.as_deref()).map_err(|e| CliError::Usage(e.to_string()))?;
     for path in &a.bags {
         let name = path.display().to_string();

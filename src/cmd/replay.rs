@@ -10,10 +10,10 @@ use dvl_gapfill_tools::report::write_report;
 
 use crate::error::CliError;
 
-/// The node configuration of an offline run: a ROS params file, then flags.
+/// The input part of an offline run's node configuration: a ROS params file, then the input flags.
 #[derive(Debug, Clone, Default, clap::Args)]
-pub struct NodeConfigArgs {
-    /// ROS params file, as the node reads it (e.g. config/params.yaml).
+pub struct InputConfigArgs {
+    /// ROS params file, as the node reads it (e.g. config/params.yaml or a preset).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Input DVL topic (overrides input.topic).
@@ -22,6 +22,14 @@ pub struct NodeConfigArgs {
     /// Input type: dvl_gapfill_msgs/msg/DvlBeams, marine_acoustic_msgs/msg/Dvl or dvl_msgs/msg/DVL.
     #[arg(long)]
     pub input_type: Option<String>,
+}
+
+/// The node configuration of an offline run: a ROS params file, then flags.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct NodeConfigArgs {
+    /// The params file and the input flags.
+    #[command(flatten)]
+    pub input: InputConfigArgs,
     /// Depth topic (overrides depth.topic).
     #[arg(long)]
     pub depth_topic: Option<String>,
@@ -66,27 +74,34 @@ pub struct ReplayArgs {
     pub allow_empty_score: bool,
 }
 
-impl NodeConfigArgs {
-    /// The node configuration: `--config` (a ROS params file) then the flags.
+impl InputConfigArgs {
+    /// The node configuration: `--config` (a ROS params file) then the input flags.
     pub fn resolve(&self) -> Result<NodeConfig, CliError> {
-        let a = self;
         let mut ros: Vec<String> = vec!["--ros-args".into()];
-        if let Some(c) = &a.config {
+        if let Some(c) = &self.config {
             ros.push("--params-file".into());
             ros.push(c.display().to_string());
         }
         let args = RosArgs::parse(&ros).map_err(dvl_gapfill_ros::params::ConfigError::from)?;
         let mut cfg = NodeConfig::from_args(&args, &RosEnv::default())?;
-        if let Some(t) = &a.input_topic {
+        if let Some(t) = &self.input_topic {
             cfg.input_topic = t.clone();
         }
-        if let Some(t) = &a.input_type {
+        if let Some(t) = &self.input_type {
             cfg.input_type = t.parse::<InputType>().map_err(|e| CliError::Usage(format!("--input-type: {e}")))?;
         }
-        if let Some(t) = &a.depth_topic {
+        Ok(cfg)
+    }
+}
+
+impl NodeConfigArgs {
+    /// The node configuration: `--config` (a ROS params file) then the flags.
+    pub fn resolve(&self) -> Result<NodeConfig, CliError> {
+        let mut cfg = self.input.resolve()?;
+        if let Some(t) = &self.depth_topic {
             cfg.depth.topic = t.clone();
         }
-        if let Some(d) = &a.model_dir {
+        if let Some(d) = &self.model_dir {
             cfg.model_dir = Some(d.clone());
         }
         Ok(cfg)

@@ -14,8 +14,9 @@ use dvl_gapfill_tools::train::from_bags::{load_bags, BagData};
 use dvl_gapfill_tools::train::report::{report_markdown, ReportInput};
 use dvl_gapfill_tools::train::{compare_on, split, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions};
 
-use super::replay::NodeConfigArgs;
+use super::replay::InputConfigArgs;
 use crate::error::CliError;
+use dvl_gapfill_ros::params::NodeConfig;
 
 /// The MissBeamNet training file, used when neither `--train` nor `--bag` is given.
 const DEFAULT_TRAIN_CSV: &str = "../shared/data/missbeamnet/train_data.csv";
@@ -36,15 +37,9 @@ pub struct TrainArgs {
     /// input topic and type of --config. Cannot be mixed with --train.
     #[arg(long = "bag")]
     pub bags: Vec<PathBuf>,
-    /// ROS params file giving the geometry, input topic and type of the recordings (with --bag).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Input DVL topic of the recordings (overrides input.topic).
-    #[arg(long)]
-    pub input_topic: Option<String>,
-    /// Input type of the recordings (overrides input.type).
-    #[arg(long)]
-    pub input_type: Option<String>,
+    /// With --bag: the params file giving the recordings' geometry, input topic and type.
+    #[command(flatten)]
+    pub input: InputConfigArgs,
     /// Keep this recording (by file or folder name without extension) out of
     /// training entirely and score the bank on it (repeatable; with --bag).
     #[arg(long)]
@@ -123,15 +118,8 @@ fn prepare_csv(a: &TrainArgs) -> Result<Prepared, CliError> {
 }
 
 /// Bag mode: the recordings' full pings, split in time blocks.
-fn prepare_bags(a: &TrainArgs, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
-    let node = NodeConfigArgs {
-        config: a.config.clone(),
-        input_topic: a.input_topic.clone(),
-        input_type: a.input_type.clone(),
-        ..NodeConfigArgs::default()
-    };
-    let config = node.resolve()?;
-    let d = load_bags(&a.bags, &a.holdout, &config, a.block_s, opts)?;
+fn prepare_bags(a: &TrainArgs, config: &NodeConfig, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
+    let d = load_bags(&a.bags, &a.holdout, config, a.block_s, opts)?;
     opts.period = d.period_s;
     let mut lines = Vec::new();
     for r in d.train.iter().chain(d.holdout.iter().map(|(r, _)| r)) {
@@ -267,7 +255,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
                 "--bag and --train in one run: a bank serves one DVL rate and geometry; train the recordings and the CSV files in separate runs".into(),
             ))
         }
-        (false, true) => prepare_bags(a, &mut opts)?,
+        (false, true) => prepare_bags(a, &a.input.resolve()?, &mut opts)?,
         (true, _) => prepare_csv(a)?,
     };
     let pats = patterns(&a.patterns)?;
@@ -291,7 +279,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
         report.validation.push((*p, compare_on(*p, &prep.geometry, t, &va, &opts)?));
     }
     if let Some(d) = &prep.bags {
-        score_holdouts(a, d, &trained, &prep.geometry, &opts, &staged.dir, &mut report)?;
+        score_holdouts(&a.input.resolve()?, d, &trained, &prep.geometry, &opts, &staged.dir, &mut report)?;
     }
     report.data_lines = prep.lines.clone();
     report.data_lines.push(format!("training data fingerprint (SHA-256): `{fp}`"));
@@ -313,7 +301,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
 /// Scores the staged bank on every held-out recording: single samples per
 /// pattern, and masked replay through the node pipeline.
 fn score_holdouts(
-    a: &TrainArgs,
+    config: &NodeConfig,
     d: &BagData,
     trained: &[(Pattern, dvl_gapfill_tools::train::Trained)],
     geometry: &GeometryConfig,
@@ -321,13 +309,6 @@ fn score_holdouts(
     staged_dir: &Path,
     report: &mut ReportInput<'_>,
 ) -> Result<(), CliError> {
-    let node = NodeConfigArgs {
-        config: a.config.clone(),
-        input_topic: a.input_topic.clone(),
-        input_type: a.input_type.clone(),
-        ..NodeConfigArgs::default()
-    };
-    let config = node.resolve()?;
     let mut pool = Pool::default();
     for (rec, bag) in &d.holdout {
         let segs: Vec<&[Record]> = rec.segments.iter().map(Vec::as_slice).collect();
@@ -335,7 +316,7 @@ fn score_holdouts(
             report.holdout_single.push((rec.name.clone(), *p, compare_on(*p, geometry, t, &segs, opts)?));
         }
         eprintln!("scoring held-out recording {} by masked replay", rec.name);
-        score_recording(bag, &rec.name, &config, staged_dir, &mut pool).map_err(dvl_gapfill_tools::train::TrainError::from)?;
+        score_recording(bag, &rec.name, config, staged_dir, &mut pool).map_err(dvl_gapfill_tools::train::TrainError::from)?;
     }
     report.holdout_replay = pool.scores();
     Ok(())
