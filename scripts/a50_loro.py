@@ -101,6 +101,21 @@ def main():
     table("held out: masked replay random:0.3 (seeds 1-3), default method", replay("random"))
     table("held out: masked replay outage:2s:every=8s, default method", replay("outage"))
 
+    print("\nheld out: full-state NEES (dim 3) of the default method against the pings' four-beam solutions, pooled over folds")
+    print("| mask | missing | samples | mean NEES | inside 95 % |")
+    print("|---|---|---|---|---|")
+    for kind in ("random", "outage"):
+        for m in (1, 2, 3):
+            k = nees = inside = 0.0
+            for f in folds.values():
+                for r in f["holdout_replay"]:
+                    if r["mask"].startswith(kind) and r["missing"] == m and r["method"] == "model" and r.get("full_nees") is not None:
+                        k += r["samples"]
+                        nees += r["full_nees"] * r["samples"]
+                        inside += r["full_inside95"] * r["samples"]
+            if k:
+                print(f"| {kind} | {m} | {k:.0f} | {nees / k:.2f} | {100 * inside / k:.1f} % |")
+
 
 if __name__ == "__main__":
     main()

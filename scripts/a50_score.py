@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""Masked replays of the Water Linked A50 recordings with only the shipped preset,
-pooled over the recordings (docs/evaluation.md, A50 section).
+"""Masked replays of the Water Linked A50 recordings with the A50 preset, pooled over
+the recordings (docs/evaluation.md, A50 section).
 
-Usage: python3 scripts/a50_score.py [BINARY] [DATA_DIR]
-  BINARY   default target/release/dvl_gapfill
-  DATA_DIR default ../shared/data/waterlinked_a50
+Usage: python3 scripts/a50_score.py [BINARY] [DATA_DIR] [MODEL_DIR]
+  BINARY    default target/release/dvl_gapfill
+  DATA_DIR  default ../shared/data/waterlinked_a50
+  MODEL_DIR default "" = no bank (the preset's geometry and rate, the self-scored hold): the
+            docs table. The shipped A50 bank (models/water_linked_a50) was trained on these
+            same recordings, so its scores here are in-sample; held-out scores of such banks
+            come from scripts/a50_loro.py.
 
 For each mask (`random:0.3` with seeds 1-3, `outage:2s:every=8s` with seed 1) and each
 recording it runs `replay REC --config config/presets/water_linked_a50.yaml --mask M
@@ -22,6 +26,7 @@ import tempfile
 BIN = sys.argv[1] if len(sys.argv) > 1 else "target/release/dvl_gapfill"
 DATA = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
 PRESET = "config/presets/water_linked_a50.yaml"
+MODEL_DIR = sys.argv[3] if len(sys.argv) > 3 else ""
 RECS = ["wl_dvl_circle", "wl_dvl_fast_rectangle", "wl_dvl_slow_rectangle"]
 MASKS = [("random:0.3", [1, 2, 3]), ("outage:2s:every=8s", [1])]
 METHODS = ["model", "hold", "adaptive_hold"]
@@ -32,7 +37,7 @@ def run(rec, mask, seed, tmp):
     out = os.path.join(tmp, f"{rec}_{seed}.mcap")
     subprocess.run(
         [BIN, "replay", os.path.join(DATA, rec), "-o", out, "--config", PRESET, "--mask", mask,
-         "--seed", str(seed), "--json", j, "--quiet"],
+         "--seed", str(seed), "--json", j, "--quiet", "--model-dir", MODEL_DIR],
         check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     with open(j) as f:
         return json.load(f)["rows"]

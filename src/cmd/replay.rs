@@ -33,7 +33,7 @@ pub struct NodeConfigArgs {
     /// Depth topic (overrides depth.topic).
     #[arg(long)]
     pub depth_topic: Option<String>,
-    /// Model directory (overrides model_dir).
+    /// Model directory (overrides model_dir; empty = no models, physics hold only).
     #[arg(long)]
     pub model_dir: Option<PathBuf>,
 }
@@ -102,7 +102,8 @@ impl NodeConfigArgs {
             cfg.depth.topic = t.clone();
         }
         if let Some(d) = &self.model_dir {
-            cfg.model_dir = Some(d.clone());
+            // an empty value means no models, as `model_dir: ""` in a params file
+            cfg.model_dir = (!d.as_os_str().is_empty()).then(|| d.clone());
         }
         Ok(cfg)
     }

@@ -28,12 +28,28 @@ pub struct PooledScore {
     pub samples: usize,
     /// Velocity RMSE pooled over x/y/z and samples, m/s.
     pub velocity_rmse: f64,
+    /// Mean full-state NEES (dim 3) against the pings' four-beam solutions
+    /// (`None` when the method gave no covariance).
+    pub full_nees: Option<f64>,
+    /// Share of those inside the 95 % χ²₃ ellipsoid.
+    pub full_inside95: Option<f64>,
 }
 
-/// Sums of squared errors per (mask, missing, method).
+/// Running sums of one (mask, missing, method): squared error and samples,
+/// then NEES, inside share and the samples behind them.
+#[derive(Debug, Default, Clone, Copy)]
+struct Sums {
+    se: f64,
+    n: usize,
+    nees: f64,
+    inside: f64,
+    nees_n: usize,
+}
+
+/// Sums of squared errors and NEES per (mask, missing, method).
 #[derive(Debug, Default, Clone)]
 pub struct Pool {
-    sums: std::collections::BTreeMap<(String, usize, String), (f64, usize)>,
+    sums: std::collections::BTreeMap<(String, usize, String), Sums>,
 }
 
 impl Pool {
@@ -42,8 +58,13 @@ impl Pool {
         for r in rows.iter().filter(|r| r.samples > 0 && r.velocity_rmse.is_finite()) {
             let missing = r.pattern.split(',').count();
             let e = self.sums.entry((mask.to_string(), missing, r.method.clone())).or_default();
-            e.0 += r.velocity_rmse * r.velocity_rmse * r.samples as f64;
-            e.1 += r.samples;
+            e.se += r.velocity_rmse * r.velocity_rmse * r.samples as f64;
+            e.n += r.samples;
+            if let (Some(nees), Some(inside), Some(k)) = (r.full_nees, r.full_inside95, r.full_nees_samples) {
+                e.nees += nees * k as f64;
+                e.inside += inside * k as f64;
+                e.nees_n += k;
+            }
         }
     }
 
@@ -51,12 +72,14 @@ impl Pool {
     pub fn scores(&self) -> Vec<PooledScore> {
         self.sums
             .iter()
-            .map(|((mask, missing, method), (se, n))| PooledScore {
+            .map(|((mask, missing, method), e)| PooledScore {
                 mask: mask.clone(),
                 missing: *missing,
                 method: method.clone(),
-                samples: *n,
-                velocity_rmse: (se / (*n).max(1) as f64).sqrt(),
+                samples: e.n,
+                velocity_rmse: (e.se / e.n.max(1) as f64).sqrt(),
+                full_nees: (e.nees_n > 0).then(|| e.nees / e.nees_n as f64),
+                full_inside95: (e.nees_n > 0).then(|| e.inside / e.nees_n as f64),
             })
             .collect()
     }
@@ -84,7 +107,7 @@ pub fn score_recording(bag: &Bag, name: &str, config: &NodeConfig, model_dir: &P
 /// plain hold, the adaptive hold and the default method (model).
 pub fn pooled_table(scores: &[PooledScore]) -> String {
     use std::fmt::Write as _;
-    let mut s = String::from("| mask | missing | samples | hold (m/s) | adaptive hold | model (default method) | model vs hold |\n|---|---|---|---|---|---|---|\n");
+    let mut s = String::from("| mask | missing | samples | hold (m/s) | adaptive hold | model (default method) | model vs hold | full NEES (dim 3), inside 95 % |\n|---|---|---|---|---|---|---|---|\n");
     let mut keys: Vec<(String, usize)> = scores.iter().map(|x| (x.mask.clone(), x.missing)).collect();
     keys.dedup();
     for (mask, missing) in keys {
@@ -92,9 +115,13 @@ pub fn pooled_table(scores: &[PooledScore]) -> String {
         let (Some(h), Some(a), Some(md)) = (get("hold"), get("adaptive_hold"), get("model")) else { continue };
         let gain =
             if h.velocity_rmse > 0.0 { format!("{:+.1} %", 100.0 * (md.velocity_rmse / h.velocity_rmse - 1.0)) } else { "–".into() };
+        let nees = match (md.full_nees, md.full_inside95) {
+            (Some(n), Some(i)) => format!("{n:.2}, {:.1} %", 100.0 * i),
+            _ => "–".into(),
+        };
         let _ = writeln!(
             s,
-            "| {mask} | {missing} | {} | {:.4} | {:.4} | {:.4} | {gain} |",
+            "| {mask} | {missing} | {} | {:.4} | {:.4} | {:.4} | {gain} | {nees} |",
             md.samples, h.velocity_rmse, a.velocity_rmse, md.velocity_rmse
         );
     }
