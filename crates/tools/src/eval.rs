@@ -169,6 +169,20 @@ pub fn masked(r: &Record, p: Pattern, stamp: f64) -> DvlSample {
 
 /// Scores single-sample fills on `rows` (1 sample per period, contiguous).
 pub fn single_samples(rows: &[Record], bank: &ModelBank, o: &EvalOptions) -> Result<Vec<Row>, EvalError> {
+    single_samples_in(&[rows], bank, o)
+}
+
+/// [`single_samples`] pooled over separate recordings (each starts with an empty window).
+pub fn single_samples_in(segments: &[&[Record]], bank: &ModelBank, o: &EvalOptions) -> Result<Vec<Row>, EvalError> {
+    let mut acc: BTreeMap<(Method, Pattern), Acc> = BTreeMap::new();
+    for rows in segments {
+        score_singles(rows, bank, o, &mut acc)?;
+    }
+    Ok(acc.into_iter().map(|((m, p), a)| a.row(m, p, 0.0)).collect())
+}
+
+/// Adds the single-sample fills of one contiguous recording to `acc`.
+fn score_singles(rows: &[Record], bank: &ModelBank, o: &EvalOptions, acc: &mut BTreeMap<(Method, Pattern), Acc>) -> Result<(), EvalError> {
     let period = o.engine.sample_period_s;
     let mut engines: Vec<(Method, Engine)> = Vec::new();
     for &m in &o.methods {
@@ -176,7 +190,6 @@ pub fn single_samples(rows: &[Record], bank: &ModelBank, o: &EvalOptions) -> Res
     }
     let mut window = Window::new(*engines.first().map(|(_, e)| e.window().config()).ok_or(EvalError::NoMethods)?);
     let patterns = Pattern::partial();
-    let mut acc: BTreeMap<(Method, Pattern), Acc> = BTreeMap::new();
     for (k, r) in rows.iter().enumerate() {
         let stamp = k as f64 * period;
         if window.is_full() {
@@ -195,41 +208,66 @@ pub fn single_samples(rows: &[Record], bank: &ModelBank, o: &EvalOptions) -> Res
         }
         window.push(r.window_sample(stamp));
     }
-    Ok(acc.into_iter().map(|((m, p), a)| a.row(m, p, 0.0)).collect())
+    Ok(())
 }
 
 /// Scores sustained outages of `len` samples for every pattern and method.
 pub fn sustained(rows: &[Record], bank: &ModelBank, o: &EvalOptions, len: usize) -> Result<Vec<Row>, EvalError> {
-    let period = o.engine.sample_period_s;
-    let gap = o.engine.window.length + 2;
+    sustained_in(&[rows], bank, o, len)
+}
+
+/// [`sustained`] pooled over separate recordings (a fresh engine for each).
+pub fn sustained_in(segments: &[&[Record]], bank: &ModelBank, o: &EvalOptions, len: usize) -> Result<Vec<Row>, EvalError> {
     let mut out = Vec::new();
     for p in Pattern::partial() {
         for &m in &o.methods {
-            let mut e = Engine::new(EngineConfig { method: m, ..o.engine.clone() }, bank.clone())?;
             let mut acc = Acc::default();
-            for (k, r) in rows.iter().enumerate() {
-                let in_outage = k >= gap && (k - gap) % (len + gap) < len;
-                let pat = if in_outage { p } else { Pattern::ALL_MEASURED };
-                let s = e.step(&masked(r, pat, k as f64 * period))?;
-                if in_outage {
-                    let nees = match (s.velocity, s.covariance) {
-                        (Some(v), Some(cov)) if p.measured_count() < 3 => Some(open_nees(e.open_basis(p), &(v - r.velocity), &cov)),
-                        _ => None,
-                    };
-                    acc.add(&s.beams, &r.beams, p, s.velocity, &r.velocity, nees);
-                }
+            for rows in segments {
+                score_outages(rows, bank, o, (m, p, len), &mut acc)?;
             }
-            out.push(acc.row(m, p, len as f64 * period));
+            out.push(acc.row(m, p, len as f64 * o.engine.sample_period_s));
         }
     }
     Ok(out)
 }
 
+/// Adds the outages of `len` samples of pattern `p` under method `m` in one recording to `acc`.
+fn score_outages(
+    rows: &[Record],
+    bank: &ModelBank,
+    o: &EvalOptions,
+    (m, p, len): (Method, Pattern, usize),
+    acc: &mut Acc,
+) -> Result<(), EvalError> {
+    let period = o.engine.sample_period_s;
+    let gap = o.engine.window.length + 2;
+    let mut e = Engine::new(EngineConfig { method: m, ..o.engine.clone() }, bank.clone())?;
+    for (k, r) in rows.iter().enumerate() {
+        let in_outage = k >= gap && (k - gap) % (len + gap) < len;
+        let pat = if in_outage { p } else { Pattern::ALL_MEASURED };
+        let s = e.step(&masked(r, pat, k as f64 * period))?;
+        if in_outage {
+            let nees = match (s.velocity, s.covariance) {
+                (Some(v), Some(cov)) if p.measured_count() < 3 => Some(open_nees(e.open_basis(p), &(v - r.velocity), &cov)),
+                _ => None,
+            };
+            acc.add(&s.beams, &r.beams, p, s.velocity, &r.velocity, nees);
+        }
+    }
+    Ok(())
+}
+
 /// Runs everything.
 pub fn evaluate(rows: &[Record], bank: &ModelBank, o: &EvalOptions) -> Result<Vec<Row>, EvalError> {
-    let mut all = single_samples(rows, bank, o)?;
+    evaluate_in(&[rows], bank, o)
+}
+
+/// [`evaluate`] pooled over separate recordings (e.g. missions, [`crate::data::missions`]):
+/// each starts with an empty window and a fresh engine, so no window spans two.
+pub fn evaluate_in(segments: &[&[Record]], bank: &ModelBank, o: &EvalOptions) -> Result<Vec<Row>, EvalError> {
+    let mut all = single_samples_in(segments, bank, o)?;
     for &l in &o.outages {
-        all.extend(sustained(rows, bank, o, l)?);
+        all.extend(sustained_in(segments, bank, o, l)?);
     }
     Ok(all)
 }

@@ -1050,6 +1050,60 @@ pub const CALIB_BLOCK: usize = 400;
 pub fn split(train: &[Record], test: &[Record], val_fraction: f64, calib_fraction: f64, min_len: usize) -> Split {
     let ov = data::overlap(train, test);
     let segs = data::clean_segments(train.len(), &ov, min_len);
+    let (tr, va, ca, every) = assign(&segs, val_fraction, calib_fraction, min_len);
+    let describe = format!(
+        "{} train rows; {} also in test (excluded); training rows {:?}; validation rows {:?}; calibration rows (every {every}th block of {CALIB_BLOCK}) {:?}",
+        train.len(),
+        ov.len(),
+        tr,
+        va,
+        ca
+    );
+    Split { train: tr, val: va, calib: ca, overlap: ov.len(), describe }
+}
+
+/// [`split`] with whole missions held out: the rows of the missions numbered
+/// `holdout` (0-based indices into `missions`, see [`data::missions`]) are
+/// excluded from training, validation and calibration like the test rows, and
+/// no segment crosses a mission boundary (a window never spans two missions).
+/// The remaining rows are split as in [`split`].
+pub fn split_missions(
+    train: &[Record],
+    test: &[Record],
+    missions: &[std::ops::Range<usize>],
+    holdout: &[usize],
+    fractions: (f64, f64),
+    min_len: usize,
+) -> Split {
+    let ov = data::overlap(train, test);
+    let held: Vec<std::ops::Range<usize>> = holdout.iter().filter_map(|&i| missions.get(i).cloned()).collect();
+    let mut excluded = ov.clone();
+    excluded.extend(held.iter().cloned().flatten());
+    let segs: Vec<(usize, usize)> = data::clean_segments(train.len(), &excluded, 1)
+        .into_iter()
+        .flat_map(|(a, b)| missions.iter().map(move |m| (a.max(m.start), b.min(m.end))))
+        .filter(|&(a, b)| b >= a + min_len)
+        .collect();
+    let (tr, va, ca, every) = assign(&segs, fractions.0, fractions.1, min_len);
+    let describe = format!(
+        "{} train rows; {} also in test (excluded); {} missions, held out (excluded) {:?}; training rows {:?}; validation rows {:?}; calibration rows (every {every}th block of {CALIB_BLOCK}) {:?}",
+        train.len(),
+        ov.len(),
+        missions.len(),
+        held,
+        tr,
+        va,
+        ca
+    );
+    Split { train: tr, val: va, calib: ca, overlap: ov.len(), describe }
+}
+
+type Segments = Vec<(usize, usize)>;
+
+/// The last `val_fraction` of the rows of `segs` for validation, every
+/// `round(1/calib_fraction)`-th block of the rest for calibration (see [`split`]);
+/// returns training, validation and calibration segments and the block stride.
+fn assign(segs: &[(usize, usize)], val_fraction: f64, calib_fraction: f64, min_len: usize) -> (Segments, Segments, Segments, usize) {
     let total: usize = segs.iter().map(|(a, b)| b - a).sum();
     let n_val = ((total as f64) * val_fraction).round() as usize;
     let mut rest = Vec::new();
@@ -1090,15 +1144,7 @@ pub fn split(train: &[Record], test: &[Record], val_fraction: f64, calib_fractio
     for l in [&mut tr, &mut va, &mut ca] {
         l.retain(|(a, b)| b - a >= min_len);
     }
-    let describe = format!(
-        "{} train rows; {} also in test (excluded); training rows {:?}; validation rows {:?}; calibration rows (every {every}th block of {CALIB_BLOCK}) {:?}",
-        train.len(),
-        ov.len(),
-        tr,
-        va,
-        ca
-    );
-    Split { train: tr, val: va, calib: ca, overlap: ov.len(), describe }
+    (tr, va, ca, every)
 }
 
 #[cfg(test)]
@@ -1117,5 +1163,36 @@ mod tests {
         for (i, j) in [(0, 3), (1, 2), (2, 1), (3, 0)] {
             assert!((m[0].beams[i] - r.beams[j]).abs() < 1e-12, "beam {i}: {} vs {}", m[0].beams[i], r.beams[j]);
         }
+    }
+
+    fn rows(n: usize) -> Vec<Record> {
+        (0..n).map(|i| Record { beams: [i as f64; BEAMS], altitude: 20.0, velocity: Vector3::new(i as f64, 0.0, 0.0) }).collect()
+    }
+
+    #[test]
+    fn held_out_missions_are_in_no_segment_and_no_segment_crosses_a_mission() {
+        let r = rows(3000);
+        let test = r[0..100].to_vec();
+        let missions = [0..1000, 1000..1500, 1500..2600, 2600..3000];
+        let sp = split_missions(&r, &test, &missions, &[1, 3], (0.15, 1.0 / 7.0), 14);
+        let all: Vec<(usize, usize)> = sp.train.iter().chain(&sp.val).chain(&sp.calib).copied().collect();
+        assert_eq!(sp.overlap, 100);
+        for &(a, b) in &all {
+            assert!(a >= 100 && !(a < 1500 && b > 1000) && b <= 2600, "segment {a}..{b} touches test or held-out rows");
+            assert!(missions.iter().any(|m| m.start <= a && b <= m.end), "segment {a}..{b} crosses a mission boundary");
+        }
+        // every other row is used: 900 + 1100 rows
+        assert_eq!(all.iter().map(|(a, b)| b - a).sum::<usize>(), 2000);
+        assert!(sp.describe.contains("held out (excluded) [1000..1500, 2600..3000]"), "{}", sp.describe);
+    }
+
+    #[test]
+    fn split_missions_without_holdout_matches_split_on_one_mission() {
+        let r = rows(5000);
+        let test = r[300..700].to_vec();
+        let a = split(&r, &test, 0.15, 1.0 / 7.0, 14);
+        let whole = 0..5000;
+        let b = split_missions(&r, &test, std::slice::from_ref(&whole), &[], (0.15, 1.0 / 7.0), 14);
+        assert_eq!((a.train, a.val, a.calib), (b.train, b.val, b.calib));
     }
 }
