@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use dvl_gapfill_core::engine::EngineConfig;
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
-use dvl_gapfill_tools::data;
-use dvl_gapfill_tools::eval::{acceptance, evaluate, markdown, sim_records, EvalOptions};
+use dvl_gapfill_tools::data::{self, MissionRule};
+use dvl_gapfill_tools::eval::{acceptance, evaluate_in, markdown, sim_records, EvalOptions};
 
 use crate::error::CliError;
 
@@ -15,6 +15,15 @@ pub struct EvalArgs {
     /// MissBeamNet-format CSV to evaluate on (ignored with --sim).
     #[arg(long, default_value = "../shared/data/missbeamnet/test_data.csv")]
     pub data: PathBuf,
+    /// Evaluate only these missions of --data (comma list, numbered from 1; the
+    /// boundaries are found from the data, see --list-missions): each mission
+    /// is scored as its own recording (fresh window and engine) and the scores
+    /// are pooled. E.g. the missions a `train --holdout-missions` run kept out.
+    #[arg(long, value_name = "I,J")]
+    pub missions: Option<String>,
+    /// Print the missions found in --data (row ranges) and exit.
+    #[arg(long)]
+    pub list_missions: bool,
     /// Evaluate on this many simulated noise-free 1 Hz pings instead of a CSV.
     #[arg(long)]
     pub sim: Option<usize>,
@@ -53,14 +62,37 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
     if !a.self_score {
         cfg.self_score.tau_s = 0.0;
     }
-    let (mut rows, title) = match a.sim {
+    let (rows, title) = match a.sim {
+        Some(_) if a.missions.is_some() || a.list_missions => {
+            return Err(CliError::Usage("--missions and --list-missions select rows of --data; they do not apply to --sim".into()))
+        }
         Some(n) => (sim_records(n, a.sim_seed, &cfg.geometry)?, format!("simulator ({n} pings, seed {})", a.sim_seed)),
         None => (data::load_csv(&a.data)?, a.data.display().to_string()),
     };
+    let missions = if a.list_missions || a.missions.is_some() { data::missions(&rows, &MissionRule::default()) } else { Vec::new() };
+    if a.list_missions {
+        println!(
+            "{}: {} missions (boundaries found from the data)\n{}",
+            a.data.display(),
+            missions.len(),
+            data::describe_missions(&missions)
+        );
+        return Ok(());
+    }
+    let (mut segments, title) = match &a.missions {
+        None => (vec![rows], title),
+        Some(list) => {
+            let chosen = data::mission_numbers(list, missions.len(), &a.data).map_err(|e| CliError::Usage(format!("--missions: {e}")))?;
+            let ranges: Vec<String> =
+                chosen.iter().map(|&i| format!("{} (rows {}..{})", i + 1, missions[i].start, missions[i].end)).collect();
+            let title = format!("{title}, missions {}", ranges.join(", "));
+            (chosen.iter().map(|&i| rows[missions[i].clone()].to_vec()).collect(), title)
+        }
+    };
     if a.exclude_suspect {
-        let before = rows.len();
-        rows.retain(|r| !data::is_suspect(r));
-        eprintln!("excluded {} suspect rows", before - rows.len());
+        let before: usize = segments.iter().map(Vec::len).sum();
+        segments.iter_mut().for_each(|s| s.retain(|r| !data::is_suspect(r)));
+        eprintln!("excluded {} suspect rows", before - segments.iter().map(Vec::len).sum::<usize>());
     }
     let expect = Expectation { geometry: cfg.geometry.clone(), window_len: cfg.window.length, sample_period_s: Some(cfg.sample_period_s) };
     let bank = ModelBank::load_dir(&a.models, &expect, Backend::Fused);
@@ -75,10 +107,11 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
         .collect::<Result<_, _>>()?;
     let o = EvalOptions { engine: cfg, outages, ..EvalOptions::default() };
     let t0 = std::time::Instant::now();
-    let result = evaluate(&rows, &bank, &o)?;
+    let slices: Vec<&[data::Record]> = segments.iter().map(Vec::as_slice).collect();
+    let result = evaluate_in(&slices, &bank, &o)?;
     let md = markdown(&result, &title);
     println!("{md}");
-    eprintln!("evaluated {} rows in {:.1} s", rows.len(), t0.elapsed().as_secs_f64());
+    eprintln!("evaluated {} rows in {:.1} s", slices.iter().map(|s| s.len()).sum::<usize>(), t0.elapsed().as_secs_f64());
     if let Some(p) = &a.markdown {
         std::fs::write(p, &md).map_err(CliError::io(p))?;
     }

@@ -8,11 +8,13 @@ use std::time::Instant;
 use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, Backend, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_tools::data::{self, Record};
+use dvl_gapfill_tools::data::{self, MissionRule, Record};
 use dvl_gapfill_tools::train::from_bags::{load_bags, BagData};
 use dvl_gapfill_tools::train::heldout::{score_recording, Pool};
 use dvl_gapfill_tools::train::report::{report_markdown, ReportInput};
-use dvl_gapfill_tools::train::{compare_on, split, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions};
+use dvl_gapfill_tools::train::{
+    compare_on, split, split_missions, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions,
+};
 
 use super::replay::NodeConfigArgs;
 use crate::error::CliError;
@@ -49,6 +51,15 @@ pub struct TrainArgs {
     /// training entirely and score the bank on it (repeatable; with --bag).
     #[arg(long)]
     pub holdout: Vec<String>,
+    /// Keep whole missions of a --train CSV out of training, validation and
+    /// calibration: `STEM:I,J` (STEM = the file name without extension; `I,J`
+    /// alone when there is one --train file), missions numbered from 1 as
+    /// `dvl_gapfill eval --data FILE --list-missions` prints them (boundaries
+    /// found from the data, see docs/evaluation.md). The other missions of that
+    /// file are split as usual, never across a mission boundary. Repeatable.
+    /// Score the held-out missions with `eval --data FILE --missions I,J`.
+    #[arg(long = "holdout-missions", value_name = "[STEM:]I,J")]
+    pub holdout_missions: Vec<String>,
     /// Fine-tune from the bank in this folder instead of a random start (each
     /// pattern starts from the model whose open directions line up best).
     #[arg(long)]
@@ -102,9 +113,10 @@ fn prepare_csv(a: &TrainArgs) -> Result<Prepared, CliError> {
         sources: Vec::new(),
         bags: None,
     };
-    for f in &files {
+    let holdouts = mission_holdouts(&a.holdout_missions, &files)?;
+    for (f, held) in files.iter().zip(&holdouts) {
         let rows = data::load_csv(f)?;
-        let sp = split(&rows, &test, a.opts.val_fraction, a.opts.calib_fraction, a.opts.window + 8);
+        let sp = csv_split(a, f, &rows, &test, held.as_deref(), &mut p.lines)?;
         eprintln!("{}: {}", f.display(), sp.describe);
         if sp.overlap == 0 && a.train.is_empty() {
             eprintln!("warning: no test rows found inside the training file");
@@ -120,6 +132,60 @@ fn prepare_csv(a: &TrainArgs) -> Result<Prepared, CliError> {
     }
     a.opts.period.is_finite().then_some(()).ok_or_else(|| CliError::Usage("--period: not a number".into()))?;
     Ok(p)
+}
+
+/// The `--holdout-missions` list of each file (by position), `None` where it holds none.
+fn mission_holdouts(specs: &[String], files: &[PathBuf]) -> Result<Vec<Option<String>>, CliError> {
+    let stem = |f: &PathBuf| f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut out = vec![None; files.len()];
+    for spec in specs {
+        let (name, list) = match spec.rsplit_once(':') {
+            Some((name, list)) => (Some(name), list),
+            None => (None, spec.as_str()),
+        };
+        let i = match name {
+            Some(n) => files.iter().position(|f| stem(f) == n),
+            None if files.len() == 1 => Some(0),
+            None => {
+                return Err(CliError::Usage(format!(
+                    "--holdout-missions {spec}: with several --train files say which one, as STEM:{list} (STEM one of {})",
+                    files.iter().map(stem).collect::<Vec<_>>().join(", ")
+                )))
+            }
+        };
+        let i = i.ok_or_else(|| {
+            CliError::Usage(format!(
+                "--holdout-missions {spec}: no --train file is named `{}` (without extension; the files are {})",
+                name.unwrap_or_default(),
+                files.iter().map(stem).collect::<Vec<_>>().join(", ")
+            ))
+        })?;
+        let joined = out[i].take().map_or(list.to_string(), |l: String| format!("{l},{list}"));
+        out[i] = Some(joined);
+    }
+    Ok(out)
+}
+
+/// The honest split of one CSV, with the missions in `held` (1-based list) kept out.
+fn csv_split(
+    a: &TrainArgs,
+    f: &Path,
+    rows: &[Record],
+    test: &[Record],
+    held: Option<&str>,
+    lines: &mut Vec<String>,
+) -> Result<dvl_gapfill_tools::train::Split, CliError> {
+    let (val, calib, min_len) = (a.opts.val_fraction, a.opts.calib_fraction, a.opts.window + 8);
+    let Some(list) = held else {
+        return Ok(split(rows, test, val, calib, min_len));
+    };
+    let missions = data::missions(rows, &MissionRule::default());
+    let chosen = data::mission_numbers(list, missions.len(), f).map_err(|e| CliError::Usage(format!("--holdout-missions: {e}")))?;
+    let numbers: Vec<String> = chosen.iter().map(|i| (i + 1).to_string()).collect();
+    let line = format!("missions of `{}` (found from the data): {}", f.display(), data::describe_missions(&missions).replace('\n', "; "));
+    eprintln!("{line}; held out: {}", numbers.join(","));
+    lines.push(format!("{line}; held out (--holdout-missions): missions {}", numbers.join(",")));
+    Ok(split_missions(rows, test, &missions, &chosen, (val, calib), min_len))
 }
 
 /// Bag mode: the recordings' full pings, split in time blocks.
@@ -266,6 +332,9 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
             return Err(CliError::Usage(
                 "--bag and --train in one run: a bank serves one DVL rate and geometry; train the recordings and the CSV files in separate runs".into(),
             ))
+        }
+        (false, true) if !a.holdout_missions.is_empty() => {
+            return Err(CliError::Usage("--holdout-missions works on --train CSV files; for recordings use --holdout NAME".into()))
         }
         (false, true) => prepare_bags(a, &mut opts)?,
         (true, _) => prepare_csv(a)?,
