@@ -361,14 +361,17 @@ mod tests {
     }
 
     /// Cruise 0..500 (a one-row dropout at 200), cut at 500, ramp up, cruise,
-    /// slow down into a 200-row stop 1000..1200, cruise, and a stop at the end.
+    /// slow down into a 200-row stop 1000..1200, cruise, and slow down into a
+    /// stop that lasts to the end.
     fn three_missions() -> Vec<Record> {
         let cruise = 2.0;
+        let slowing = |i: usize, from: usize| [cruise - 0.03 * (i - from) as f64, 0.0, 0.0];
         rows_from(1700, 0.05, |i| match i {
             200 => [0.1, 0.0, 0.0],
             500..=539 => [0.05 * (i - 500) as f64, 0.0, 0.0],
-            940..=999 => [cruise - 0.03 * (i - 940) as f64, 0.0, 0.0],
+            940..=999 => slowing(i, 940),
             1000..=1199 => [0.2, 0.1, 0.0],
+            1540..=1599 => slowing(i, 1540),
             1600.. => [0.1, 0.2, 0.0],
             _ => [cruise, 0.0, 0.0],
         })
@@ -377,7 +380,9 @@ mod tests {
     #[test]
     fn missions_split_at_cuts_and_stops_not_at_dropouts_or_a_final_stop() {
         let m = missions(&three_missions(), &MissionRule::default());
-        assert_eq!(m, vec![0..500, 500..1100, 1100..1700]);
+        assert_eq!(m.len(), 3, "{m:?}");
+        assert_eq!((m[0].clone(), m[1].start, m[2].end), (0..500, 500, 1700), "{m:?}");
+        assert!((1000..1200).contains(&m[2].start), "the boundary lies inside the stop: {m:?}");
     }
 
     #[test]
@@ -393,8 +398,17 @@ mod tests {
         let m = missions(&rows, &MissionRule::default());
         assert_eq!(m.len(), 2, "{m:?}");
         assert!((390..690).contains(&m[1].start), "{m:?}");
-        // a stop shorter than min_rows is no boundary
-        let rows = rows_from(800, 0.02, |i| if (400..430).contains(&i) { [0.1, 0.0, 0.0] } else { [2.0, 0.0, 0.0] });
+        // without the spread test the jitter would cut
+        let no_spread = MissionRule { jump_factor: 0.0, ..MissionRule::default() };
+        assert!(missions(&rows, &no_spread).len() > 2);
+        // slowing down for a stop shorter than min_rows is no boundary (stopping
+        // dead in one ping would be a cut)
+        let rows = rows_from(800, 0.02, |i| match i {
+            370..=399 => [2.0 - 0.06 * (i - 370) as f64, 0.0, 0.0],
+            400..=429 => [0.1, 0.0, 0.0],
+            430..=459 => [0.2 + 0.06 * (i - 430) as f64, 0.0, 0.0],
+            _ => [2.0, 0.0, 0.0],
+        });
         assert_eq!(missions(&rows, &MissionRule::default()), vec![0..800]);
     }
 
