@@ -142,16 +142,22 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
         std::fs::write(p, j).map_err(CliError::io(p))?;
     }
     if a.check {
-        let checks = acceptance(&result);
-        let mut ok = true;
-        println!("\n### Acceptance checks\n");
-        for (name, value, pass) in &checks {
-            println!("- [{}] {name}: {value}", if *pass { "x" } else { " " });
-            ok &= pass;
-        }
-        if !ok {
-            return Err(CliError::Runtime("acceptance checks failed (see the list above)".into()));
-        }
+        print_checks(&result)?;
+    }
+    Ok(())
+}
+
+/// Prints the acceptance checks of `--check`; an error when one fails.
+fn print_checks(result: &[dvl_gapfill_tools::eval::Row]) -> Result<(), CliError> {
+    let checks = acceptance(result);
+    let mut ok = true;
+    println!("\n### Acceptance checks\n");
+    for (name, value, pass) in &checks {
+        println!("- [{}] {name}: {value}", if *pass { "x" } else { " " });
+        ok &= pass;
+    }
+    if !ok {
+        return Err(CliError::Runtime("acceptance checks failed (see the list above)".into()));
     }
     Ok(())
 }
