@@ -110,9 +110,10 @@ def main():
             for f in folds.values():
                 for r in f["holdout_replay"]:
                     if r["mask"].startswith(kind) and r["missing"] == m and r["method"] == "model" and r.get("full_nees") is not None:
-                        k += r["samples"]
-                        nees += r["full_nees"] * r["samples"]
-                        inside += r["full_inside95"] * r["samples"]
+                        n = r["full_nees_samples"]
+                        k += n
+                        nees += r["full_nees"] * n
+                        inside += r["full_inside95"] * n
             if k:
                 print(f"| {kind} | {m} | {k:.0f} | {nees / k:.2f} | {100 * inside / k:.1f} % |")
 

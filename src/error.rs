@@ -85,9 +85,7 @@ impl CliError {
             | CliError::Eval(_) => 2,
             CliError::Train(TrainError::Candle { .. }) => 1,
             CliError::Train(_) => 2,
-            CliError::Replay(
-                ReplayError::NoInputTopic { .. } | ReplayError::WrongType { .. } | ReplayError::Data(_) | ReplayError::Node(_),
-            ) => 2,
+            CliError::Replay(ReplayError::Input { .. } | ReplayError::Data(_) | ReplayError::Node(_)) => 2,
             CliError::Monitor(MonitorError::Bag(_)) => 2,
             _ => 1,
         }

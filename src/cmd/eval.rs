@@ -165,20 +165,15 @@ fn print_checks(result: &[dvl_gapfill_tools::eval::Row]) -> Result<(), CliError>
 /// One masked-replay table per recording of `--bag`.
 fn score_bags(a: &EvalArgs) -> Result<(), CliError> {
     let config = InputConfigArgs { config: a.config.clone(), ..InputConfigArgs::default() }.resolve()?;
-    let dir = resolve_model_dir(config.model_dir.as_deref()).map_err(|e| CliError::Usage(e.to_string()))?;
+    let dir = resolve_model_dir(config.model_dir.as_deref())
+        .map_err(|e| CliError::Usage(e.to_string()))?
+        .ok_or_else(|| CliError::Usage("--bag: the configuration sets no model_dir (empty); set one in --config".into()))?;
     for path in &a.bags {
         let name = path.display().to_string();
         let bag = read_bag(path).map_err(ReplayError::from)?;
         let mut pool = Pool::default();
-        match &dir {
-            Some(d) => score_recording(&bag, &name, &config, d, &mut pool)?,
-            None => return Err(CliError::Usage("--bag: the configuration sets no model_dir (empty); set one in --config".into())),
-        }
-        println!(
-            "### {name} (masked replay, model_dir {})\n\n{}",
-            dir.as_deref().map(|d| d.display().to_string()).unwrap_or_default(),
-            pooled_table(&pool.scores())
-        );
+        score_recording(&bag, &name, &config, &dir, &mut pool)?;
+        println!("### {name} (masked replay, model_dir {})\n\n{}", dir.display(), pooled_table(&pool.scores()));
     }
     Ok(())
 }

@@ -87,7 +87,8 @@ struct Prepared {
     lines: Vec<String>,
     split: String,
     sources: Vec<String>,
-    bags: Option<BagData>,
+    /// Bag mode: the recordings and the configuration they were read with.
+    bags: Option<(BagData, NodeConfig)>,
 }
 
 fn owned(segs: &[&[Record]]) -> Vec<Vec<Record>> {
@@ -184,8 +185,8 @@ fn csv_split(
 }
 
 /// Bag mode: the recordings' full pings, split in time blocks.
-fn prepare_bags(a: &TrainArgs, config: &NodeConfig, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
-    let d = load_bags(&a.bags, &a.holdout, config, a.block_s, opts)?;
+fn prepare_bags(a: &TrainArgs, config: NodeConfig, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
+    let d = load_bags(&a.bags, &a.holdout, &config, a.block_s, opts)?;
     opts.period = d.period_s;
     let mut lines = Vec::new();
     for r in d.train.iter().chain(d.holdout.iter().map(|(r, _)| r)) {
@@ -194,9 +195,9 @@ fn prepare_bags(a: &TrainArgs, config: &NodeConfig, opts: &mut TrainOptions) -> 
         eprintln!("{line}");
         lines.push(line);
     }
-    let t = BlockSplit::rows(&d.train, &d.split.train);
-    let v = BlockSplit::rows(&d.train, &d.split.val);
-    let c = BlockSplit::rows(&d.train, &d.split.calib);
+    let train = owned(&BlockSplit::rows(&d.train, &d.split.train));
+    let val = owned(&BlockSplit::rows(&d.train, &d.split.val));
+    let calib = owned(&BlockSplit::rows(&d.train, &d.split.calib));
     let split = format!(
         "time blocks of {:.1} s: {} training blocks ({} pings), {} validation ({} pings), {} calibration ({} pings)",
         a.block_s,
@@ -212,16 +213,16 @@ fn prepare_bags(a: &TrainArgs, config: &NodeConfig, opts: &mut TrainOptions) -> 
         "geometry: tilt {} deg, azimuths {:?} deg (from the configuration); DVL period {:.4} s (measured)",
         config.engine.geometry.tilt_deg, config.engine.geometry.azimuths_deg, d.period_s
     ));
-    lines.push(split.clone());
+    lines.push(split);
     Ok(Prepared {
         geometry: config.engine.geometry.clone(),
-        train: owned(&t),
-        val: owned(&v),
-        calib: owned(&c),
+        train,
+        val,
+        calib,
         lines,
         split: format!("validation blocks of {}", d.train.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", ")),
         sources: d.train.iter().map(|r| r.name.clone()).collect(),
-        bags: Some(BagData { split: d.split.clone(), ..d }),
+        bags: Some((d, config)),
     })
 }
 
@@ -324,7 +325,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
         (false, true) if !a.holdout_missions.is_empty() => {
             return Err(CliError::Usage("--holdout-missions works on --train CSV files; for recordings use --holdout NAME".into()))
         }
-        (false, true) => prepare_bags(a, &a.input.resolve()?, &mut opts)?,
+        (false, true) => prepare_bags(a, a.input.resolve()?, &mut opts)?,
         (true, _) => prepare_csv(a)?,
     };
     let pats = patterns(&a.patterns)?;
@@ -347,8 +348,8 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     for (p, t) in &trained {
         report.validation.push((*p, compare_on(*p, &prep.geometry, t, &va, &opts)?));
     }
-    if let Some(d) = &prep.bags {
-        score_holdouts(&a.input.resolve()?, d, &trained, &prep.geometry, &opts, &staged.dir, &mut report)?;
+    if let Some((d, config)) = &prep.bags {
+        score_holdouts(config, d, &trained, &prep.geometry, &opts, &staged.dir, &mut report)?;
     }
     report.data_lines = prep.lines.clone();
     report.data_lines.push(format!("training data fingerprint (SHA-256): `{fp}`"));

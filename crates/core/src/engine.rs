@@ -534,7 +534,14 @@ impl Engine {
         self.score.reset();
     }
 
-    /// The live self-scores of the 14 partial patterns ([`crate::self_score`]).
+    /// True when the online self-scoring runs ([`crate::self_score`]): the
+    /// default method (`model`) with a positive forgetting time constant.
+    pub fn self_scoring(&self) -> bool {
+        self.score.enabled() && self.est.config.method == Method::Model
+    }
+
+    /// The live self-scores of the 14 partial patterns (meaningful when
+    /// [`Engine::self_scoring`]).
     pub fn self_score(&self) -> Vec<PatternReport> {
         self.score.report()
     }
@@ -545,7 +552,7 @@ impl Engine {
     /// actual / configured beam variance, [`SelfScore::noise_ratio`]; 1 until
     /// enough full pings); 1 with self-scoring off or an explicit method.
     pub fn beam_noise_ratio(&self) -> f64 {
-        if self.score.enabled() && self.est.config.method == Method::Model {
+        if self.self_scoring() {
             self.score.noise_ratio()
         } else {
             1.0
@@ -556,7 +563,7 @@ impl Engine {
     /// engine's window (before `c` enters it), scored against `c`'s four-beam
     /// solution `truth`; `age` is what the outage age would have been.
     fn shadow_score(&mut self, c: &CleanSample, truth: &Vector3<f64>, truth_cov: &Matrix3<f64>, age: f64) {
-        if !self.score.enabled() || self.est.config.method != Method::Model {
+        if !self.self_scoring() {
             return;
         }
         // the four-beam residual χ² (1 dof) measures the beam noise against the configured σ

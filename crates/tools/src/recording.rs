@@ -17,9 +17,9 @@ use dvl_gapfill_core::geometry::{BeamGeometry, GeometryError};
 use dvl_gapfill_ros::params::NodeConfig;
 use dvl_gapfill_ros::pipeline::decode_input;
 
-use crate::bag::{read_bag, Bag, BagError, MissingTopic};
+use crate::bag::{Bag, BagError};
 use crate::data::Record;
-use crate::replay::resolve_topic;
+use crate::replay::{input_topic, InputTopicError};
 
 /// Largest plausible DVL speed, m/s: a full ping faster than this is rejected.
 pub const MAX_SPEED_MPS: f64 = 20.0;
@@ -34,26 +34,14 @@ pub enum RecordingError {
     /// The bag could not be read.
     #[error(transparent)]
     Bag(#[from] BagError),
-    /// The configured input topic is not in the recording.
+    /// The configured input topic is not in the recording, or has another type.
     #[error("{recording}: {source}")]
-    NoInputTopic {
+    Input {
         /// The recording.
         recording: String,
-        /// The topic looked for and the topics present.
+        /// What is wrong with the input topic.
         #[source]
-        source: MissingTopic,
-    },
-    /// The input topic has another type than configured.
-    #[error("{recording}: topic `{topic}` has type `{found}` but input.type is `{expected}`; set --input-type or input.type in --config")]
-    WrongType {
-        /// The recording.
-        recording: String,
-        /// The topic.
-        topic: String,
-        /// Type in the bag.
-        found: String,
-        /// Configured type.
-        expected: String,
+        source: InputTopicError,
     },
     /// The configured geometry is invalid.
     #[error("geometry: {0}")]
@@ -131,28 +119,12 @@ pub fn recording_name(path: &Path) -> String {
     p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
 }
 
-/// Reads a recording (`.mcap`, `.db3` or a rosbag2 folder) with the configured
-/// input topic and type, labels its full pings in the configured geometry and
-/// cuts them into gap-free segments.
-pub fn load_recording(path: &Path, config: &NodeConfig) -> Result<Recording, RecordingError> {
-    let bag = read_bag(path)?;
-    recording_from_bag(&bag, path, config)
-}
-
-/// [`load_recording`] on a bag already in memory.
+/// A recording (a bag in memory, read from `path`) as training data: the
+/// configured input topic and type, its full pings labelled in the configured
+/// geometry and cut into gap-free segments.
 pub fn recording_from_bag(bag: &Bag, path: &Path, config: &NodeConfig) -> Result<Recording, RecordingError> {
     let name = recording_name(path);
-    let topic = resolve_topic(&config.input_topic, &config.namespace);
-    let idx = bag.require_topic(&topic).map_err(|source| RecordingError::NoInputTopic { recording: name.clone(), source })?;
-    let found = &bag.topics[idx].type_name;
-    if !config.input_type.matches_type_name(found) {
-        return Err(RecordingError::WrongType {
-            recording: name,
-            topic,
-            found: found.clone(),
-            expected: config.input_type.ros_name().into(),
-        });
-    }
+    let (idx, topic) = input_topic(bag, config).map_err(|source| RecordingError::Input { recording: name.clone(), source })?;
     let mut counts = PingCounts::default();
     let mut pings: Vec<Option<(f64, DvlSample)>> = Vec::new();
     for m in bag.messages.iter().filter(|m| m.topic == idx) {

@@ -18,7 +18,27 @@ pub mod pooled;
 mod run;
 
 pub use mask::{MaskError, MaskSpec, Masker};
-pub use run::{csv_bag, pings_bag, replay, resolve_topic, Episode, FullNees, ReplayOptions, ReplayOutput, SampleRecord, Summary};
+pub use run::{
+    csv_bag, input_topic, pings_bag, replay, resolve_topic, Episode, FullNees, ReplayOptions, ReplayOutput, SampleRecord, Summary,
+};
+
+/// Why a bag has no usable input topic for a configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum InputTopicError {
+    /// The input topic is not in the bag.
+    #[error(transparent)]
+    Missing(#[from] crate::bag::MissingTopic),
+    /// The input topic has another type than configured.
+    #[error("topic `{topic}` has type `{found}` but input.type is `{expected}`; set --input-type")]
+    WrongType {
+        /// Topic.
+        topic: String,
+        /// Type in the bag.
+        found: String,
+        /// Configured type.
+        expected: String,
+    },
+}
 
 /// Errors of a replay.
 #[derive(Debug, thiserror::Error)]
@@ -26,26 +46,14 @@ pub enum ReplayError {
     /// Reading or writing a bag failed.
     #[error(transparent)]
     Bag(#[from] crate::bag::BagError),
-    /// The input topic is not in the bag.
+    /// The input topic is not in the bag, or has another type than configured.
     #[error("{bag}: {source}")]
-    NoInputTopic {
+    Input {
         /// Bag path.
         bag: String,
-        /// The topic looked for and the topics present.
+        /// What is wrong with the input topic.
         #[source]
-        source: crate::bag::MissingTopic,
-    },
-    /// The input topic has another type than configured.
-    #[error("{bag}: topic `{topic}` has type `{found}` but input.type is `{expected}`; set --input-type")]
-    WrongType {
-        /// Bag path.
-        bag: String,
-        /// Topic.
-        topic: String,
-        /// Type in the bag.
-        found: String,
-        /// Configured type.
-        expected: String,
+        source: InputTopicError,
     },
     /// The engine rejected the configuration.
     #[error(transparent)]

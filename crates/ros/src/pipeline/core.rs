@@ -495,7 +495,7 @@ impl NodeCore {
             kv("last problem", self.last_problem.clone().unwrap_or_default()),
         ];
         values.push(kv("geometry check", self.geometry_check_text()));
-        if self.config.engine.method == dvl_gapfill_core::engine::Method::Model && self.config.engine.self_score.tau_s > 0.0 {
+        if self.engine.self_scoring() {
             let sigma = self.config.engine.beam_sigma_mps * self.engine.beam_noise_ratio().sqrt();
             values.push(kv(
                 "beam sigma in the covariance [m/s]",

@@ -33,6 +33,8 @@ pub struct PooledScore {
     pub full_nees: Option<f64>,
     /// Share of those inside the 95 % χ²₃ ellipsoid.
     pub full_inside95: Option<f64>,
+    /// Fills behind [`PooledScore::full_nees`].
+    pub full_nees_samples: usize,
 }
 
 /// Running sums of one (mask, missing, method): squared error and samples,
@@ -53,16 +55,27 @@ pub struct Pool {
 }
 
 impl Pool {
-    /// Adds one replay's score rows under `mask`.
+    /// Adds one replay's score rows under `mask`: the velocity error of rows
+    /// with scored samples, the full-state NEES of rows that have one.
     pub fn add(&mut self, mask: &str, rows: &[crate::eval::Row]) {
-        for r in rows.iter().filter(|r| r.samples > 0 && r.velocity_rmse.is_finite()) {
+        for r in rows {
+            let scored = r.samples > 0 && r.velocity_rmse.is_finite();
+            let nees = match (r.full_nees, r.full_inside95, r.full_nees_samples) {
+                (Some(x), Some(i), Some(k)) => Some((x, i, k)),
+                _ => None,
+            };
+            if !scored && nees.is_none() {
+                continue;
+            }
             let missing = r.pattern.split(',').count();
             let e = self.sums.entry((mask.to_string(), missing, r.method.clone())).or_default();
-            e.se += r.velocity_rmse * r.velocity_rmse * r.samples as f64;
-            e.n += r.samples;
-            if let (Some(nees), Some(inside), Some(k)) = (r.full_nees, r.full_inside95, r.full_nees_samples) {
-                e.nees += nees * k as f64;
-                e.inside += inside * k as f64;
+            if scored {
+                e.se += r.velocity_rmse * r.velocity_rmse * r.samples as f64;
+                e.n += r.samples;
+            }
+            if let Some((x, i, k)) = nees {
+                e.nees += x * k as f64;
+                e.inside += i * k as f64;
                 e.nees_n += k;
             }
         }
@@ -80,6 +93,7 @@ impl Pool {
                 velocity_rmse: (e.se / e.n.max(1) as f64).sqrt(),
                 full_nees: (e.nees_n > 0).then(|| e.nees / e.nees_n as f64),
                 full_inside95: (e.nees_n > 0).then(|| e.inside / e.nees_n as f64),
+                full_nees_samples: e.nees_n,
             })
             .collect()
     }

@@ -8,7 +8,7 @@ use std::time::Instant;
 use nalgebra::{Matrix3, Vector3};
 
 use super::mask::{MaskSpec, Masker};
-use super::ReplayError;
+use super::{InputTopicError, ReplayError};
 use dvl_gapfill_core::engine::{Engine, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
@@ -149,25 +149,24 @@ pub struct FullNees {
 
 impl FullNees {
     /// Pools `rows` (weighted by their full-NEES sample counts) per method and
-    /// missing count, in row order of first appearance.
+    /// missing count, sorted by method and missing count.
     pub fn pool(rows: &[Row]) -> Vec<FullNees> {
-        let mut out: Vec<FullNees> = Vec::new();
-        for r in rows {
-            let (Some(n), Some(x), Some(i)) = (r.full_nees_samples, r.full_nees, r.full_inside95) else { continue };
-            let missing = r.pattern.split(',').count();
-            let at = match out.iter().position(|f| f.method == r.method && f.missing == missing) {
-                Some(k) => k,
-                None => {
-                    out.push(FullNees { method: r.method.clone(), missing, mean: 0.0, inside95: 0.0, samples: 0 });
-                    out.len() - 1
-                }
-            };
-            let f = &mut out[at];
-            let total = (f.samples + n) as f64;
-            f.mean = (f.mean * f.samples as f64 + x * n as f64) / total;
-            f.inside95 = (f.inside95 * f.samples as f64 + i * n as f64) / total;
-            f.samples += n;
-        }
+        // the pooling of `train --holdout` and `eval --bag`, on this one replay's rows
+        let mut pool = super::pooled::Pool::default();
+        pool.add("", rows);
+        let mut out: Vec<FullNees> = pool
+            .scores()
+            .into_iter()
+            .filter_map(|s| {
+                Some(FullNees {
+                    mean: s.full_nees?,
+                    inside95: s.full_inside95?,
+                    samples: s.full_nees_samples,
+                    method: s.method,
+                    missing: s.missing,
+                })
+            })
+            .collect();
         out.sort_by(|a, b| (a.method.as_str(), a.missing).cmp(&(b.method.as_str(), b.missing)));
         out
     }
@@ -300,20 +299,23 @@ struct Topics {
     outputs: Vec<usize>,
 }
 
+/// The configured input topic of `cfg` in `bag`: its index and resolved name,
+/// checked to have the configured input type (replay and training read
+/// recordings through this one lookup).
+pub fn input_topic(bag: &Bag, cfg: &NodeConfig) -> Result<(usize, String), InputTopicError> {
+    let name = resolve_topic(&cfg.input_topic, &cfg.namespace);
+    let index = bag.require_topic(&name)?;
+    let found = &bag.topics[index].type_name;
+    if !cfg.input_type.matches_type_name(found) {
+        return Err(InputTopicError::WrongType { topic: name, found: found.clone(), expected: cfg.input_type.ros_name().into() });
+    }
+    Ok((index, name))
+}
+
 fn find_topics(bag: &Bag, o: &ReplayOptions) -> Result<Topics, ReplayError> {
     let cfg = &o.config;
     let ns = &cfg.namespace;
-    let input_name = resolve_topic(&cfg.input_topic, ns);
-    let input = bag.require_topic(&input_name).map_err(|source| ReplayError::NoInputTopic { bag: o.bag_name.clone(), source })?;
-    let found = &bag.topics[input].type_name;
-    if !cfg.input_type.matches_type_name(found) {
-        return Err(ReplayError::WrongType {
-            bag: o.bag_name.clone(),
-            topic: input_name,
-            found: found.clone(),
-            expected: cfg.input_type.ros_name().into(),
-        });
-    }
+    let (input, input_name) = input_topic(bag, cfg).map_err(|source| ReplayError::Input { bag: o.bag_name.clone(), source })?;
     let depth = match cfg.depth.source {
         DepthSource::None => None,
         _ => bag.topic_index(&resolve_topic(&cfg.depth.topic, ns)),
@@ -643,7 +645,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         }
     }
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
-    if cfg.engine.method == Method::Model && cfg.engine.self_score.tau_s > 0.0 {
+    if core.engine().self_scoring() {
         res.summary.self_score = core.engine().self_score();
         res.summary.beam_noise_ratio = Some(core.engine().beam_noise_ratio());
     }
