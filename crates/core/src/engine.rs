@@ -480,7 +480,7 @@ impl Engine {
         }
         let per_pattern =
             (0u8..16).map(|b| PatternGeom { open: geometry.open_basis(Pattern::from_bits(b).unwrap_or(Pattern::ALL_MEASURED)) }).collect();
-        let score = SelfScore::new(config.self_score, |p| bank.get(p).is_some());
+        let score = SelfScore::new(config.self_score, config.sample_period_s, |p| bank.get(p).is_some());
         Ok(Engine {
             score,
             window: Window::new(config.window),
@@ -617,29 +617,8 @@ impl Engine {
             self.score.reset();
         }
         let full = clean.pattern.measured_count() >= 3;
-        let age = if full {
-            0.0
-        } else {
-            match self.last_full_stamp {
-                Some(t) => clean.stamp - t,
-                None => f64::INFINITY,
-            }
-        };
-        let method = self.score.method(clean.pattern, self.est.config.method);
-        let kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
-        self.est.beam_var_scale = self.beam_noise_ratio();
-        let mut est = self.est.estimate_with(&clean, age, &self.window, method, kappa);
-        self.est.beam_var_scale = 1.0;
-        // the default method with no model for this pattern: say so, as the model method always did
-        let open = (1..=2).contains(&clean.pattern.measured_count());
-        if self.est.config.method == Method::Model
-            && method != Method::Model
-            && open
-            && est.velocity.is_ok()
-            && self.est.bank.get(clean.pattern).is_none()
-        {
-            est.fallback = Some(Fallback::NoModel);
-        }
+        let age = self.outage_age(&clean, ev);
+        let est = self.published_estimate(&clean, age);
         if clean.pattern == Pattern::ALL_MEASURED {
             // the reference's covariance at the configured σ (the residual rescales it)
             let cov = self.est.geometry.normal_matrix(Pattern::ALL_MEASURED, &clean.weights).try_inverse();
@@ -680,6 +659,70 @@ impl Engine {
             error_velocity,
             time_event: ev,
         })
+    }
+
+    /// What [`Engine::step`] would publish for `s` now, without recording
+    /// anything (window, outage age, self-scores stay as they are): the fill
+    /// of the default method with its self-scored choice and calibration.
+    /// Evaluation asks this of every pattern on a ping whose truth is known
+    /// ("had these beams been missing here, the node would have published").
+    pub fn preview(&mut self, s: &DvlSample) -> Result<Estimate, EngineError> {
+        let clean = self.est.clean(s)?;
+        let ev = self.window.check(clean.stamp);
+        if ev == TimeEvent::Duplicate {
+            return Err(EngineError::DuplicateStamp(clean.stamp));
+        }
+        let age = self.outage_age(&clean, ev);
+        if matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
+            // the step would start from an empty window (and, going backwards, fresh scores)
+            let empty = Window::new(*self.window.config());
+            let saved = std::mem::replace(&mut self.window, empty);
+            let mut scores = self.score.clone();
+            if ev == TimeEvent::BackwardsReset {
+                std::mem::swap(&mut self.score, &mut scores);
+                self.score.reset();
+            }
+            let est = self.published_estimate(&clean, age);
+            self.window = saved;
+            if ev == TimeEvent::BackwardsReset {
+                self.score = scores;
+            }
+            return Ok(est);
+        }
+        Ok(self.published_estimate(&clean, age))
+    }
+
+    /// The outage age of `clean` (0 with ≥ 3 beams; ∞ with no earlier
+    /// ≥ 3-beam sample or after a time reset `ev`).
+    fn outage_age(&self, clean: &CleanSample, ev: TimeEvent) -> f64 {
+        if clean.pattern.measured_count() >= 3 {
+            return 0.0;
+        }
+        match self.last_full_stamp {
+            Some(t) if !matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) => clean.stamp - t,
+            _ => f64::INFINITY,
+        }
+    }
+
+    /// The estimate the engine publishes for `clean` at outage age `age`: the
+    /// self-scored method and calibration and the measured beam-noise ratio.
+    fn published_estimate(&mut self, clean: &CleanSample, age: f64) -> Estimate {
+        let method = self.score.method(clean.pattern, self.est.config.method);
+        let kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
+        self.est.beam_var_scale = self.beam_noise_ratio();
+        let mut est = self.est.estimate_with(clean, age, &self.window, method, kappa);
+        self.est.beam_var_scale = 1.0;
+        // the default method with no model for this pattern: say so, as the model method always did
+        let open = (1..=2).contains(&clean.pattern.measured_count());
+        if self.est.config.method == Method::Model
+            && method != Method::Model
+            && open
+            && est.velocity.is_ok()
+            && self.est.bank.get(clean.pattern).is_none()
+        {
+            est.fallback = Some(Fallback::NoModel);
+        }
+        est
     }
 
     /// Validates a raw sample (see [`Estimator::clean`]).

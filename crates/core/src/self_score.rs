@@ -40,6 +40,16 @@
 //!   covariance even when the reference is noisy); applied when `|κ − 1| > z·√(2/(k·n_eff))`
 //!   (the standard deviation of a mean of `n_eff` χ²_k/k values under a
 //!   consistent covariance), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]].
+//!   Two memories: the τ mean and a [`KAPPA_LONG_MEMORY`]·τ mean each give a
+//!   scale, the larger applies: the scale widens within τ when fills turn
+//!   overconfident but shrinks only as fast as the long memory (a calm
+//!   minute says little about the next manoeuvre; with one memory the scale
+//!   collapsed on calm legs and the manoeuvres after them gave mean NEES/dim
+//!   of 3–12 on the MissBeamNet test split with 96 % inside).
+//! * Model evidence: a pattern's model is shadow-scored in rotation, about
+//!   once per [`MODEL_SHADOW_CYCLE_S`] of DVL time ([`model_shadows_per_ping`]:
+//!   1 model per full ping at 10 Hz, 10 at 1 Hz), so a 1 Hz DVL reaches
+//!   [`MIN_EVIDENCE`] for its models within τ as a 10 Hz one does.
 //! * Prior (too little evidence): the pattern's model when one is loaded (it
 //!   passed the geometry, rate and window checks and was selected against the
 //!   hold offline), the plain hold otherwise; `κ = 1`.
@@ -59,13 +69,31 @@ pub const DEFAULT_TAU_S: f64 = 60.0;
 pub const MIN_EVIDENCE: f64 = 30.0;
 /// One-sided z of the switch and calibration tests.
 pub const SWITCH_Z: f64 = 3.0;
+/// The covariance scale's second memory, in units of τ: the scale shrinks
+/// only as fast as this longer mean allows (widening follows τ).
+pub const KAPPA_LONG_MEMORY: f64 = 10.0;
 /// Smallest covariance scale applied.
 pub const KAPPA_MIN: f64 = 0.01;
 /// Largest covariance scale applied.
 pub const KAPPA_MAX: f64 = 100.0;
 
-/// Patterns whose model is shadow-scored per full ping (in rotation): the cost budget.
-pub const MODEL_SHADOWS_PER_PING: u64 = 1;
+/// Every pattern's model is shadow-scored about once per this many seconds of
+/// full pings (in rotation over the 14 patterns): the cost budget is set per
+/// second of DVL time, not per ping, so a 1 Hz DVL gathers as much model
+/// evidence per [`DEFAULT_TAU_S`] as a 10 Hz one (about `2τ/1.4 s` ≈ 86
+/// effective pings per pattern, over [`MIN_EVIDENCE`]).
+pub const MODEL_SHADOW_CYCLE_S: f64 = 1.4;
+
+/// Models shadow-scored per full ping at ping period `period_s`:
+/// `⌈14·period/`[`MODEL_SHADOW_CYCLE_S`]`⌉` within 1..=14 (1 at 10 Hz, 10 at 1 Hz).
+pub fn model_shadows_per_ping(period_s: f64) -> u64 {
+    let k = (14.0 * period_s / MODEL_SHADOW_CYCLE_S - 1e-9).ceil();
+    if k.is_finite() {
+        (k as u64).clamp(1, 14)
+    } else {
+        1
+    }
+}
 
 /// The methods the self-scoring chooses among, in slot order.
 pub const CANDIDATES: [Method; 3] = [Method::Hold, Method::AdaptiveHold, Method::Model];
@@ -140,6 +168,8 @@ struct PatternScore {
     err: [Ew; 3],
     /// Per candidate: NEES/k.
     nees: [Ew; 3],
+    /// Per candidate: NEES/k over [`KAPPA_LONG_MEMORY`] × τ.
+    nees_long: [Ew; 3],
     nees_k: [usize; 3],
     /// Paired differences e²_a − e²_b for the pairs (0,1), (0,2), (1,2).
     pair: [Ew; 3],
@@ -175,6 +205,7 @@ impl PatternScore {
         for j in 0..3 {
             self.err[j].decay(lambda);
             self.nees[j].decay(lambda);
+            self.nees_long[j].decay(lambda.powf(1.0 / KAPPA_LONG_MEMORY));
             self.pair[j].decay(lambda);
         }
         for (j, e) in errs.iter().enumerate() {
@@ -183,6 +214,7 @@ impl PatternScore {
             self.err[j].add(e.sq_error);
             if let Some((x, k)) = e.nees.filter(|(x, k)| x.is_finite() && *k > 0) {
                 self.nees[j].add(x / k as f64);
+                self.nees_long[j].add(x / k as f64);
                 self.nees_k[j] = k;
             }
         }
@@ -220,18 +252,29 @@ impl PatternScore {
         }
     }
 
+    /// The covariance scale of candidate `j`: widen fast, shrink slowly. Each
+    /// of the τ and the [`KAPPA_LONG_MEMORY`]·τ means gives a scale (1 unless
+    /// it rejects 1, see [`scale_from`]); the larger applies. A calm minute
+    /// after a manoeuvre keeps the scale the manoeuvre needed until the long
+    /// memory, too, says the fills got better.
     fn kappa(&self, j: usize) -> f64 {
         let k = self.nees_k[j];
-        let n = self.nees[j].n_eff();
-        if k == 0 || n < MIN_EVIDENCE {
-            return 1.0;
-        }
-        let kappa = self.nees[j].mean();
-        if !kappa.is_finite() || (kappa - 1.0).abs() <= SWITCH_Z * (2.0 / (k as f64 * n)).sqrt() {
-            return 1.0;
-        }
-        kappa.clamp(KAPPA_MIN, KAPPA_MAX)
+        scale_from(&self.nees[j], k).max(scale_from(&self.nees_long[j], k))
     }
+}
+
+/// The scale `mean(NEES/k)` of `nees` when it rejects 1 (`|κ − 1| > z·√(2/(k·n_eff))`,
+/// at least [`MIN_EVIDENCE`] effective pings), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; else 1.
+fn scale_from(nees: &Ew, k: usize) -> f64 {
+    let n = nees.n_eff();
+    if k == 0 || n < MIN_EVIDENCE {
+        return 1.0;
+    }
+    let kappa = nees.mean();
+    if !kappa.is_finite() || (kappa - 1.0).abs() <= SWITCH_Z * (2.0 / (k as f64 * n)).sqrt() {
+        return 1.0;
+    }
+    kappa.clamp(KAPPA_MIN, KAPPA_MAX)
 }
 
 /// One pattern's live scores, for diagnostics.
@@ -292,6 +335,8 @@ pub struct SelfScore {
     pats: Vec<PatternScore>,
     /// Which patterns have a model (the prior).
     has_model: [bool; 16],
+    /// Models shadow-scored per full ping ([`model_shadows_per_ping`]).
+    model_shadows: u64,
 }
 
 fn slot(m: Method) -> Option<usize> {
@@ -299,8 +344,9 @@ fn slot(m: Method) -> Option<usize> {
 }
 
 impl SelfScore {
-    /// Empty scores; `has_model(p)` tells which patterns have a loaded model.
-    pub fn new(config: SelfScoreConfig, has_model: impl Fn(Pattern) -> bool) -> Self {
+    /// Empty scores for a DVL pinging every `period_s` seconds; `has_model(p)`
+    /// tells which patterns have a loaded model.
+    pub fn new(config: SelfScoreConfig, period_s: f64, has_model: impl Fn(Pattern) -> bool) -> Self {
         let mut hm = [false; 16];
         for p in Pattern::partial() {
             hm[p.bits() as usize] = has_model(p);
@@ -312,6 +358,7 @@ impl SelfScore {
             full_pings: 0,
             pats: vec![PatternScore::default(); 16],
             has_model: hm,
+            model_shadows: model_shadows_per_ping(period_s),
         }
     }
 
@@ -350,13 +397,13 @@ impl SelfScore {
     }
 
     /// The candidates to score for `p` on the current full ping: the holds
-    /// always; the model where one is loaded, for [`MODEL_SHADOWS_PER_PING`]
-    /// pattern(s) per full ping in rotation (an LSTM pass costs ~15–30 µs, the
+    /// always; the model where one is loaded, for [`model_shadows_per_ping`]
+    /// patterns per full ping in rotation (an LSTM pass costs ~15–30 µs, the
     /// holds ~1 µs).
     pub fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
         let turn = Pattern::partial().iter().position(|&q| q == p).unwrap_or(0) as u64;
-        let rotation = (self.full_pings.saturating_sub(1) * MODEL_SHADOWS_PER_PING) % 14;
-        let due = (turn + 14 - rotation) % 14 < MODEL_SHADOWS_PER_PING;
+        let rotation = (self.full_pings.saturating_sub(1) * self.model_shadows) % 14;
+        let due = (turn + 14 - rotation) % 14 < self.model_shadows;
         let model = self.has_model[p.bits() as usize & 15] && due;
         CANDIDATES.into_iter().enumerate().filter(move |(_, m)| *m != Method::Model || model)
     }
@@ -442,9 +489,58 @@ mod tests {
     }
 
     #[test]
+    fn model_shadows_are_budgeted_per_second_so_a_1_hz_dvl_scores_every_model_often() {
+        assert_eq!(model_shadows_per_ping(0.1), 1);
+        assert_eq!(model_shadows_per_ping(1.0 / 26.0), 1);
+        assert_eq!(model_shadows_per_ping(1.0), 10);
+        assert_eq!(model_shadows_per_ping(5.0), 14);
+        assert_eq!(model_shadows_per_ping(f64::NAN), 1);
+        for (period_s, full_pings) in [(1.0, 14u64), (0.1, 140)] {
+            let mut s = SelfScore::new(SelfScoreConfig::default(), period_s, |_| true);
+            let mut scored = [0u64; 16];
+            for _ in 0..full_pings {
+                s.observe_residual(0.0, 1.0);
+                for p in Pattern::partial() {
+                    scored[p.bits() as usize] += s.candidates(p).filter(|(_, m)| *m == Method::Model).count() as u64;
+                }
+            }
+            // 14 s of pings: every model about ten times, at either rate
+            for p in Pattern::partial() {
+                assert!((10..=14).contains(&scored[p.bits() as usize]), "{period_s} s: {} scored {}", p.name(), scored[p.bits() as usize]);
+            }
+        }
+    }
+
+    #[test]
+    fn kappa_widens_within_tau_but_shrinks_only_as_the_long_memory_allows() {
+        let p = Pattern::from_missing(&[0, 1]);
+        let nees = |x: f64| Some(ShadowError { sq_error: 0.001, nees: Some((2.0 * x, 2)) });
+        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
+        // 5 minutes of fills 4× overconfident (a manoeuvring stretch), 1 Hz
+        for k in 0..300 {
+            s.update(p, k as f64, &[nees(4.0), nees(4.0), None]);
+        }
+        let widened = s.kappa(p, Method::Hold, Method::Model);
+        assert!((widened - 4.0).abs() < 0.1, "{widened}");
+        // then 3 minutes of calm fills (NEES/k 0.1): the τ mean says shrink, the long memory does not yet
+        for k in 300..480 {
+            s.update(p, k as f64, &[nees(0.1), nees(0.1), None]);
+        }
+        let after_calm = s.kappa(p, Method::Hold, Method::Model);
+        assert!(after_calm > 1.0, "shrank too soon: {after_calm}");
+        // a fresh score that only saw the calm stretch shrinks
+        let mut fresh = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
+        for k in 0..600 {
+            fresh.update(p, k as f64, &[nees(0.1), nees(0.1), None]);
+        }
+        let calm = fresh.kappa(p, Method::Hold, Method::Model);
+        assert!(calm < 0.2, "{calm}");
+    }
+
+    #[test]
     fn prior_until_evidence_then_the_significant_winner() {
         let p = Pattern::from_missing(&[0, 1]);
-        let mut s = SelfScore::new(SelfScoreConfig::default(), |_| true);
+        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| true);
         assert_eq!(s.method(p, Method::Model), Method::Model);
         assert_eq!(s.method(p, Method::Hold), Method::Hold);
         // the model is clearly worse than the hold: after enough pings the hold takes over
@@ -463,7 +559,7 @@ mod tests {
     #[test]
     fn no_switch_on_a_tie_and_kappa_one_when_consistent() {
         let p = Pattern::from_missing(&[2]);
-        let mut s = SelfScore::new(SelfScoreConfig::default(), |_| false);
+        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
         for k in 0..500 {
             let e = if k % 2 == 0 { 0.02 } else { 0.0 };
             // hold and adaptive hold alternate being better: no significant winner
@@ -477,7 +573,7 @@ mod tests {
     #[test]
     fn off_means_the_configured_method() {
         let p = Pattern::from_missing(&[0]);
-        let mut s = SelfScore::new(SelfScoreConfig { tau_s: 0.0 }, |_| false);
+        let mut s = SelfScore::new(SelfScoreConfig { tau_s: 0.0 }, 1.0, |_| false);
         for k in 0..100 {
             s.update(p, k as f64, &[err(1.0), err(0.0), None]);
         }

@@ -105,3 +105,23 @@ fn no_panic_on_odd_input_with_self_scoring() {
     }
     assert_eq!(e.self_score().len(), 14);
 }
+
+#[test]
+fn preview_gives_what_step_would_publish_and_changes_nothing() {
+    let hide = Pattern::from_missing(&[1, 2]);
+    let ps = pings(0.01, 400, 11);
+    let mut e = engine(Method::Model, shipped(), 60.0);
+    for p in &ps[..399] {
+        e.step(&p.full_sample()).unwrap();
+    }
+    let last = ps[399].full_sample().masked(hide);
+    let before = e.self_score();
+    let a = e.preview(&last).unwrap();
+    let b = e.preview(&last).unwrap();
+    assert_eq!(e.self_score(), before, "preview changed the self-scores");
+    let o = e.step(&last).unwrap();
+    assert_eq!(a.velocity.ok(), o.velocity);
+    assert_eq!(a.velocity.ok(), b.velocity.ok());
+    assert_eq!(a.covariance, o.covariance);
+    assert_eq!(a.fill, o.fill);
+}

@@ -4,6 +4,11 @@
 //!
 //! * **Single samples** (`outage_s = 0`): at every row `k ≥ window`, the window
 //!   holds the true previous samples and row `k` loses the pattern's beams.
+//!   With self-scoring on (`EngineConfig::self_score`, `eval --self-score`),
+//!   the default method is scored as the node runs it: its engine steps
+//!   through every (full) row, and before each step [`Engine::preview`] gives
+//!   what it would publish had row `k` lost the pattern's beams (the
+//!   self-scored method and covariance calibration, learnt from earlier rows only).
 //! * **Sustained outages** (`outage_s = L`): the stream is run through
 //!   [`Engine::step`]; outages of `L` samples alternate with `window + 2` clean
 //!   samples; the window fills with the engine's own completed samples; every
@@ -228,7 +233,12 @@ fn score_singles(rows: &[Record], bank: &ModelBank, o: &EvalOptions, acc: &mut B
             for &p in &patterns {
                 for (m, e) in engines.iter_mut() {
                     let open = e.open_basis(p).clone();
-                    let est = e.shadow_estimate(&masked(r, p, stamp), &window, period)?;
+                    let est = if e.self_scoring() {
+                        // the node's default: its own window and self-scores, as published
+                        e.preview(&masked(r, p, stamp))?
+                    } else {
+                        e.shadow_estimate(&masked(r, p, stamp), &window, period)?
+                    };
                     let v = est.velocity.ok();
                     let nees = match (v, est.covariance) {
                         (Some(v), Some(cov)) if p.measured_count() < 3 => Some(open_nees(&open, &(v - r.velocity), &cov)),
@@ -239,6 +249,10 @@ fn score_singles(rows: &[Record], bank: &ModelBank, o: &EvalOptions, acc: &mut B
             }
         }
         window.push(r.window_sample(stamp));
+        for (_, e) in engines.iter_mut().filter(|(_, e)| e.self_scoring()) {
+            // the full ping scores every pattern's shadow fills and enters the window
+            e.step(&r.sample(stamp))?;
+        }
     }
     Ok(())
 }
