@@ -70,3 +70,20 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_model_dir_parses_as_no_models_for_replay_and_demo() {
+        let cli = Cli::try_parse_from(["dvl_gapfill", "replay", "in.csv", "-o", "out.mcap", "--model-dir", ""]).expect("parses");
+        let Command::Replay(a) = cli.command else { panic!("not replay") };
+        assert_eq!(a.node.model_dir, Some(std::path::PathBuf::new()));
+        let cfg = a.node.resolve().expect("resolves");
+        assert_eq!(cfg.model_dir, None, "empty = no models");
+        let cli = Cli::try_parse_from(["dvl_gapfill", "demo", "--model-dir", ""]).expect("parses");
+        let Command::Demo(d) = cli.command else { panic!("not demo") };
+        assert_eq!(d.model_dir, Some(std::path::PathBuf::new()));
+    }
+}

@@ -44,7 +44,7 @@ pub struct DemoArgs {
     #[arg(long)]
     pub domain: Option<u16>,
     /// Directory of models (default: the shipped models; an empty value = physics hold only).
-    #[arg(long)]
+    #[arg(long, value_parser = super::replay::path_or_empty)]
     pub model_dir: Option<std::path::PathBuf>,
     /// Print one line per sample (default); with --quiet only the summary.
     #[arg(long)]

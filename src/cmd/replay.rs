@@ -34,7 +34,7 @@ pub struct NodeConfigArgs {
     #[arg(long)]
     pub depth_topic: Option<String>,
     /// Model directory (overrides model_dir; empty = no models, physics hold only).
-    #[arg(long)]
+    #[arg(long, value_parser = path_or_empty)]
     pub model_dir: Option<PathBuf>,
 }
 
@@ -92,6 +92,12 @@ impl InputConfigArgs {
         }
         Ok(cfg)
     }
+}
+
+/// A path argument that may be empty (`--model-dir ''` = no models); clap's
+/// own path parser refuses an empty value.
+pub fn path_or_empty(s: &str) -> Result<PathBuf, std::convert::Infallible> {
+    Ok(PathBuf::from(s))
 }
 
 impl NodeConfigArgs {
