@@ -442,9 +442,14 @@ def check_dvl_beams_filled_twist(p):
     p.spin_until(lambda: len({t.header.stamp.sec for t in p.twists_reliable} & set(stamps)) == len(stamps), 5)
     tw = {t.header.stamp.sec: t for t in p.twists_reliable if t.header.stamp.sec in stamps}
     assert set(tw) == set(stamps), f"twists for {sorted(tw)} of {stamps}"
-    # full pings exact; filled ones (the shipped models' fills included) within 1 mm/s of the constant velocity
+    # full pings exact; filled ones within 5 mm/s of the constant velocity (a model fill keeps
+    # its small bias on a motionless window: 1.1 mm/s for the 2026-12-18 bank's m23) and
+    # within 3 sigma of the published covariance on every axis
     for i, stamp in enumerate(stamps):
-        assert_twist(tw[stamp], stamp, 1e-9 if i < 4 else 1e-3)
+        assert_twist(tw[stamp], stamp, 1e-9 if i < 4 else 5e-3)
+        lin, cov = tw[stamp].twist.twist.linear, tw[stamp].twist.covariance
+        for k, (a, b) in enumerate(zip((lin.x, lin.y, lin.z), V)):
+            assert abs(a - b) <= 3 * cov[7 * k] ** 0.5 + 1e-9, f"twist at {stamp}: axis {k} off by {a - b} > 3 sigma"
     # the hold's covariance grows with the outage
     assert tw[stamps[-1]].twist.covariance[0] > tw[stamps[0]].twist.covariance[0]
 
