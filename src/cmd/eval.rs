@@ -55,8 +55,9 @@ pub struct EvalArgs {
     pub check: bool,
     /// Run the default method with online self-scoring (shadow fills on full
     /// pings choose the fill and scale the covariance per pattern, as the node
-    /// does, in single samples and outages alike). Off by default: eval measures the trained models and their static
-    /// calibration, so its tables stay comparable across versions.
+    /// does, in single samples and outages alike). Off by default: eval
+    /// measures the trained models and their static calibration, so its
+    /// tables stay comparable across versions.
     #[arg(long)]
     pub self_score: bool,
     /// Also score a recording (repeatable; `.mcap`, `.db3` or a bag folder) by

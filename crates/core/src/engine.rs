@@ -676,15 +676,15 @@ impl Engine {
         if matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
             // the step would start from an empty window (and, going backwards, fresh scores)
             let empty = Window::new(*self.window.config());
-            let saved = std::mem::replace(&mut self.window, empty);
-            let mut scores = self.score.clone();
-            if ev == TimeEvent::BackwardsReset {
-                std::mem::swap(&mut self.score, &mut scores);
+            let saved_window = std::mem::replace(&mut self.window, empty);
+            let saved_scores = (ev == TimeEvent::BackwardsReset).then(|| {
+                let scores = self.score.clone();
                 self.score.reset();
-            }
+                scores
+            });
             let est = self.published_estimate(&clean, age);
-            self.window = saved;
-            if ev == TimeEvent::BackwardsReset {
+            self.window = saved_window;
+            if let Some(scores) = saved_scores {
                 self.score = scores;
             }
             return Ok(est);

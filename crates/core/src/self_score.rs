@@ -202,10 +202,11 @@ impl PatternScore {
             _ => 1.0,
         };
         self.last_stamp = Some(stamp);
+        let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for j in 0..3 {
             self.err[j].decay(lambda);
             self.nees[j].decay(lambda);
-            self.nees_long[j].decay(lambda.powf(1.0 / KAPPA_LONG_MEMORY));
+            self.nees_long[j].decay(lambda_long);
             self.pair[j].decay(lambda);
         }
         for (j, e) in errs.iter().enumerate() {
