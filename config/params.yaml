@@ -74,7 +74,9 @@ dvl_gapfill:
       # hold and the model are scored on shadow fills of every partial pattern; per pattern
       # the significant winner fills (prior: the model where loaded, else the plain hold)
       # and the covariance is scaled so its running NEES stays at its dimension (the scale
-      # widens within this time, shrinks only as fast as a 10x longer memory allows). This is
+      # widens within this time, shrinks only as fast as a 10x longer memory allows). Shadow
+      # roll-outs (replayed outages of up to 16 s on full pings, the window fed by their own
+      # fills) scale the covariance of sustained outages the same way, per age. This is
       # the forgetting time constant of those scores, s (0..86400; 0 = off). Default 60.
       self_score_tau_s: 60.0
       # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online

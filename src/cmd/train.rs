@@ -73,6 +73,10 @@ pub struct TrainArgs {
     /// Also write the held-out scores (validation blocks, held-out recordings) as JSON here.
     #[arg(long)]
     pub scores: Option<PathBuf>,
+    /// Patterns trained at once, one CPU thread each (0 = one per CPU core).
+    /// The models do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
     /// Training options.
     #[command(flatten)]
     pub opts: TrainOptions,
@@ -244,21 +248,39 @@ fn patterns(list: &Option<String>) -> Result<Vec<Pattern>, CliError> {
 struct Progress {
     total: usize,
     done: usize,
+    /// Epochs counted done without running (exact targets): not in the ETA's rate.
+    skipped: usize,
     start: Instant,
     tty: bool,
 }
 
 impl Progress {
     fn on(&mut self, e: &TrainEvent) {
-        let TrainEvent::Epoch { pattern, twin, epoch, epochs, .. } = e else {
-            self.clear();
-            eprintln!("{e}");
-            return;
+        let (pattern, twin, epoch, epochs) = match e {
+            TrainEvent::Epoch { pattern, twin, epoch, epochs, .. } => {
+                self.done += 1;
+                (pattern, twin, epoch, epochs)
+            }
+            TrainEvent::Exact { pattern, twin, epochs } => {
+                // its epochs are skipped: count them done
+                self.done += epochs;
+                self.skipped += epochs;
+                if self.tty {
+                    self.clear();
+                    eprintln!("{e}");
+                }
+                (pattern, twin, epochs, epochs)
+            }
+            TrainEvent::Note(_) => {
+                self.clear();
+                eprintln!("{e}");
+                return;
+            }
         };
-        self.done += 1;
         let frac = self.done as f64 / self.total.max(1) as f64;
         let elapsed = self.start.elapsed().as_secs_f64();
-        let eta = elapsed / frac.max(1e-9) - elapsed;
+        let run = self.done.saturating_sub(self.skipped).max(1) as f64;
+        let eta = elapsed / run * self.total.saturating_sub(self.done) as f64;
         let tag = format!("{pattern}{} epoch {epoch}/{epochs}", if *twin { " (twin)" } else { "" });
         if self.tty {
             let filled = (frac * 30.0).round() as usize;
@@ -340,8 +362,10 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     }
     let ctx = TrainContext { fingerprint: &fp, split: &prep.split, sources: &sources, init: init.as_ref() };
     let mut progress =
-        Progress { total: pats.len() * 2 * opts.epochs, done: 0, start: Instant::now(), tty: std::io::stderr().is_terminal() };
-    let trained = train_bank(&pats, &prep.geometry, Rows { train: &tr, val: &va, calib: &ca }, &ctx, &opts, &mut |e| progress.on(e))?;
+        Progress { total: pats.len() * 2 * opts.epochs, done: 0, skipped: 0, start: Instant::now(), tty: std::io::stderr().is_terminal() };
+    let jobs = if a.jobs == 0 { std::thread::available_parallelism().map_or(1, usize::from) } else { a.jobs };
+    let rows = Rows { train: &tr, val: &va, calib: &ca };
+    let trained = train_bank(&pats, &prep.geometry, rows, &ctx, &opts, jobs, &mut |e| progress.on(e))?;
     progress.clear();
     let staged = stage(&a.out, &trained).map_err(dvl_gapfill_tools::train::TrainError::from)?;
     let mut report = ReportInput { trained: &trained, ..ReportInput::default() };

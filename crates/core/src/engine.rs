@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{BeamGeometry, GeometryConfig, GeometryError, BEAMS};
 use crate::model::{GapModel, ModelBank, Scratch};
 use crate::pattern::Pattern;
+use crate::rollout::{OutageScaleReport, RolloutScore, Rollouts};
 use crate::self_score::{PatternReport, SelfScore, SelfScoreConfig, ShadowError};
 use crate::window::{BeamSource, TimeEvent, Window, WindowConfig, WindowSample};
 
@@ -448,6 +449,22 @@ pub struct Estimator {
     beam_var_scale: f64,
 }
 
+/// What the window records of a sample `c` estimated as `est` (velocity `v`)
+/// at outage age `age`; altitude and depth carry over from `last` when the
+/// sample has none.
+fn window_sample(c: &CleanSample, est: &Estimate, v: Vector3<f64>, age: f64, last: Option<&WindowSample>) -> WindowSample {
+    WindowSample {
+        stamp: c.stamp,
+        beams: est.beams,
+        source: est.source,
+        altitude: c.altitude.or_else(|| last.and_then(|l| l.altitude)),
+        depth: c.depth.or_else(|| last.and_then(|l| l.depth)),
+        velocity: v,
+        prior: est.prior.unwrap_or(v),
+        outage_age_s: if age.is_finite() { age } else { 0.0 },
+    }
+}
+
 /// The gap-filling engine: an [`Estimator`] plus the window and outage state.
 #[derive(Debug, Clone)]
 pub struct Engine {
@@ -455,6 +472,7 @@ pub struct Engine {
     window: Window,
     last_full_stamp: Option<f64>,
     score: SelfScore,
+    rollouts: Rollouts,
 }
 
 impl Engine {
@@ -481,8 +499,10 @@ impl Engine {
         let per_pattern =
             (0u8..16).map(|b| PatternGeom { open: geometry.open_basis(Pattern::from_bits(b).unwrap_or(Pattern::ALL_MEASURED)) }).collect();
         let score = SelfScore::new(config.self_score, config.sample_period_s, |p| bank.get(p).is_some());
+        let rollouts = Rollouts::new(config.self_score, config.sample_period_s, config.max_outage_s);
         Ok(Engine {
             score,
+            rollouts,
             window: Window::new(config.window),
             est: Estimator {
                 config,
@@ -532,6 +552,7 @@ impl Engine {
         self.window.clear();
         self.last_full_stamp = None;
         self.score.reset();
+        self.rollouts.reset();
     }
 
     /// True when the online self-scoring runs ([`crate::self_score`]): the
@@ -544,6 +565,12 @@ impl Engine {
     /// [`Engine::self_scoring`]).
     pub fn self_score(&self) -> Vec<PatternReport> {
         self.score.report()
+    }
+
+    /// The outage covariance scales learnt by the shadow roll-outs
+    /// ([`crate::rollout`]; meaningful when [`Engine::self_scoring`]).
+    pub fn outage_scales(&self) -> Vec<OutageScaleReport> {
+        self.rollouts.report()
     }
 
     /// The factor on the measured beams' variance in the published
@@ -596,6 +623,30 @@ impl Engine {
         }
     }
 
+    /// Advances every running roll-out by the full ping `c` (before `c`
+    /// enters the engine's window): fill the hidden pattern against the
+    /// roll-out's window, score it against `c`'s four-beam solution `truth`,
+    /// feed the fill into the roll-out's window ([`crate::rollout`]).
+    fn advance_rollouts(&mut self, c: &CleanSample, truth: &Vector3<f64>, truth_cov: &Matrix3<f64>) {
+        let mut scores = Vec::new();
+        let mut failed = Vec::new();
+        for r in self.rollouts.active_mut() {
+            let age = c.stamp - r.start_stamp;
+            let masked = c.masked(r.pattern);
+            let kappa = self.score.kappa(r.pattern, r.method, Method::Model);
+            let est = self.est.estimate_with(&masked, age, &r.window, r.method, kappa);
+            let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else {
+                failed.push(r.pattern);
+                continue;
+            };
+            let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
+            scores.push(RolloutScore { pattern: r.pattern, method: r.method, age_s: age, nees_per_dim });
+            let last = r.window.last().cloned();
+            r.window.push(window_sample(&masked, &est, v, age, last.as_ref()));
+        }
+        self.rollouts.record(c.stamp, &scores, &failed);
+    }
+
     /// Orthonormal basis of the open directions of a pattern.
     pub fn open_basis(&self, p: Pattern) -> &DMatrix<f64> {
         self.est.open_basis(p)
@@ -615,32 +666,37 @@ impl Engine {
         }
         if ev == TimeEvent::BackwardsReset {
             self.score.reset();
+            self.rollouts.reset();
         }
         let full = clean.pattern.measured_count() >= 3;
         let age = self.outage_age(&clean, ev);
         let est = self.published_estimate(&clean, age);
+        let four = clean.pattern == Pattern::ALL_MEASURED && est.velocity.is_ok() && ev == TimeEvent::Ok;
+        if !four {
+            // no truth on this ping, or the history broke: a roll-out cannot go on
+            self.rollouts.abort();
+        }
         if clean.pattern == Pattern::ALL_MEASURED {
             // the reference's covariance at the configured σ (the residual rescales it)
             let cov = self.est.geometry.normal_matrix(Pattern::ALL_MEASURED, &clean.weights).try_inverse();
             if let (Ok(v), Some(cov)) = (est.velocity, cov) {
                 let shadow_age = self.last_full_stamp.map_or(f64::INFINITY, |t| clean.stamp - t);
                 self.shadow_score(&clean, &v, &cov, shadow_age);
+                if four && self.self_scoring() {
+                    self.advance_rollouts(&clean, &v, &(cov * self.score.noise_ratio()));
+                }
             }
         }
         if full {
             self.last_full_stamp = Some(clean.stamp);
         }
         if let Ok(v) = est.velocity {
-            self.window.push(WindowSample {
-                stamp: clean.stamp,
-                beams: est.beams,
-                source: est.source,
-                altitude: clean.altitude.or_else(|| self.window.last().and_then(|l| l.altitude)),
-                depth: clean.depth.or_else(|| self.window.last().and_then(|l| l.depth)),
-                velocity: v,
-                prior: est.prior.unwrap_or(v),
-                outage_age_s: if age.is_finite() { age } else { 0.0 },
-            });
+            let last = self.window.last().cloned();
+            self.window.push(window_sample(&clean, &est, v, age, last.as_ref()));
+        }
+        if four && self.self_scoring() {
+            let (score, configured) = (&self.score, self.est.config.method);
+            self.rollouts.start(clean.stamp, &self.window, |p| score.method(p, configured));
         }
         let error_velocity = (clean.pattern == Pattern::ALL_MEASURED).then(|| self.est.geometry.error_velocity(&clean.beams));
         Ok(StepOutput {
@@ -708,7 +764,11 @@ impl Engine {
     /// self-scored method and calibration and the measured beam-noise ratio.
     fn published_estimate(&mut self, clean: &CleanSample, age: f64) -> Estimate {
         let method = self.score.method(clean.pattern, self.est.config.method);
-        let kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
+        let mut kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
+        if self.self_scoring() {
+            // an outage older than one ping: the roll-outs' scale on top (1 until learnt)
+            kappa *= self.rollouts.scale(clean.pattern, method, age);
+        }
         self.est.beam_var_scale = self.beam_noise_ratio();
         let mut est = self.est.estimate_with(clean, age, &self.window, method, kappa);
         self.est.beam_var_scale = 1.0;

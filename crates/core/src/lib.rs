@@ -17,6 +17,8 @@
 //!   covariance.
 //! * [`self_score`]: online shadow fills on full pings: the per-pattern
 //!   method choice and covariance calibration of the default method.
+//! * [`rollout`]: shadow roll-outs on full pings: the outage covariance
+//!   scale learnt from the engine's own fills fed back into its window.
 //! * [`sim`]: a seeded DVL simulator for tests and demos.
 #![warn(missing_docs)]
 
@@ -27,6 +29,7 @@ pub mod engine;
 pub mod geometry;
 pub mod model;
 pub mod pattern;
+pub mod rollout;
 pub mod self_score;
 pub mod sim;
 pub mod window;

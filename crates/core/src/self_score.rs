@@ -127,35 +127,35 @@ pub struct ShadowError {
 
 /// Exponentially forgetting sums of one quantity: Σw·x, Σw·x², Σw, Σw².
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Ew {
+pub(crate) struct Ew {
     s1: f64,
     s2: f64,
-    w: f64,
+    pub(crate) w: f64,
     w2: f64,
 }
 
 impl Ew {
-    fn decay(&mut self, lambda: f64) {
+    pub(crate) fn decay(&mut self, lambda: f64) {
         self.s1 *= lambda;
         self.s2 *= lambda;
         self.w *= lambda;
         self.w2 *= lambda * lambda;
     }
-    fn add(&mut self, x: f64) {
+    pub(crate) fn add(&mut self, x: f64) {
         self.s1 += x;
         self.s2 += x * x;
         self.w += 1.0;
         self.w2 += 1.0;
     }
     /// Effective number of samples `(Σw)²/Σw²`.
-    fn n_eff(&self) -> f64 {
+    pub(crate) fn n_eff(&self) -> f64 {
         if self.w2 > 0.0 {
             self.w * self.w / self.w2
         } else {
             0.0
         }
     }
-    fn mean(&self) -> f64 {
+    pub(crate) fn mean(&self) -> f64 {
         self.s1 / self.w
     }
 }
@@ -266,7 +266,7 @@ impl PatternScore {
 
 /// The scale `mean(NEES/k)` of `nees` when it rejects 1 (`|κ − 1| > z·√(2/(k·n_eff))`,
 /// at least [`MIN_EVIDENCE`] effective pings), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; else 1.
-fn scale_from(nees: &Ew, k: usize) -> f64 {
+pub(crate) fn scale_from(nees: &Ew, k: usize) -> f64 {
     let n = nees.n_eff();
     if k == 0 || n < MIN_EVIDENCE {
         return 1.0;

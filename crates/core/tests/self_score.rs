@@ -125,3 +125,54 @@ fn preview_gives_what_step_would_publish_and_changes_nothing() {
     assert_eq!(a.covariance, o.covariance);
     assert_eq!(a.fill, o.fill);
 }
+
+/// Runs `engine` over `pings` with sustained outages of `hide` (`len` pings
+/// every `every`); returns NEES/dim (against the simulated truth) of the
+/// filled pings at outage age ≥ 2 s after `skip`.
+fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize, every: usize, skip: usize) -> Vec<f64> {
+    let open = engine.open_basis(hide).clone();
+    let mut out = Vec::new();
+    for (k, p) in pings.iter().enumerate() {
+        let phase = k % every;
+        let hidden = phase >= every - len;
+        let s = if hidden { p.full_sample().masked(hide) } else { p.full_sample() };
+        let o = engine.step(&s).unwrap();
+        if hidden && k >= skip && o.outage_age_s >= 2.0 {
+            if let (Some(v), Some(c)) = (o.velocity, o.covariance) {
+                let (nees, dim) = open_nees(&open, &(v - p.velocity), &c);
+                out.push(nees / dim as f64);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn shadow_rollouts_bring_the_outage_covariance_to_its_dimension_when_the_hold_growth_is_wrong() {
+    let data = pings(0.01, 2400, 21);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    // the hold's configured σ 4× too large (too cautious) and 4× too small (overconfident)
+    let mut failures = Vec::new();
+    for factor in [4.0, 0.25] {
+        for hide in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[1, 2, 3])] {
+            let cfg = |tau_s: f64| EngineConfig {
+                method: Method::Model,
+                hold_sigma_mps: EngineConfig::default().hold_sigma_mps * factor,
+                self_score: SelfScoreConfig { tau_s },
+                ..EngineConfig::default()
+            };
+            let mut stat = Engine::new(cfg(0.0), ModelBank::empty()).unwrap();
+            let mut cal = Engine::new(cfg(60.0), ModelBank::empty()).unwrap();
+            let s = mean(&outage_nees(&mut stat, &data, hide, 8, 24, 800));
+            let c = mean(&outage_nees(&mut cal, &data, hide, 8, 24, 800));
+            let scales = cal.outage_scales();
+            eprintln!("hold σ ×{factor} {hide}: outage NEES/dim static {s:.2}, self-scored {c:.2}; {} roll-out buckets", scales.len());
+            assert!(!scales.is_empty() && scales.iter().all(|r| r.evidence > 0.0), "no roll-out scores");
+            // in the band, and closer to 1 than static wherever static is outside it
+            if !(0.5..=2.0).contains(&c) || (!(0.5..=2.0).contains(&s) && c.ln().abs() >= s.ln().abs()) {
+                failures.push(format!("hold σ ×{factor} {hide}: self-scored outage NEES/dim {c:.3}, static {s:.3}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "outage NEES/dim not in [0.5, 2], or no closer to 1 than a static one outside it: {failures:?}");
+}

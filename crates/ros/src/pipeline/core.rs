@@ -504,6 +504,12 @@ impl NodeCore {
             for r in self.engine.self_score() {
                 values.push(kv(&format!("self-score {}", r.pattern), r.text()));
             }
+            for r in self.engine.outage_scales() {
+                values.push(kv(
+                    &format!("outage roll-outs {} missing {} {:.2}-{:.0} s", r.missing, r.method.name(), r.age_from_s, r.age_to_s),
+                    r.text(),
+                ));
+            }
         }
         values
     }

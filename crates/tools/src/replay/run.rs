@@ -121,6 +121,8 @@ pub struct Summary {
     pub dropped_topics: Vec<String>,
     /// The default method's live self-scores at the end (empty when off).
     pub self_score: Vec<dvl_gapfill_core::self_score::PatternReport>,
+    /// The outage covariance scales learnt by the shadow roll-outs at the end (empty when off).
+    pub outage_scales: Vec<dvl_gapfill_core::rollout::OutageScaleReport>,
     /// The engine's beam-noise ratio at the end ([`Engine::beam_noise_ratio`](dvl_gapfill_core::engine::Engine::beam_noise_ratio);
     /// with the default method's self-scoring only).
     pub beam_noise_ratio: Option<f64>,
@@ -213,6 +215,12 @@ impl Summary {
             s.push_str("self-scoring (shadow fills on full pings), per pattern at the end:\n");
             for r in &self.self_score {
                 s.push_str(&format!("  {:5} {}\n", r.pattern.name(), r.text()));
+            }
+        }
+        if !self.outage_scales.is_empty() {
+            s.push_str("outage roll-outs (shadow outages on full pings), covariance scale at the end:\n");
+            for r in &self.outage_scales {
+                s.push_str(&format!("  {}\n", r.text()));
             }
         }
         if !self.full_nees.is_empty() {
@@ -647,6 +655,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
     if core.engine().self_scoring() {
         res.summary.self_score = core.engine().self_score();
+        res.summary.outage_scales = core.engine().outage_scales();
         res.summary.beam_noise_ratio = Some(core.engine().beam_noise_ratio());
     }
     if let Some(sc) = scorer {

@@ -8,6 +8,8 @@
 //! was; at worst a staging folder remains, which the next run removes.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, write_atomic};
@@ -27,20 +29,56 @@ pub struct Rows<'a> {
     pub calib: &'a [&'a [Record]],
 }
 
-/// Trains `patterns` one after the other (each seeded on its own, so a subset
-/// gives the same models as a full run).
+/// Trains `patterns` on `jobs` worker threads (each pattern seeded on its own
+/// and fitted on one thread, so the models do not depend on `jobs`, and a
+/// subset gives the same models as a full run). Results come back in the order
+/// of `patterns`; the first failure (in that order) is returned and stops the
+/// workers from starting further patterns.
 pub fn train_bank(
     patterns: &[Pattern],
     geometry: &GeometryConfig,
     rows: Rows<'_>,
     ctx: &TrainContext<'_>,
     o: &TrainOptions,
-    progress: &mut impl FnMut(&TrainEvent),
+    jobs: usize,
+    progress: &mut (impl FnMut(&TrainEvent) + Send),
 ) -> Result<Vec<(Pattern, Trained)>, TrainError> {
+    let progress = Mutex::new(progress);
+    let report = |e: &TrainEvent| {
+        if let Ok(mut f) = progress.lock() {
+            (*f)(e);
+        }
+    };
+    let results: Vec<Mutex<Option<Result<Trained, TrainError>>>> = patterns.iter().map(|_| Mutex::new(None)).collect();
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    let worker = || loop {
+        let i = next.fetch_add(1, Ordering::SeqCst);
+        if i >= patterns.len() || failed.load(Ordering::SeqCst) {
+            break;
+        }
+        let r = train_pattern(patterns[i], geometry, rows.train, rows.val, rows.calib, ctx, o, report);
+        failed.fetch_or(r.is_err(), Ordering::SeqCst);
+        if let Ok(mut slot) = results[i].lock() {
+            *slot = Some(r);
+        }
+    };
+    std::thread::scope(|s| {
+        for _ in 0..jobs.clamp(1, patterns.len().max(1)) {
+            s.spawn(worker);
+        }
+    });
     let mut out = Vec::with_capacity(patterns.len());
-    for &p in patterns {
-        let t = train_pattern(p, geometry, rows.train, rows.val, rows.calib, ctx, o, &mut *progress)?;
-        out.push((p, t));
+    for (&p, slot) in patterns.iter().zip(results) {
+        match slot.into_inner().ok().flatten() {
+            Some(Ok(t)) => out.push((p, t)),
+            Some(Err(e)) => return Err(e),
+            // not started because an earlier-started pattern failed: that error follows
+            None => continue,
+        }
+    }
+    if out.len() < patterns.len() {
+        return Err(TrainError::Option("internal: a training worker stopped without a result".into()));
     }
     Ok(out)
 }

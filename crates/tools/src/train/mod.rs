@@ -479,6 +479,15 @@ pub enum TrainEvent {
         /// The score is a beam residual RMSE (one missing beam).
         beam_residual: bool,
     },
+    /// One network was not fitted: its target is zero on every training window.
+    Exact {
+        /// The pattern.
+        pattern: Pattern,
+        /// The calibration twin rather than the shipped network.
+        twin: bool,
+        /// Epochs per network (skipped).
+        epochs: usize,
+    },
     /// A remark (fine-tuning start, ...).
     Note(String),
 }
@@ -491,6 +500,12 @@ impl std::fmt::Display for TrainEvent {
                 "{pattern}{}: epoch {epoch:>3}/{epochs} loss {loss:.4} val {} {val:.5} (hold {hold:.5})",
                 if *twin { " (calibration twin)" } else { "" },
                 if *beam_residual { "beam residual rmse" } else { "velocity rmse" }
+            ),
+            TrainEvent::Exact { pattern, twin, .. } => write!(
+                f,
+                "{pattern}{}: target below {EXACT_TARGET_RMS_MPS:e} m/s RMS on every training window (the missing beam is a linear \
+                 function of the other three, as in synthesized beams): no gradient steps, output head set to zero",
+                if *twin { " (calibration twin)" } else { "" }
             ),
             TrainEvent::Note(s) => f.write_str(s),
         }
@@ -573,6 +588,7 @@ pub fn train_pattern(
         hold_velocity_rmse: hold_rmse,
     };
     meta.training.windows = fitted.windows;
+    meta.training.epochs = fitted.epochs_run;
     meta.training.final_loss = fitted.loss_history.last().copied().unwrap_or(f64::NAN);
     if kind == TargetKind::OpenVelocity {
         meta.outage_scale = calibrate_outage(&meta, &twin.weights, geometry, &held_out, o)?;
@@ -774,6 +790,46 @@ struct Fitted {
     loss_history: Vec<f64>,
     val_history: Vec<f64>,
     windows: usize,
+    /// Epochs actually run (0 for an exact target).
+    epochs_run: usize,
+}
+
+/// A one-missing-beam target (beam residual, m/s) whose RMS over the training
+/// windows is below this is exact: the beams are a linear function of the
+/// velocity (synthesized data), so the best model predicts zero and fitting
+/// one only costs time. Real DVL beams carry noise of millimetres per second.
+pub const EXACT_TARGET_RMS_MPS: f64 = 1e-6;
+
+/// True when every training target is (numerically) zero: see [`EXACT_TARGET_RMS_MPS`].
+fn exact_target(ex: &[Example]) -> bool {
+    let n: usize = ex.iter().map(|e| e.target.len()).sum();
+    let ss: f64 = ex.iter().flat_map(|e| e.target.iter()).map(|t| t * t).sum();
+    n > 0 && (ss / n as f64).sqrt() < EXACT_TARGET_RMS_MPS
+}
+
+/// The fit of an exact target: a seeded network whose output head is zero
+/// (it predicts a zero residual, the least-squares solve of the three beams).
+#[allow(clippy::too_many_arguments)]
+fn exact_fit(
+    p: Pattern,
+    meta: &ModelMeta,
+    open: &DMatrix<f64>,
+    val_ex: &[Example],
+    train_ex: &[Example],
+    o: &TrainOptions,
+    rng: &mut rand::rngs::StdRng,
+) -> Result<Fitted, TrainError> {
+    let ce = |source: candle_core::Error| TrainError::Candle { pattern: p, source };
+    let k = meta.output_size();
+    let vm = seeded_varmap(rng, meta.features.len(), o.hidden, k).map_err(ce)?;
+    let mut weights = weights_of(&vm, meta.features.len(), o.hidden, k).map_err(ce)?;
+    weights.head_w.iter_mut().chain(weights.head_b.iter_mut()).for_each(|w| *w = 0.0);
+    let best_val = validation_rmse(val_ex, &vec![vec![0.0; k]; val_ex.len()], open, meta.target);
+    // the training loss (normalized MSE) of the zero prediction
+    let n = train_ex.len().max(1) as f64;
+    let loss =
+        train_ex.iter().flat_map(|e| e.target.iter().zip(&meta.target_scale)).map(|(t, s)| (t / s).powi(2)).sum::<f64>() / (n * k as f64);
+    Ok(Fitted { best_val, weights, loss_history: vec![loss], val_history: vec![best_val], windows: train_ex.len(), epochs_run: 0 })
 }
 
 /// The training windows of `train`: single samples, or with probability
@@ -880,6 +936,10 @@ fn fit(
             what: format!("not enough rows to train ({} train, {} validation windows)", train_ex.len(), val_ex.len()),
         });
     }
+    if kind == TargetKind::BeamResidual && exact_target(&train_ex) {
+        progress(&TrainEvent::Exact { pattern: p, twin: twin_tag > 0, epochs: o.epochs });
+        return exact_fit(p, meta, open, val_ex, &train_ex, o, &mut rng);
+    }
     let steps = w + 1;
     let feats = meta.features.len();
     let ce = |source: candle_core::Error| TrainError::Candle { pattern: p, source };
@@ -943,7 +1003,7 @@ fn fit(
         });
     }
     let (best_val, weights) = best.ok_or_else(|| TrainError::Option("--epochs 0: no epochs run (use --epochs 1 or more)".into()))?;
-    Ok(Fitted { best_val, weights, loss_history, val_history, windows: n })
+    Ok(Fitted { best_val, weights, loss_history, val_history, windows: n, epochs_run: o.epochs })
 }
 
 /// Ages (s, in periods) at which the outage covariance growth is sampled.

@@ -1,0 +1,403 @@
+//! Shadow roll-outs: the outage covariance learnt from the DVL's own pings.
+//!
+//! The shadow fills of [`crate::self_score`] score every pattern one ping
+//! after a full ping: they calibrate the first outage ping, not the tenth. In
+//! a sustained outage the engine feeds its window with its own fills, and how
+//! fast the error then grows depends on the vehicle's dynamics, which no
+//! training set fixes for every vehicle (the trained growth `s(age)` was 2–3×
+//! too cautious on unseen Snapir missions and too confident on the A50).
+//!
+//! A roll-out replays such an outage on pings whose truth is known. On a full
+//! (four-beam) ping it starts for one pattern with one or two measured beams,
+//! with a copy of the engine's window. On each following full ping it hides
+//! the pattern's beams, fills them with the method the self-scoring currently
+//! chooses and at the age since the start, scores the fill against the ping's
+//! four-beam solution (NEES in the open directions, the reference's noise
+//! taken out, under the covariance the engine would publish *without* the
+//! roll-out scale) and feeds the fill, not the truth, into its own window, as
+//! the engine does in a real outage. It ends at [`ROLLOUT_MAX_S`] (or the
+//! engine's `max_outage_s`), and is dropped when a ping is not full (no truth)
+//! or time resets.
+//!
+//! # What is learnt, and how it is applied
+//! Mean NEES/dimension per missing-beam count (2 or 3, pooled over the
+//! patterns: the growth is a property of the dynamics more than of the beam
+//! pair), per method and per age bucket ([`AGE_EDGES_S`]: up to 2, 4, 8, 16 s;
+//! ages from 1.5 sample periods on, where the one-ping shadow calibration
+//! stops). A roll-out adds one value per bucket, the mean of its scores
+//! there: consecutive scores of one roll-out share one drift and are not
+//! independent, so counting them one by one would overstate the evidence
+//! (and let a noisy short memory widen the covariance on chance). The published open-direction covariance of an outage at age `a` is
+//! multiplied by `γ(a)` = that mean, as the self-scoring's `κ` is: only once
+//! [`crate::self_score::MIN_EVIDENCE`] effective values reject 1, clamped to
+//! [[`crate::self_score::KAPPA_MIN`], [`crate::self_score::KAPPA_MAX`]]. Two
+//! memories again (τ and [`crate::self_score::KAPPA_LONG_MEMORY`]·τ): the
+//! larger scale applies when both have evidence (widen fast, shrink slowly),
+//! the long one alone otherwise. Older than the last bucket, or in a bucket no
+//! roll-out reached, the nearest younger bucket with evidence applies (the
+//! ratio to the trained growth is carried forward, not extrapolated).
+//!
+//! # Cost
+//! As many roll-outs run at once as models are shadow-scored per full ping
+//! ([`crate::self_score::model_shadows_per_ping`], at most the 10 patterns):
+//! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
+//! same at any rate: one extra fill per roll-out and full ping.
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::engine::Method;
+use crate::pattern::Pattern;
+use crate::self_score::{model_shadows_per_ping, scale_from, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY};
+use crate::window::Window;
+
+/// Longest roll-out, s of DVL time.
+pub const ROLLOUT_MAX_S: f64 = 16.0;
+/// Upper edges of the age buckets, s (the first starts at 1.5 sample periods).
+pub const AGE_EDGES_S: [f64; 4] = [2.0, 4.0, 8.0, 16.0];
+const BUCKETS: usize = AGE_EDGES_S.len();
+
+/// The patterns a roll-out runs for: one or two measured beams (open directions).
+fn outage_patterns() -> impl Iterator<Item = Pattern> {
+    Pattern::partial().into_iter().filter(|p| (1..=2).contains(&p.measured_count()))
+}
+
+/// Index of the pooled group of `p`: 0 = two missing beams, 1 = three.
+fn group(p: Pattern) -> Option<usize> {
+    match p.measured_count() {
+        2 => Some(0),
+        1 => Some(1),
+        _ => None,
+    }
+}
+
+/// One running roll-out.
+#[derive(Debug, Clone)]
+pub struct Rollout {
+    /// The pattern hidden.
+    pub pattern: Pattern,
+    /// The method filling it (the self-scored choice at the start).
+    pub method: Method,
+    /// Stamp of the full ping it started on, s.
+    pub start_stamp: f64,
+    /// The roll-out's own window: the engine's at the start, then its own fills.
+    pub window: Window,
+    /// The age bucket being scored, and the sum and count of its NEES/dim:
+    /// one roll-out gives one value per bucket (its scores there are not
+    /// independent: the same drift, one ping apart).
+    bucket_acc: Option<(usize, f64, usize)>,
+}
+
+/// One roll-out fill scored on a full ping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RolloutScore {
+    /// The pattern hidden.
+    pub pattern: Pattern,
+    /// The method that filled.
+    pub method: Method,
+    /// Outage age of the fill, s.
+    pub age_s: f64,
+    /// NEES / dimension under the covariance without the roll-out scale.
+    pub nees_per_dim: f64,
+}
+
+/// The learnt outage scale of one missing-beam count, method and age bucket.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OutageScaleReport {
+    /// Missing beams (2 or 3).
+    pub missing: usize,
+    /// The method.
+    pub method: Method,
+    /// Age bucket, s: (from, to].
+    pub age_from_s: f64,
+    /// Upper edge, s.
+    pub age_to_s: f64,
+    /// Effective scores behind it (long memory).
+    pub evidence: f64,
+    /// Mean NEES/dimension (long memory), `None` when not scored.
+    pub nees_per_dim: Option<f64>,
+    /// The scale applied.
+    pub scale: f64,
+}
+
+/// Running roll-outs and their statistics.
+#[derive(Debug, Clone)]
+pub struct Rollouts {
+    tau_s: f64,
+    period_s: f64,
+    concurrent: usize,
+    max_age_s: f64,
+    active: Vec<Rollout>,
+    /// Rotation position over [`outage_patterns`].
+    next: usize,
+    last_stamp: Option<f64>,
+    /// `[group][bucket][method slot]`, memory τ.
+    short: [[[Ew; 3]; BUCKETS]; 2],
+    /// The same over [`KAPPA_LONG_MEMORY`]·τ.
+    long: [[[Ew; 3]; BUCKETS]; 2],
+}
+
+impl Rollouts {
+    /// No roll-outs yet, for a DVL pinging every `period_s` whose engine
+    /// withholds outages older than `max_outage_s`.
+    pub fn new(config: SelfScoreConfig, period_s: f64, max_outage_s: f64) -> Self {
+        Rollouts {
+            tau_s: config.tau_s,
+            period_s,
+            concurrent: (model_shadows_per_ping(period_s) as usize).min(outage_patterns().count()),
+            max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
+            active: Vec::new(),
+            next: 0,
+            last_stamp: None,
+            short: Default::default(),
+            long: Default::default(),
+        }
+    }
+
+    /// The age bucket of `age_s`, `None` below 1.5 sample periods (the
+    /// one-ping shadow calibration's range) or when not finite.
+    fn bucket(&self, age_s: f64) -> Option<usize> {
+        if !age_s.is_finite() || age_s <= 1.5 * self.period_s {
+            return None;
+        }
+        Some(AGE_EDGES_S.iter().position(|&e| age_s <= e).unwrap_or(BUCKETS - 1))
+    }
+
+    /// The running roll-outs (the engine advances them).
+    pub fn active_mut(&mut self) -> &mut [Rollout] {
+        &mut self.active
+    }
+
+    /// Ends every running roll-out (a ping without truth, a time reset),
+    /// keeping what they scored.
+    pub fn abort(&mut self) {
+        let ended: Vec<Rollout> = self.active.drain(..).collect();
+        for r in &ended {
+            self.flush((r.pattern, r.method, r.bucket_acc));
+        }
+    }
+
+    /// Adds a roll-out's bucket mean (one value) to the statistics.
+    fn flush(&mut self, (pattern, method, acc): (Pattern, Method, Option<(usize, f64, usize)>)) {
+        let (Some((b, sum, n)), Some(g), Some(j)) = (acc, group(pattern), slot(method)) else { return };
+        if n > 0 {
+            self.short[g][b][j].add(sum / n as f64);
+            self.long[g][b][j].add(sum / n as f64);
+        }
+    }
+
+    /// Forgets everything.
+    pub fn reset(&mut self) {
+        self.active.clear();
+        self.next = 0;
+        self.last_stamp = None;
+        self.short = Default::default();
+        self.long = Default::default();
+    }
+
+    /// Adds the scores of one full ping at `stamp` (one per running roll-out
+    /// at most) and ends the roll-outs that reached their length or whose
+    /// fill failed (`failed` patterns).
+    pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[Pattern]) {
+        let lambda = match self.last_stamp {
+            Some(t) if stamp > t && self.tau_s > 0.0 => (-(stamp - t) / self.tau_s).exp(),
+            _ => 1.0,
+        };
+        self.last_stamp = Some(stamp);
+        let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
+        for (s, l) in self.short.iter_mut().flatten().flatten().zip(self.long.iter_mut().flatten().flatten()) {
+            s.decay(lambda);
+            l.decay(lambda_long);
+        }
+        let mut done = Vec::new();
+        for sc in scores.iter().filter(|s| s.nees_per_dim.is_finite()) {
+            let Some(b) = self.bucket(sc.age_s) else { continue };
+            let Some(i) = self.active.iter().position(|r| r.pattern == sc.pattern) else { continue };
+            match self.active[i].bucket_acc {
+                Some((cur, ref mut sum, ref mut n)) if cur == b => {
+                    *sum += sc.nees_per_dim;
+                    *n += 1;
+                }
+                _ => {
+                    let r = &self.active[i];
+                    done.push((r.pattern, r.method, r.bucket_acc));
+                    self.active[i].bucket_acc = Some((b, sc.nees_per_dim, 1));
+                }
+            }
+        }
+        let max_age = self.max_age_s;
+        let (keep, ended): (Vec<Rollout>, Vec<Rollout>) =
+            self.active.drain(..).partition(|r| stamp - r.start_stamp < max_age && !failed.contains(&r.pattern));
+        self.active = keep;
+        done.extend(ended.iter().map(|r| (r.pattern, r.method, r.bucket_acc)));
+        for d in done {
+            self.flush(d);
+        }
+    }
+
+    /// Starts roll-outs on the full ping at `stamp` (after it entered
+    /// `window`) until [`Self::concurrent`] run, in rotation over the
+    /// patterns; `method_of` gives the method the engine would fill with.
+    pub fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
+        let pats: Vec<Pattern> = outage_patterns().collect();
+        let mut tries = 0;
+        while self.active.len() < self.concurrent && tries < pats.len() {
+            let p = pats[self.next % pats.len()];
+            self.next = (self.next + 1) % pats.len();
+            tries += 1;
+            if self.active.iter().any(|r| r.pattern == p) {
+                continue;
+            }
+            self.active.push(Rollout { pattern: p, method: method_of(p), start_stamp: stamp, window: window.clone(), bucket_acc: None });
+        }
+    }
+
+    /// The scale `γ` on the open-direction covariance of pattern `p` filled by
+    /// `method` at outage age `age_s` (1 below 1.5 periods or without evidence).
+    pub fn scale(&self, p: Pattern, method: Method, age_s: f64) -> f64 {
+        let (Some(g), Some(b), Some(j)) = (group(p), self.bucket(age_s), slot(method)) else { return 1.0 };
+        let k = g + 1;
+        (0..=b).rev().find(|&bb| self.long[g][bb][j].n_eff() >= crate::self_score::MIN_EVIDENCE).map_or(1.0, |bb| {
+            let long = scale_from(&self.long[g][bb][j], k);
+            if self.short[g][bb][j].n_eff() >= crate::self_score::MIN_EVIDENCE {
+                long.max(scale_from(&self.short[g][bb][j], k))
+            } else {
+                long
+            }
+        })
+    }
+
+    /// The learnt scales of every missing count, scored method and bucket.
+    pub fn report(&self) -> Vec<OutageScaleReport> {
+        let mut out = Vec::new();
+        for g in 0..2 {
+            for (j, &m) in CANDIDATES.iter().enumerate() {
+                for b in 0..BUCKETS {
+                    let l = &self.long[g][b][j];
+                    if l.w <= 0.0 {
+                        continue;
+                    }
+                    let from = if b == 0 { 1.5 * self.period_s } else { AGE_EDGES_S[b - 1] };
+                    let age = (from + AGE_EDGES_S[b]) / 2.0;
+                    let probe = outage_patterns().find(|p| group(*p) == Some(g)).unwrap_or(Pattern::ALL_MEASURED);
+                    out.push(OutageScaleReport {
+                        missing: g + 2,
+                        method: m,
+                        age_from_s: from,
+                        age_to_s: AGE_EDGES_S[b],
+                        evidence: l.n_eff(),
+                        nees_per_dim: Some(l.mean()),
+                        scale: self.scale(probe, m, age),
+                    });
+                }
+            }
+        }
+        out
+    }
+}
+
+impl OutageScaleReport {
+    /// One line for `/diagnostics` and replay's summary.
+    pub fn text(&self) -> String {
+        format!(
+            "{} missing, {}, age {:.2}-{:.0} s: {:.0} scores, raw NEES/dim {}, cov x{:.2}",
+            self.missing,
+            self.method.name(),
+            self.age_from_s,
+            self.age_to_s,
+            self.evidence,
+            self.nees_per_dim.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into()),
+            self.scale
+        )
+    }
+}
+
+fn slot(m: Method) -> Option<usize> {
+    CANDIDATES.iter().position(|&c| c == m)
+}
+
+/// NEES/dimension of a roll-out fill `v` with covariance `cov` against the
+/// four-beam solution `truth` (covariance `truth_cov`) in `open`'s directions.
+pub fn score_fill(
+    open: &nalgebra::DMatrix<f64>,
+    v: &Vector3<f64>,
+    cov: &Matrix3<f64>,
+    truth: &Vector3<f64>,
+    truth_cov: &Matrix3<f64>,
+) -> f64 {
+    let (nees, k) = crate::consistency::open_nees_debiased(open, &(v - truth), cov, truth_cov);
+    if k == 0 {
+        f64::NAN
+    } else {
+        nees / k as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::window::WindowConfig;
+
+    fn m12() -> Pattern {
+        Pattern::partial().into_iter().find(|p| p.name() == "m12").unwrap_or(Pattern::ALL_MEASURED)
+    }
+
+    /// `n` roll-outs of m12, each scored at `ages` with `nees`.
+    fn fed(r: &mut Rollouts, nees: f64, ages: &[f64], n: usize) {
+        let w = Window::new(WindowConfig::default());
+        for i in 0..n {
+            let t0 = 10.0 * i as f64;
+            r.start(t0, &w, |_| Method::Model);
+            for &a in ages {
+                r.record(t0 + a, &[RolloutScore { pattern: m12(), method: Method::Model, age_s: a, nees_per_dim: nees }], &[]);
+            }
+            r.abort();
+        }
+    }
+
+    #[test]
+    fn scale_is_one_until_evidence_then_the_mean_nees() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed(&mut r, 0.4, &[3.0, 3.5, 4.0], 20);
+        assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0, "20 roll-outs are too few (one value each per bucket)");
+        fed(&mut r, 0.4, &[3.0], 200);
+        let g = r.scale(m12(), Method::Model, 3.0);
+        assert!((g - 0.4).abs() < 1e-9, "{g}");
+        assert_eq!(r.scale(m12(), Method::Model, 1.0), 1.0, "one period old: the one-ping calibration's range");
+        assert_eq!(r.scale(m12(), Method::Hold, 3.0), 1.0, "another method has no evidence");
+    }
+
+    #[test]
+    fn older_ages_carry_the_youngest_evidence_forward_and_younger_ones_do_not() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed(&mut r, 3.0, &[3.0], 200);
+        assert!((r.scale(m12(), Method::Model, 12.0) - 3.0).abs() < 1e-9);
+        assert!((r.scale(m12(), Method::Model, 40.0) - 3.0).abs() < 1e-9);
+        assert_eq!(r.scale(m12(), Method::Model, 2.0), 1.0, "bucket (1.5, 2] s has no scores");
+    }
+
+    #[test]
+    fn a_consistent_fill_keeps_scale_one() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed(&mut r, 1.0, &[3.0, 6.0], 100);
+        assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0);
+    }
+
+    #[test]
+    fn roll_outs_rotate_end_at_their_length_and_abort() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let w = Window::new(WindowConfig::default());
+        r.start(0.0, &w, |_| Method::Model);
+        assert_eq!(r.active_mut().len(), 10, "1 Hz: all ten one-/two-beam patterns at once");
+        r.record(ROLLOUT_MAX_S - 1.0, &[], &[]);
+        assert_eq!(r.active_mut().len(), 10);
+        r.record(ROLLOUT_MAX_S, &[], &[]);
+        assert!(r.active_mut().is_empty(), "ended at the roll-out length");
+        let mut fast = Rollouts::new(SelfScoreConfig::default(), 0.1, 30.0);
+        fast.start(0.0, &w, |_| Method::Model);
+        fast.record(0.1, &[], &[]);
+        fast.start(0.1, &w, |_| Method::Model);
+        assert_eq!(fast.active_mut().len(), 1, "10 Hz: one at a time");
+        fast.abort();
+        assert!(fast.active_mut().is_empty());
+    }
+}
