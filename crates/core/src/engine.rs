@@ -449,10 +449,11 @@ pub struct Estimator {
     beam_var_scale: f64,
 }
 
-/// What the window records of a sample `c` estimated as `est` (velocity `v`)
-/// at outage age `age`; altitude and depth carry over from `last` when the
-/// sample has none.
-fn window_sample(c: &CleanSample, est: &Estimate, v: Vector3<f64>, age: f64, last: Option<&WindowSample>) -> WindowSample {
+/// What window `w` records next of a sample `c` estimated as `est`
+/// (velocity `v`) at outage age `age`; altitude and depth carry over from
+/// `w`'s last sample when `c` has none.
+fn window_sample(c: &CleanSample, est: &Estimate, v: Vector3<f64>, age: f64, w: &Window) -> WindowSample {
+    let last = w.last();
     WindowSample {
         stamp: c.stamp,
         beams: est.beams,
@@ -641,8 +642,8 @@ impl Engine {
             };
             let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
             scores.push(RolloutScore { pattern: r.pattern, method: r.method, age_s: age, nees_per_dim });
-            let last = r.window.last().cloned();
-            r.window.push(window_sample(&masked, &est, v, age, last.as_ref()));
+            let next = window_sample(&masked, &est, v, age, &r.window);
+            r.window.push(next);
         }
         self.rollouts.record(c.stamp, &scores, &failed);
     }
@@ -691,8 +692,8 @@ impl Engine {
             self.last_full_stamp = Some(clean.stamp);
         }
         if let Ok(v) = est.velocity {
-            let last = self.window.last().cloned();
-            self.window.push(window_sample(&clean, &est, v, age, last.as_ref()));
+            let next = window_sample(&clean, &est, v, age, &self.window);
+            self.window.push(next);
         }
         if four && self.self_scoring() {
             let (score, configured) = (&self.score, self.est.config.method);

@@ -27,7 +27,8 @@
 //! stops). A roll-out adds one value per bucket, the mean of its scores
 //! there: consecutive scores of one roll-out share one drift and are not
 //! independent, so counting them one by one would overstate the evidence
-//! (and let a noisy short memory widen the covariance on chance). The published open-direction covariance of an outage at age `a` is
+//! (and let a noisy short memory widen the covariance on chance). The
+//! published open-direction covariance of an outage at age `a` is
 //! multiplied by `γ(a)` = that mean, as the self-scoring's `κ` is: only once
 //! [`crate::self_score::MIN_EVIDENCE`] effective values reject 1, clamped to
 //! [[`crate::self_score::KAPPA_MIN`], [`crate::self_score::KAPPA_MAX`]]. Two
@@ -47,7 +48,9 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::engine::Method;
 use crate::pattern::Pattern;
-use crate::self_score::{model_shadows_per_ping, scale_from, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY};
+use crate::self_score::{
+    forgetting, model_shadows_per_ping, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE,
+};
 use crate::window::Window;
 
 /// Longest roll-out, s of DVL time.
@@ -127,7 +130,9 @@ pub struct Rollouts {
     concurrent: usize,
     max_age_s: f64,
     active: Vec<Rollout>,
-    /// Rotation position over [`outage_patterns`].
+    /// [`outage_patterns`], in rotation order.
+    patterns: Vec<Pattern>,
+    /// Rotation position in `patterns`.
     next: usize,
     last_stamp: Option<f64>,
     /// `[group][bucket][method slot]`, memory τ.
@@ -146,6 +151,7 @@ impl Rollouts {
             concurrent: (model_shadows_per_ping(period_s) as usize).min(outage_patterns().count()),
             max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
             active: Vec::new(),
+            patterns: outage_patterns().collect(),
             next: 0,
             last_stamp: None,
             short: Default::default(),
@@ -170,9 +176,9 @@ impl Rollouts {
     /// Ends every running roll-out (a ping without truth, a time reset),
     /// keeping what they scored.
     pub fn abort(&mut self) {
-        let ended: Vec<Rollout> = self.active.drain(..).collect();
-        for r in &ended {
-            self.flush((r.pattern, r.method, r.bucket_acc));
+        let ended: Vec<_> = self.active.drain(..).map(|r| (r.pattern, r.method, r.bucket_acc)).collect();
+        for d in ended {
+            self.flush(d);
         }
     }
 
@@ -198,11 +204,7 @@ impl Rollouts {
     /// at most) and ends the roll-outs that reached their length or whose
     /// fill failed (`failed` patterns).
     pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[Pattern]) {
-        let lambda = match self.last_stamp {
-            Some(t) if stamp > t && self.tau_s > 0.0 => (-(stamp - t) / self.tau_s).exp(),
-            _ => 1.0,
-        };
-        self.last_stamp = Some(stamp);
+        let lambda = forgetting(&mut self.last_stamp, stamp, self.tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for (s, l) in self.short.iter_mut().flatten().flatten().zip(self.long.iter_mut().flatten().flatten()) {
             s.decay(lambda);
@@ -225,10 +227,9 @@ impl Rollouts {
             }
         }
         let max_age = self.max_age_s;
-        let (keep, ended): (Vec<Rollout>, Vec<Rollout>) =
-            self.active.drain(..).partition(|r| stamp - r.start_stamp < max_age && !failed.contains(&r.pattern));
-        self.active = keep;
-        done.extend(ended.iter().map(|r| (r.pattern, r.method, r.bucket_acc)));
+        let ended = |r: &Rollout| stamp - r.start_stamp >= max_age || failed.contains(&r.pattern);
+        done.extend(self.active.iter().filter(|r| ended(r)).map(|r| (r.pattern, r.method, r.bucket_acc)));
+        self.active.retain(|r| !ended(r));
         for d in done {
             self.flush(d);
         }
@@ -238,11 +239,11 @@ impl Rollouts {
     /// `window`) until [`Self::concurrent`] run, in rotation over the
     /// patterns; `method_of` gives the method the engine would fill with.
     pub fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
-        let pats: Vec<Pattern> = outage_patterns().collect();
+        let n = self.patterns.len();
         let mut tries = 0;
-        while self.active.len() < self.concurrent && tries < pats.len() {
-            let p = pats[self.next % pats.len()];
-            self.next = (self.next + 1) % pats.len();
+        while self.active.len() < self.concurrent && tries < n {
+            let p = self.patterns[self.next % n];
+            self.next = (self.next + 1) % n;
             tries += 1;
             if self.active.iter().any(|r| r.pattern == p) {
                 continue;
@@ -255,10 +256,16 @@ impl Rollouts {
     /// `method` at outage age `age_s` (1 below 1.5 periods or without evidence).
     pub fn scale(&self, p: Pattern, method: Method, age_s: f64) -> f64 {
         let (Some(g), Some(b), Some(j)) = (group(p), self.bucket(age_s), slot(method)) else { return 1.0 };
+        self.scale_in(g, b, j)
+    }
+
+    /// `γ` of group `g`, bucket `b`, method slot `j`: from the nearest bucket
+    /// at or below `b` with evidence (1 when none has).
+    fn scale_in(&self, g: usize, b: usize, j: usize) -> f64 {
         let k = g + 1;
-        (0..=b).rev().find(|&bb| self.long[g][bb][j].n_eff() >= crate::self_score::MIN_EVIDENCE).map_or(1.0, |bb| {
+        (0..=b).rev().find(|&bb| self.long[g][bb][j].n_eff() >= MIN_EVIDENCE).map_or(1.0, |bb| {
             let long = scale_from(&self.long[g][bb][j], k);
-            if self.short[g][bb][j].n_eff() >= crate::self_score::MIN_EVIDENCE {
+            if self.short[g][bb][j].n_eff() >= MIN_EVIDENCE {
                 long.max(scale_from(&self.short[g][bb][j], k))
             } else {
                 long
@@ -277,8 +284,6 @@ impl Rollouts {
                         continue;
                     }
                     let from = if b == 0 { 1.5 * self.period_s } else { AGE_EDGES_S[b - 1] };
-                    let age = (from + AGE_EDGES_S[b]) / 2.0;
-                    let probe = outage_patterns().find(|p| group(*p) == Some(g)).unwrap_or(Pattern::ALL_MEASURED);
                     out.push(OutageScaleReport {
                         missing: g + 2,
                         method: m,
@@ -286,7 +291,7 @@ impl Rollouts {
                         age_to_s: AGE_EDGES_S[b],
                         evidence: l.n_eff(),
                         nees_per_dim: Some(l.mean()),
-                        scale: self.scale(probe, m, age),
+                        scale: self.scale_in(g, b, j),
                     });
                 }
             }
@@ -309,10 +314,6 @@ impl OutageScaleReport {
             self.scale
         )
     }
-}
-
-fn slot(m: Method) -> Option<usize> {
-    CANDIDATES.iter().position(|&c| c == m)
 }
 
 /// NEES/dimension of a roll-out fill `v` with covariance `cov` against the

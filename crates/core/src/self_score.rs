@@ -197,11 +197,7 @@ impl PatternScore {
     }
 
     fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3]) {
-        let lambda = match self.last_stamp {
-            Some(t) if stamp > t => (-(stamp - t) / tau_s).exp(),
-            _ => 1.0,
-        };
-        self.last_stamp = Some(stamp);
+        let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for j in 0..3 {
             self.err[j].decay(lambda);
@@ -340,7 +336,20 @@ pub struct SelfScore {
     model_shadows: u64,
 }
 
-fn slot(m: Method) -> Option<usize> {
+/// The decay factor `exp(−(stamp − last)/τ)` of exponentially forgetting
+/// sums last updated at `*last` (1 on the first update or when time did not
+/// advance); records `stamp` as the last update.
+pub(crate) fn forgetting(last: &mut Option<f64>, stamp: f64, tau_s: f64) -> f64 {
+    let lambda = match *last {
+        Some(t) if stamp > t => (-(stamp - t) / tau_s).exp(),
+        _ => 1.0,
+    };
+    *last = Some(stamp);
+    lambda
+}
+
+/// The slot of method `m` in [`CANDIDATES`].
+pub(crate) fn slot(m: Method) -> Option<usize> {
     CANDIDATES.iter().position(|&c| c == m)
 }
 
@@ -372,11 +381,7 @@ impl SelfScore {
     /// ([`crate::engine::Engine::beam_noise_ratio`]).
     pub fn observe_residual(&mut self, stamp: f64, chi2: f64) -> f64 {
         if chi2.is_finite() && stamp.is_finite() {
-            let lambda = match self.residual_stamp {
-                Some(t) if stamp > t => (-(stamp - t) / self.config.tau_s).exp(),
-                _ => 1.0,
-            };
-            self.residual_stamp = Some(stamp);
+            let lambda = forgetting(&mut self.residual_stamp, stamp, self.config.tau_s);
             self.residual.decay(lambda);
             self.residual.add(chi2);
         }

@@ -809,7 +809,6 @@ fn exact_target(ex: &[Example]) -> bool {
 
 /// The fit of an exact target: a seeded network whose output head is zero
 /// (it predicts a zero residual, the least-squares solve of the three beams).
-#[allow(clippy::too_many_arguments)]
 fn exact_fit(
     p: Pattern,
     meta: &ModelMeta,
