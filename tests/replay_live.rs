@@ -13,7 +13,7 @@ use dvl_gapfill_core::sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::{decode, encode};
 use dvl_gapfill_ros::node;
-use dvl_gapfill_ros::params::InputType;
+use dvl_gapfill_ros::params::{InputType, QosConfig, Reliability};
 use dvl_gapfill_tools::bag::{read_bag, write_mcap};
 use dvl_gapfill_tools::replay::{pings_bag, replay, ReplayOptions};
 
@@ -39,6 +39,13 @@ fn live_node_and_offline_replay_give_bit_identical_twists() {
     let domain = common::unique_domain();
     let mut config = common::node_config(InputType::DvlBeams, domain);
     config.model_dir = Some(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("models"));
+    // This test pins bit-identity, so the transport must not lose a sample: a
+    // best-effort keep-last-10 reader (the default) drops inputs whenever the
+    // node falls 10 messages behind the 10 ms publisher (a loaded CI machine,
+    // a debug build running 1 Hz roll-outs). The default QoS path is node_dds's.
+    let lossless = QosConfig { reliability: Reliability::Reliable, depth: 1000 };
+    config.qos_in = lossless;
+    config.qos_out = lossless;
     let offline = replay::<std::io::Cursor<Vec<u8>>>(&bag, None, &ReplayOptions::new(config.clone())).unwrap();
     let want: Vec<_> = offline.records.iter().filter_map(|r| r.outputs.twist.clone()).collect();
     assert!(want.len() > 100, "{}", offline.summary.text());
