@@ -28,6 +28,7 @@ fn tiny(p: Pattern) -> (ModelMeta, LstmWeights) {
         b_hh: f(4 * h, 0.4),
         head_w: f(o * h, 0.5),
         head_b: f(o, 0.6),
+        skip_w: Vec::new(),
     };
     let meta = ModelMeta {
         format: FORMAT.into(),
@@ -46,7 +47,15 @@ fn tiny(p: Pattern) -> (ModelMeta, LstmWeights) {
         heldout: HeldOut { split: "test".into(), samples: 1, velocity_rmse: 0.01, hold_velocity_rmse: 0.02 },
         error_covariance: (0..o * o).map(|k| if k % (o + 1) == 0 { 1e-4 } else { 0.0 }).collect(),
         outage_scale: vec![[1.0, 1.0], [10.0, 3.0]],
-        training: TrainingInfo { seed: 1, epochs: 1, windows: 1, final_loss: 0.1, tool: "test".into(), sources: Vec::new() },
+        training: TrainingInfo {
+            seed: 1,
+            epochs: 1,
+            windows: 1,
+            final_loss: 0.1,
+            tool: "test".into(),
+            sources: Vec::new(),
+            ridge_weight: 0.0,
+        },
     };
     (meta, w)
 }
@@ -81,6 +90,48 @@ fn a_valid_file_round_trips_and_both_backends_agree() {
     for k in 0..2 {
         assert!((a[k] - b[k]).abs() < 1e-6, "{a:?} vs {b:?}");
     }
+}
+
+#[test]
+fn a_ridge_skip_path_round_trips_changes_the_output_and_both_backends_agree() {
+    let d = tempfile::tempdir().unwrap();
+    let p = Pattern::from_missing(&[0, 1, 2]);
+    let (mut meta, w) = tiny(p);
+    meta.training.ridge_weight = 0.4;
+    let mut skipped = w.clone();
+    skipped.skip_w = (0..2 * 21).map(|k| (k as f32 * 0.17).sin() * 0.1).collect();
+    let f = write(d.path(), "lstm_m123.safetensors", &model::to_bytes(&meta, &skipped).unwrap());
+    let fused = model::load(&f, &expect(), Backend::Fused).unwrap();
+    let candle = model::load(&f, &expect(), Backend::Candle).unwrap();
+    assert_eq!(fused.weights, skipped);
+    assert_eq!(fused.meta.training.ridge_weight, 0.4);
+    let plain =
+        model::load(&write(d.path(), "plain.safetensors", &model::to_bytes(&meta, &w).unwrap()), &expect(), Backend::Fused).unwrap();
+    let seq: Vec<f32> = (0..21).map(|k| (k as f32 * 0.3).cos()).collect();
+    let (mut a, mut b, mut c) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    fused.predict(&seq, &mut Scratch::default(), &mut a).unwrap();
+    candle.predict(&seq, &mut Scratch::default(), &mut b).unwrap();
+    plain.predict(&seq, &mut Scratch::default(), &mut c).unwrap();
+    // the skip adds skip_w · seq (times the target scale) to the LSTM's output
+    for k in 0..2 {
+        let lin: f64 = skipped.skip_w[k * 21..(k + 1) * 21].iter().zip(&seq).map(|(w, x)| (w * x) as f64).sum::<f64>() * 0.05;
+        assert!((a[k] - b[k]).abs() < 1e-6, "{a:?} vs {b:?}");
+        assert!((a[k] - c[k] - lin).abs() < 1e-6, "{a:?} - {c:?} vs {lin}");
+    }
+    // a sequence of another length is refused, not silently truncated
+    assert_eq!(field_of(&fused.predict(&seq[..18], &mut Scratch::default(), &mut a).unwrap_err()), "skip.weight");
+}
+
+#[test]
+fn a_skip_tensor_of_the_wrong_shape_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = Pattern::from_missing(&[0, 1]);
+    let (meta, mut w) = tiny(p);
+    w.skip_w = vec![0.1; w.output * 18]; // 6 steps of 3 features, not window + current step (7)
+    let f = write(d.path(), "lstm_m12.safetensors", &model::to_bytes(&meta, &w).unwrap());
+    let e = model::load(&f, &expect(), Backend::Fused).unwrap_err();
+    assert_eq!(field_of(&e), "skip.weight");
+    assert!(e.to_string().contains(&format!("[{}, 21]", w.output)), "{e}");
 }
 
 #[test]

@@ -13,6 +13,8 @@ use super::fused::{LstmWeights, TENSOR_NAMES};
 pub struct CandleLstm {
     lstm: candle_nn::LSTM,
     head: candle_nn::Linear,
+    /// The linear skip path, [O, S·I] (none while training the LSTM).
+    skip: Option<Tensor>,
     input: usize,
 }
 
@@ -21,7 +23,7 @@ impl CandleLstm {
     pub fn new(vb: candle_nn::VarBuilder, input: usize, hidden: usize, output: usize) -> candle_core::Result<Self> {
         let lstm = candle_nn::lstm(input, hidden, candle_nn::LSTMConfig::default(), vb.pp("lstm"))?;
         let head = candle_nn::linear(hidden, output, vb.pp("head"))?;
-        Ok(CandleLstm { lstm, head, input })
+        Ok(CandleLstm { lstm, head, skip: None, input })
     }
 
     /// Builds from flat weights.
@@ -32,14 +34,22 @@ impl CandleLstm {
             map.insert(name.to_string(), Tensor::from_slice(data, shape.as_slice(), &dev)?);
         }
         let vb = candle_nn::VarBuilder::from_tensors(map, DType::F32, &dev);
-        Self::new(vb, w.input, w.hidden, w.output)
+        let mut net = Self::new(vb, w.input, w.hidden, w.output)?;
+        if !w.skip_w.is_empty() {
+            net.skip = Some(Tensor::from_slice(&w.skip_w, (w.output, w.skip_inputs()), &dev)?);
+        }
+        Ok(net)
     }
 
     /// Batched forward: `x` is `[batch, steps, input]`; returns `[batch, output]`.
     pub fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
         let states = self.lstm.seq(x)?;
         let last = states.last().ok_or_else(|| candle_core::Error::Msg("empty sequence".into()))?;
-        self.head.forward(last.h())
+        let head = self.head.forward(last.h())?;
+        match &self.skip {
+            Some(skip) => head + x.flatten_from(1)?.matmul(&skip.t()?)?,
+            None => Ok(head),
+        }
     }
 
     /// Single-sequence forward from a flat slice (`steps × input`).

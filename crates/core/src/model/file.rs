@@ -4,7 +4,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::error::ModelError;
-use super::fused::{LstmWeights, TENSOR_NAMES};
+use super::fused::{LstmWeights, SKIP_TENSOR, TENSOR_NAMES};
 use super::gap_model::{Backend, GapModel};
 use super::meta::{ModelMeta, TargetKind, FORMAT, KNOWN_FEATURES};
 use crate::geometry::GeometryConfig;
@@ -34,6 +34,12 @@ pub fn to_bytes(meta: &ModelMeta, w: &LstmWeights) -> Result<Vec<u8>, ModelError
         let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape, b)
             .map_err(|e| ModelError::Format { file: "<memory>".into(), why: e.to_string() })?;
         views.push((name.to_string(), view));
+    }
+    let skip_bytes: Vec<u8> = w.skip_w.iter().flat_map(|x| x.to_le_bytes()).collect();
+    if !w.skip_w.is_empty() {
+        let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, vec![w.output, w.skip_inputs()], &skip_bytes)
+            .map_err(|e| ModelError::Format { file: "<memory>".into(), why: e.to_string() })?;
+        views.push((SKIP_TENSOR.to_string(), view));
     }
     safetensors::serialize(views, Some(meta.to_header())).map_err(|e| ModelError::Format { file: "<memory>".into(), why: e.to_string() })
 }
@@ -72,24 +78,45 @@ pub fn from_bytes(file: &Path, bytes: &[u8], expect: &Expectation, backend: Back
     let shapes = LstmWeights::shapes(input, hidden, output);
     let mut data: Vec<Vec<f32>> = Vec::new();
     for (name, shape) in TENSOR_NAMES.iter().zip(shapes) {
-        let t = st.tensor(name).map_err(|_| mismatch(file, name, format!("tensor of shape {shape:?}"), "no such tensor"))?;
-        if t.dtype() != safetensors::Dtype::F32 {
-            return Err(mismatch(file, name, "dtype F32", format!("{:?}", t.dtype())));
-        }
-        if t.shape() != shape.as_slice() {
-            return Err(mismatch(file, name, format!("shape {shape:?}"), format!("{:?}", t.shape())));
-        }
-        let v: Vec<f32> = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(mismatch(file, name, "finite weights", "NaN or infinity"));
-        }
-        data.push(v);
+        data.push(tensor_f32(file, &st, name, &shape)?);
     }
+    // the optional linear skip path reads the whole sequence: window plus current step
+    let skip_shape = [output, (meta.window_len + 1) * input];
+    let skip_w = match st.tensor(SKIP_TENSOR) {
+        Ok(_) => tensor_f32(file, &st, SKIP_TENSOR, &skip_shape)?,
+        Err(_) => Vec::new(),
+    };
     let mut it = data.into_iter();
     let mut next = || it.next().unwrap_or_default();
-    let weights =
-        LstmWeights { input, hidden, output, w_ih: next(), w_hh: next(), b_ih: next(), b_hh: next(), head_w: next(), head_b: next() };
+    let weights = LstmWeights {
+        input,
+        hidden,
+        output,
+        w_ih: next(),
+        w_hh: next(),
+        b_ih: next(),
+        b_hh: next(),
+        head_w: next(),
+        head_b: next(),
+        skip_w,
+    };
     GapModel::new(meta, weights, file.to_path_buf(), backend)
+}
+
+/// One f32 tensor of the file, checked for presence, dtype, shape and finite values.
+fn tensor_f32(file: &Path, st: &safetensors::SafeTensors<'_>, name: &str, shape: &[usize]) -> Result<Vec<f32>, ModelError> {
+    let t = st.tensor(name).map_err(|_| mismatch(file, name, format!("tensor of shape {shape:?}"), "no such tensor"))?;
+    if t.dtype() != safetensors::Dtype::F32 {
+        return Err(mismatch(file, name, "dtype F32", format!("{:?}", t.dtype())));
+    }
+    if t.shape() != shape {
+        return Err(mismatch(file, name, format!("shape {shape:?}"), format!("{:?}", t.shape())));
+    }
+    let v: Vec<f32> = t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(mismatch(file, name, "finite weights", "NaN or infinity"));
+    }
+    Ok(v)
 }
 
 fn validate_meta(file: &Path, m: &ModelMeta, e: &Expectation) -> Result<(), ModelError> {

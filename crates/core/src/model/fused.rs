@@ -22,7 +22,14 @@ pub struct LstmWeights {
     pub head_w: Vec<f32>,
     /// `head.bias`, [O].
     pub head_b: Vec<f32>,
+    /// `skip.weight`, [O, S·I] row-major (optional, empty = none): a linear path
+    /// from the whole normalized input sequence (S steps of I features) to the
+    /// outputs, added to the head. It holds the ridge blend `train` fits.
+    pub skip_w: Vec<f32>,
 }
+
+/// Name of the optional linear skip tensor ([`LstmWeights::skip_w`]).
+pub const SKIP_TENSOR: &str = "skip.weight";
 
 /// Tensor names in the file.
 pub const TENSOR_NAMES: [&str; 6] =
@@ -42,6 +49,7 @@ pub struct FusedLstm {
     bias: Vec<f32>,
     head_w: Vec<f32>,
     head_b: Vec<f32>,
+    skip_w: Vec<f32>,
 }
 
 /// Scratch buffers so the hot path does not allocate.
@@ -98,6 +106,12 @@ impl LstmWeights {
         [&self.w_ih, &self.w_hh, &self.b_ih, &self.b_hh, &self.head_w, &self.head_b]
     }
 
+    /// Inputs per output of the linear skip path (sequence length × features);
+    /// 0 when there is none.
+    pub fn skip_inputs(&self) -> usize {
+        self.skip_w.len() / self.output.max(1)
+    }
+
     /// The fused, transposed layout for [`FusedLstm::forward`].
     pub fn fused(&self) -> FusedLstm {
         let g = 4 * self.hidden;
@@ -123,13 +137,16 @@ impl LstmWeights {
             bias,
             head_w: self.head_w.clone(),
             head_b: self.head_b.clone(),
+            skip_w: self.skip_w.clone(),
         }
     }
 }
 
 impl FusedLstm {
     /// Runs the LSTM over `seq` (`steps × input`, row-major, normalized) and the
-    /// head on the last hidden state; writes `output` values into `out`.
+    /// head on the last hidden state, plus the linear skip path over the whole
+    /// `seq` when there is one (the caller checks its length); writes `output`
+    /// values into `out`.
     /// Uses AVX2 when the CPU has it (same arithmetic, wider lanes).
     pub fn forward(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
@@ -198,6 +215,12 @@ impl FusedLstm {
             let mut acc = self.head_b[o];
             for (w, h) in row.iter().zip(&scratch.h) {
                 acc += w * h;
+            }
+            if !self.skip_w.is_empty() {
+                let d = self.skip_w.len() / self.output;
+                for (w, x) in self.skip_w[o * d..(o + 1) * d].iter().zip(seq) {
+                    acc += w * x;
+                }
             }
             *slot = acc;
         }

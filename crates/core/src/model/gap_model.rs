@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 #[cfg(feature = "candle")]
 use super::candle::CandleLstm;
 use super::error::ModelError;
-use super::fused::{FusedLstm, LstmWeights, Scratch};
+use super::fused::{FusedLstm, LstmWeights, Scratch, SKIP_TENSOR};
 use super::meta::ModelMeta;
 
 /// Which forward pass the engine uses.
@@ -114,6 +114,15 @@ impl GapModel {
     /// (output · target_scale).
     pub fn predict(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f64]) -> Result<(), ModelError> {
         let k = self.meta.output_size();
+        let skip = self.weights.skip_inputs();
+        if skip > 0 && seq.len() != skip {
+            return Err(ModelError::Mismatch {
+                file: self.file.clone(),
+                field: SKIP_TENSOR.into(),
+                expected: format!("an input sequence of {skip} values (window + current step × features)"),
+                found: seq.len().to_string(),
+            });
+        }
         let mut raw = [0f32; 4];
         #[cfg(feature = "candle")]
         if let Some(c) = &self.candle {

@@ -77,6 +77,15 @@ pub struct TrainingInfo {
     /// before this field existed).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub sources: Vec<String>,
+    /// Weight of the ridge anchor in the shipped output (`skip.weight` holds it,
+    /// the LSTM head carries 1 − weight); 0 = the LSTM alone (and in models
+    /// written before this field existed).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub ridge_weight: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Everything the safetensors header says about a model.

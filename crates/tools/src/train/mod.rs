@@ -20,6 +20,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 
 pub mod bank;
+pub mod blend;
 pub mod blocks;
 pub mod from_bags;
 pub mod init;
@@ -160,6 +161,12 @@ pub struct TrainOptions {
     /// 0 = off (clean history only).
     #[cfg_attr(feature = "cli", arg(long, default_value_t = 0.0))]
     pub history_dropout: f64,
+    /// Blend the ridge anchor into each 2-/3-missing model: output
+    /// (1 − w)·LSTM + w·ridge, w in 0, 0.1, …, 1 chosen on the validation rows
+    /// (stored in the model file; w = 0 is the LSTM alone). `--ridge-blend false`
+    /// ships the LSTM alone.
+    #[cfg_attr(feature = "cli", arg(long, default_value_t = true, action = clap::ArgAction::Set))]
+    pub ridge_blend: bool,
 }
 
 impl Default for TrainOptions {
@@ -179,6 +186,7 @@ impl Default for TrainOptions {
             mirror: true,
             amplitude: 1.0,
             history_dropout: 0.0,
+            ridge_blend: true,
         }
     }
 }
@@ -425,6 +433,7 @@ fn weights_of(vm: &VarMap, input: usize, hidden: usize, output: usize) -> candle
         b_hh: get(TENSOR_NAMES[3])?,
         head_w: get(TENSOR_NAMES[4])?,
         head_b: get(TENSOR_NAMES[5])?,
+        skip_w: Vec::new(),
     })
 }
 
@@ -575,8 +584,21 @@ pub fn train_pattern(
         )));
     }
     let init_w = start.as_ref().map(|t| &t.weights);
-    let twin = fit(p, &g, &meta, &open, &with_mirror(train, &mirrored), &val_ex, o, init_w, 1, &mut progress)?;
-    let fitted = fit(p, &g, &meta, &open, &with_mirror(&full, &mirrored), &val_ex, o, init_w, 0, &mut progress)?;
+    let mut twin = fit(p, &g, &meta, &open, &with_mirror(train, &mirrored), &val_ex, o, init_w, 1, &mut progress)?;
+    let mut fitted = fit(p, &g, &meta, &open, &with_mirror(&full, &mirrored), &val_ex, o, init_w, 0, &mut progress)?;
+    let anchor =
+        if kind == TargetKind::OpenVelocity { fit_ridge(&examples(&full, p, &g, &meta, &open, o), &val_ex, &open, &meta) } else { None };
+    if let (Some(ridge), true) = (&anchor, o.ridge_blend) {
+        // the twin's ridge sees the twin's rows only, so the calibration stays out of sample
+        let twin_ridge = fit_ridge_at(&examples(train, p, &g, &meta, &open, o), ridge.lambda, &meta);
+        let (weight, rmse) = blend::choose(p, &fitted.weights, ridge, &val_ex, &meta, &open, o)?;
+        if let (Some(twin_ridge), true) = (twin_ridge, weight > 0.0 && !val_ex.is_empty()) {
+            fitted.weights = blend::blended(&fitted.weights, ridge, weight);
+            fitted.best_val = rmse;
+            twin.weights = blend::blended(&twin.weights, &twin_ridge, weight);
+            meta.training.ridge_weight = weight;
+        }
+    }
     // every row the twin did not train on: the calibration blocks and the validation rows
     let held_out: Vec<&[Record]> =
         calib.iter().chain(val.iter().filter(|v| !calib.iter().any(|c| std::ptr::eq(*c, **v)))).copied().collect();
@@ -593,8 +615,6 @@ pub fn train_pattern(
     if kind == TargetKind::OpenVelocity {
         meta.outage_scale = calibrate_outage(&meta, &twin.weights, geometry, &held_out, o)?;
     }
-    let anchor =
-        if kind == TargetKind::OpenVelocity { fit_ridge(&examples(&full, p, &g, &meta, &open, o), &val_ex, &open, &meta) } else { None };
     let Fitted { weights, loss_history, val_history, .. } = fitted;
     Ok(Trained { meta, weights, loss_history, val_history, seconds: t0.elapsed().as_secs_f64(), ridge: anchor })
 }
@@ -644,6 +664,7 @@ fn initial_meta(
             final_loss: 0.0,
             tool: format!("dvl_gapfill {}", env!("CARGO_PKG_VERSION")),
             sources: Vec::new(),
+            ridge_weight: 0.0,
         },
     })
 }
@@ -670,6 +691,15 @@ fn fit_ridge(train_ex: &[Example], val_ex: &[Example], open: &DMatrix<f64>, meta
         let pred: Vec<Vec<f64>> = val_ex.iter().map(|e| r.predict(&e.seq).iter().zip(scale).map(|(o, s)| o * s).collect()).collect();
         velocity_rmse(val_ex, &pred, open, meta.target)
     })
+}
+
+/// The ridge on `ex` at a given λ (targets normalized by the target scale), for
+/// the calibration twin; `None` when there are no rows or the fit is singular.
+fn fit_ridge_at(ex: &[Example], lambda: f64, meta: &ModelMeta) -> Option<Ridge> {
+    let x: Vec<&[f32]> = ex.iter().map(|e| e.seq.as_slice()).collect();
+    let ys: Vec<Vec<f64>> = ex.iter().map(|e| e.target.iter().zip(&meta.target_scale).map(|(t, s)| t / s).collect()).collect();
+    let y: Vec<&[f64]> = ys.iter().map(Vec::as_slice).collect();
+    Ridge::fit(&x, &y, lambda)
 }
 
 /// Velocity RMSE (m/s, pooled over x/y/z) of the methods on the same held-out single samples.

@@ -35,7 +35,7 @@ fn gain(x: f64, reference: f64) -> String {
 }
 
 fn models_table(s: &mut String, trained: &[(Pattern, Trained)]) {
-    s.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | ridge weight | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (p, t) in trained {
         let k = t.meta.output_size();
         let sig: Vec<String> = (0..k).map(|j| format!("{:.4}", t.meta.error_covariance[j * k + j].sqrt())).collect();
@@ -43,12 +43,13 @@ fn models_table(s: &mut String, trained: &[(Pattern, Trained)]) {
         let g = if t.meta.target == TargetKind::OpenVelocity { gain(h.velocity_rmse, h.hold_velocity_rmse) } else { "exact".into() };
         let _ = writeln!(
             s,
-            "| {p} | {:?} | {} | {} | {:.4} | {:.4} | {g} | {} | {:.2} | {:.0} |",
+            "| {p} | {:?} | {} | {} | {:.4} | {:.4} | {g} | {:.1} | {} | {:.2} | {:.0} |",
             t.meta.target,
             t.meta.training.windows,
             t.meta.training.epochs,
             h.velocity_rmse,
             h.hold_velocity_rmse,
+            t.meta.training.ridge_weight,
             sig.join(", "),
             t.meta.outage_scale_at(10.0),
             t.seconds
