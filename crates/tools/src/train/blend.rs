@@ -78,20 +78,13 @@ mod tests {
     use dvl_gapfill_core::model::Scratch;
 
     fn tiny() -> LstmWeights {
-        let (i, h, o) = (3, 4, 2);
-        let f = |n: usize, s: f32| (0..n).map(|k| ((k as f32 * 0.61 + s).sin()) * 0.4).collect::<Vec<f32>>();
-        LstmWeights {
-            input: i,
-            hidden: h,
-            output: o,
-            w_ih: f(4 * h * i, 0.1),
-            w_hh: f(4 * h * h, 0.2),
-            b_ih: f(4 * h, 0.3),
-            b_hh: f(4 * h, 0.4),
-            head_w: f(o * h, 0.5),
-            head_b: f(o, 0.6),
-            skip_w: Vec::new(),
-        }
+        let (input, hidden, output) = (3, 4, 2);
+        let mut seed = 0.0;
+        let [w_ih, w_hh, b_ih, b_hh, head_w, head_b] = LstmWeights::shapes(input, hidden, output).map(|shape| {
+            seed += 0.1;
+            (0..shape.iter().product::<usize>()).map(|k| ((k as f32 * 0.61 + seed).sin()) * 0.4).collect::<Vec<f32>>()
+        });
+        LstmWeights { input, hidden, output, w_ih, w_hh, b_ih, b_hh, head_w, head_b, skip_w: Vec::new() }
     }
 
     #[test]
