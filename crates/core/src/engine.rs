@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::{BeamGeometry, GeometryConfig, GeometryError, BEAMS};
 use crate::model::{GapModel, ModelBank, Scratch};
 use crate::pattern::Pattern;
-use crate::rollout::{OutageScaleReport, RolloutScore, Rollouts};
+use crate::rollout::{HoldScore, OutageScaleReport, RolloutScore, Rollouts};
 use crate::self_score::{PatternReport, SelfScore, SelfScoreConfig, ShadowError};
 use crate::window::{BeamSource, TimeEvent, Window, WindowConfig, WindowSample};
 
@@ -627,7 +627,8 @@ impl Engine {
     /// Advances every running roll-out by the full ping `c` (before `c`
     /// enters the engine's window): fill the hidden pattern against the
     /// roll-out's window, score it against `c`'s four-beam solution `truth`,
-    /// feed the fill into the roll-out's window ([`crate::rollout`]).
+    /// feed the fill into the roll-out's window ([`crate::rollout`]); the same
+    /// for the plain hold beside it (the outage guard).
     fn advance_rollouts(&mut self, c: &CleanSample, truth: &Vector3<f64>, truth_cov: &Matrix3<f64>) {
         let mut scores = Vec::new();
         let mut failed = Vec::new();
@@ -641,7 +642,17 @@ impl Engine {
                 continue;
             };
             let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
-            scores.push(RolloutScore { pattern: r.pattern, method: r.method, age_s: age, nees_per_dim });
+            let hold = r.hold_window.as_mut().and_then(|w| {
+                let kappa = self.score.kappa(r.pattern, Method::Hold, Method::Model);
+                let est = self.est.estimate_with(&masked, age, w, Method::Hold, kappa);
+                let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else { return None };
+                let next = window_sample(&masked, &est, v, age, w);
+                w.push(next);
+                let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
+                Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
+            });
+            let sq_error_m2ps2 = (v - truth).norm_squared();
+            scores.push(RolloutScore { pattern: r.pattern, method: r.method, age_s: age, nees_per_dim, sq_error_m2ps2, hold });
             let next = window_sample(&masked, &est, v, age, &r.window);
             r.window.push(next);
         }
@@ -764,7 +775,11 @@ impl Engine {
     /// The estimate the engine publishes for `clean` at outage age `age`: the
     /// self-scored method and calibration and the measured beam-noise ratio.
     fn published_estimate(&mut self, clean: &CleanSample, age: f64) -> Estimate {
-        let method = self.score.method(clean.pattern, self.est.config.method);
+        let mut method = self.score.method(clean.pattern, self.est.config.method);
+        if self.self_scoring() && self.rollouts.hold_is_better(clean.pattern, method, age) {
+            // the outage guard: at this age the roll-outs show the method worse than the hold
+            method = Method::Hold;
+        }
         let mut kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
         if self.self_scoring() {
             // an outage older than one ping: the roll-outs' scale on top (1 until learnt)

@@ -38,18 +38,40 @@
 //! roll-out reached, the nearest younger bucket with evidence applies (the
 //! ratio to the trained growth is carried forward, not extrapolated).
 //!
+//! # The outage guard
+//! A roll-out whose method is not the plain hold also runs the plain hold
+//! beside it, on a second window fed by the hold's own fills (what the engine
+//! would have published had it held through the whole outage). Per missing
+//! count, method and age bucket it keeps the paired difference of the squared
+//! velocity errors, e²(method) − e²(hold), again one value per roll-out and
+//! bucket. Where that difference is measurably positive (at least
+//! [`crate::self_score::MIN_EVIDENCE`] values and mean − [`SWITCH_Z`]·se > 0,
+//! in either memory: fall back fast), the engine fills outages of that age
+//! with the plain hold instead ([`Rollouts::hold_is_better`]): in sustained
+//! outages, too, the default method is never measurably worse than the hold.
+//! Unlike the covariance scale the guard is kept per pattern (one wrong model
+//! must not switch off the good ones of the same missing count), so it needs
+//! more DVL time: a tenth of the roll-outs each. At 1 Hz (ten at once, 16 s
+//! each) a pattern gets a roll-out every 16 s, 30 values in about 8 min; at
+//! 10 Hz (one at a time) one every 160 s, and the long memory (10·τ, 600 s by
+//! default) then holds only about 7.5 effective values: the guard does not
+//! act at 10 Hz unless `self_score.tau_s` is raised to about 250 s or more.
+//! The hold track's NEES feeds the hold's `γ`, so the guarded fill comes with
+//! a learnt covariance as well.
+//!
 //! # Cost
 //! As many roll-outs run at once as models are shadow-scored per full ping
 //! ([`crate::self_score::model_shadows_per_ping`], at most the 10 patterns):
 //! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
-//! same at any rate: one extra fill per roll-out and full ping.
+//! same at any rate: one extra fill per roll-out and full ping, plus one hold
+//! fill (about 2 µs) for the guard.
 
 use nalgebra::{Matrix3, Vector3};
 
 use crate::engine::Method;
 use crate::pattern::Pattern;
 use crate::self_score::{
-    forgetting, model_shadows_per_ping, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE,
+    forgetting, model_shadows_per_ping, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z,
 };
 use crate::window::Window;
 
@@ -58,6 +80,8 @@ pub const ROLLOUT_MAX_S: f64 = 16.0;
 /// Upper edges of the age buckets, s (the first starts at 1.5 sample periods).
 pub const AGE_EDGES_S: [f64; 4] = [2.0, 4.0, 8.0, 16.0];
 const BUCKETS: usize = AGE_EDGES_S.len();
+/// The one- and two-beam patterns roll-outs run for.
+const OUTAGE_PATTERNS: usize = 10;
 
 /// The patterns a roll-out runs for: one or two measured beams (open directions).
 fn outage_patterns() -> impl Iterator<Item = Pattern> {
@@ -84,10 +108,51 @@ pub struct Rollout {
     pub start_stamp: f64,
     /// The roll-out's own window: the engine's at the start, then its own fills.
     pub window: Window,
-    /// The age bucket being scored, and the sum and count of its NEES/dim:
-    /// one roll-out gives one value per bucket (its scores there are not
-    /// independent: the same drift, one ping apart).
-    bucket_acc: Option<(usize, f64, usize)>,
+    /// The plain hold's window beside it (the engine's at the start, then the
+    /// hold's fills); `None` when the method is the plain hold itself.
+    pub hold_window: Option<Window>,
+    /// The age bucket being scored and its sums: one roll-out gives one value
+    /// per bucket (its scores there are not independent: the same drift, one
+    /// ping apart).
+    bucket_acc: Option<BucketAcc>,
+}
+
+/// Sums of one roll-out's scores in one age bucket.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct BucketAcc {
+    bucket: usize,
+    /// Σ NEES/dim of the method's fills, and their count.
+    nees: f64,
+    n: usize,
+    /// Σ NEES/dim of the hold track, Σ e²(method) − e²(hold), and their count.
+    hold_nees: f64,
+    sq_diff: f64,
+    hold_n: usize,
+}
+
+impl BucketAcc {
+    fn new(bucket: usize) -> Self {
+        BucketAcc { bucket, nees: 0.0, n: 0, hold_nees: 0.0, sq_diff: 0.0, hold_n: 0 }
+    }
+
+    fn add(&mut self, sc: &RolloutScore) {
+        self.nees += sc.nees_per_dim;
+        self.n += 1;
+        if let Some(h) = sc.hold.filter(|h| h.nees_per_dim.is_finite() && h.sq_error_m2ps2.is_finite()) {
+            self.hold_nees += h.nees_per_dim;
+            self.sq_diff += sc.sq_error_m2ps2 - h.sq_error_m2ps2;
+            self.hold_n += 1;
+        }
+    }
+}
+
+/// The plain hold's fill beside a roll-out, scored on the same full ping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoldScore {
+    /// NEES / dimension under the hold's covariance without the roll-out scale.
+    pub nees_per_dim: f64,
+    /// Squared velocity error against the four-beam solution, (m/s)².
+    pub sq_error_m2ps2: f64,
 }
 
 /// One roll-out fill scored on a full ping.
@@ -101,10 +166,14 @@ pub struct RolloutScore {
     pub age_s: f64,
     /// NEES / dimension under the covariance without the roll-out scale.
     pub nees_per_dim: f64,
+    /// Squared velocity error against the four-beam solution, (m/s)².
+    pub sq_error_m2ps2: f64,
+    /// The plain hold beside it (`None` when the method is the hold).
+    pub hold: Option<HoldScore>,
 }
 
 /// The learnt outage scale of one missing-beam count, method and age bucket.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct OutageScaleReport {
     /// Missing beams (2 or 3).
     pub missing: usize,
@@ -120,6 +189,9 @@ pub struct OutageScaleReport {
     pub nees_per_dim: Option<f64>,
     /// The scale applied.
     pub scale: f64,
+    /// The patterns of this missing count whose outages of this age the
+    /// guard fills with the plain hold instead of this method (names).
+    pub hold_instead: Vec<String>,
 }
 
 /// Running roll-outs and their statistics.
@@ -139,6 +211,10 @@ pub struct Rollouts {
     short: [[[Ew; 3]; BUCKETS]; 2],
     /// The same over [`KAPPA_LONG_MEMORY`]·τ.
     long: [[[Ew; 3]; BUCKETS]; 2],
+    /// `[pattern][bucket][method slot]` (pattern as in `patterns`):
+    /// e²(method) − e²(hold), memory τ and the long memory.
+    vs_hold: [[[Ew; 3]; BUCKETS]; OUTAGE_PATTERNS],
+    vs_hold_long: [[[Ew; 3]; BUCKETS]; OUTAGE_PATTERNS],
 }
 
 impl Rollouts {
@@ -156,6 +232,8 @@ impl Rollouts {
             last_stamp: None,
             short: Default::default(),
             long: Default::default(),
+            vs_hold: Default::default(),
+            vs_hold_long: Default::default(),
         }
     }
 
@@ -182,12 +260,22 @@ impl Rollouts {
         }
     }
 
-    /// Adds a roll-out's bucket mean (one value) to the statistics.
-    fn flush(&mut self, (pattern, method, acc): (Pattern, Method, Option<(usize, f64, usize)>)) {
-        let (Some((b, sum, n)), Some(g), Some(j)) = (acc, group(pattern), slot(method)) else { return };
-        if n > 0 {
-            self.short[g][b][j].add(sum / n as f64);
-            self.long[g][b][j].add(sum / n as f64);
+    /// Adds a roll-out's bucket means (one value each) to the statistics.
+    fn flush(&mut self, (pattern, method, acc): (Pattern, Method, Option<BucketAcc>)) {
+        let (Some(a), Some(g), Some(j), Some(h)) = (acc, group(pattern), slot(method), slot(Method::Hold)) else { return };
+        let b = a.bucket;
+        if a.n > 0 {
+            self.short[g][b][j].add(a.nees / a.n as f64);
+            self.long[g][b][j].add(a.nees / a.n as f64);
+        }
+        if a.hold_n > 0 && j != h {
+            let n = a.hold_n as f64;
+            self.short[g][b][h].add(a.hold_nees / n);
+            self.long[g][b][h].add(a.hold_nees / n);
+            if let Some(i) = self.pattern_index(pattern) {
+                self.vs_hold[i][b][j].add(a.sq_diff / n);
+                self.vs_hold_long[i][b][j].add(a.sq_diff / n);
+            }
         }
     }
 
@@ -198,6 +286,8 @@ impl Rollouts {
         self.last_stamp = None;
         self.short = Default::default();
         self.long = Default::default();
+        self.vs_hold = Default::default();
+        self.vs_hold_long = Default::default();
     }
 
     /// Adds the scores of one full ping at `stamp` (one per running roll-out
@@ -210,19 +300,22 @@ impl Rollouts {
             s.decay(lambda);
             l.decay(lambda_long);
         }
+        for (s, l) in self.vs_hold.iter_mut().flatten().flatten().zip(self.vs_hold_long.iter_mut().flatten().flatten()) {
+            s.decay(lambda);
+            l.decay(lambda_long);
+        }
         let mut done = Vec::new();
         for sc in scores.iter().filter(|s| s.nees_per_dim.is_finite()) {
             let Some(b) = self.bucket(sc.age_s) else { continue };
             let Some(i) = self.active.iter().position(|r| r.pattern == sc.pattern) else { continue };
-            match self.active[i].bucket_acc {
-                Some((cur, ref mut sum, ref mut n)) if cur == b => {
-                    *sum += sc.nees_per_dim;
-                    *n += 1;
-                }
+            let r = &mut self.active[i];
+            match &mut r.bucket_acc {
+                Some(acc) if acc.bucket == b => acc.add(sc),
                 _ => {
-                    let r = &self.active[i];
                     done.push((r.pattern, r.method, r.bucket_acc));
-                    self.active[i].bucket_acc = Some((b, sc.nees_per_dim, 1));
+                    let mut acc = BucketAcc::new(b);
+                    acc.add(sc);
+                    r.bucket_acc = Some(acc);
                 }
             }
         }
@@ -248,7 +341,9 @@ impl Rollouts {
             if self.active.iter().any(|r| r.pattern == p) {
                 continue;
             }
-            self.active.push(Rollout { pattern: p, method: method_of(p), start_stamp: stamp, window: window.clone(), bucket_acc: None });
+            let method = method_of(p);
+            let hold_window = (method != Method::Hold).then(|| window.clone());
+            self.active.push(Rollout { pattern: p, method, start_stamp: stamp, window: window.clone(), hold_window, bucket_acc: None });
         }
     }
 
@@ -273,6 +368,43 @@ impl Rollouts {
         })
     }
 
+    /// True when the roll-outs show `method` measurably worse than the plain
+    /// hold for pattern `p`'s missing count at outage age `age_s` (see the
+    /// module docs): the engine then fills with the hold. False below 1.5
+    /// periods, without evidence, and for the hold itself.
+    pub fn hold_is_better(&self, p: Pattern, method: Method, age_s: f64) -> bool {
+        let (Some(i), Some(b), Some(j)) = (self.pattern_index(p), self.bucket(age_s), slot(method)) else { return false };
+        method != Method::Hold && self.worse_in(i, b, j)
+    }
+
+    /// Index of `p` in the roll-out patterns.
+    fn pattern_index(&self, p: Pattern) -> Option<usize> {
+        self.patterns.iter().position(|q| *q == p)
+    }
+
+    /// The guard of roll-out pattern `g`, bucket `b`, method slot `j`, from the
+    /// nearest bucket at or below `b` with evidence in either memory.
+    fn worse_in(&self, g: usize, b: usize, j: usize) -> bool {
+        let worse = |e: &Ew| {
+            let (mean, se) = e.mean_and_se();
+            e.n_eff() >= MIN_EVIDENCE && mean - SWITCH_Z * se > 0.0
+        };
+        (0..=b)
+            .rev()
+            .find(|&bb| self.vs_hold_long[g][bb][j].n_eff() >= MIN_EVIDENCE)
+            .is_some_and(|bb| worse(&self.vs_hold[g][bb][j]) || worse(&self.vs_hold_long[g][bb][j]))
+    }
+
+    /// Names of the patterns of group `g` whose `method` the guard replaces
+    /// by the hold in bucket `b`.
+    fn guarded(&self, g: usize, b: usize, method: Method) -> Vec<String> {
+        let Some(j) = slot(method).filter(|_| method != Method::Hold) else { return Vec::new() };
+        (0..self.patterns.len())
+            .filter(|&i| group(self.patterns[i]) == Some(g) && self.worse_in(i, b, j))
+            .map(|i| self.patterns[i].name())
+            .collect()
+    }
+
     /// The learnt scales of every missing count, scored method and bucket.
     pub fn report(&self) -> Vec<OutageScaleReport> {
         let mut out = Vec::new();
@@ -292,6 +424,7 @@ impl Rollouts {
                         evidence: l.n_eff(),
                         nees_per_dim: Some(l.mean()),
                         scale: self.scale_in(g, b, j),
+                        hold_instead: self.guarded(g, b, m),
                     });
                 }
             }
@@ -304,14 +437,19 @@ impl OutageScaleReport {
     /// One line for `/diagnostics` and replay's summary.
     pub fn text(&self) -> String {
         format!(
-            "{} missing, {}, age {:.2}-{:.0} s: {:.0} scores, raw NEES/dim {}, cov x{:.2}",
+            "{} missing, {}, age {:.2}-{:.0} s: {:.0} scores, raw NEES/dim {}, cov x{:.2}{}",
             self.missing,
             self.method.name(),
             self.age_from_s,
             self.age_to_s,
             self.evidence,
             self.nees_per_dim.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into()),
-            self.scale
+            self.scale,
+            if self.hold_instead.is_empty() {
+                String::new()
+            } else {
+                format!(", worse than the hold, hold fills {}", self.hold_instead.join(" "))
+            }
         )
     }
 }
@@ -349,10 +487,56 @@ mod tests {
             let t0 = 10.0 * i as f64;
             r.start(t0, &w, |_| Method::Model);
             for &a in ages {
-                r.record(t0 + a, &[RolloutScore { pattern: m12(), method: Method::Model, age_s: a, nees_per_dim: nees }], &[]);
+                let sc =
+                    RolloutScore { pattern: m12(), method: Method::Model, age_s: a, nees_per_dim: nees, sq_error_m2ps2: 0.0, hold: None };
+                r.record(t0 + a, &[sc], &[]);
             }
             r.abort();
         }
+    }
+
+    /// `n` roll-outs of m12 scored at age 3 s, the method's squared error
+    /// `method_se` and the hold's `hold_se` (alternating ± 10 % spread).
+    fn fed_pair(r: &mut Rollouts, method_se: f64, hold_se: f64, n: usize) {
+        let w = Window::new(WindowConfig::default());
+        for i in 0..n {
+            let t0 = 20.0 * i as f64;
+            r.start(t0, &w, |_| Method::Model);
+            let wiggle = if i % 2 == 0 { 1.1 } else { 0.9 };
+            let hold = Some(HoldScore { nees_per_dim: 1.0, sq_error_m2ps2: hold_se });
+            let sc = RolloutScore {
+                pattern: m12(),
+                method: Method::Model,
+                age_s: 3.0,
+                nees_per_dim: 1.0,
+                sq_error_m2ps2: method_se * wiggle,
+                hold,
+            };
+            r.record(t0 + 3.0, &[sc], &[]);
+            r.abort();
+        }
+    }
+
+    #[test]
+    fn the_guard_picks_the_hold_only_where_the_method_is_measurably_worse_in_outages() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed_pair(&mut r, 4e-4, 1e-4, 20);
+        assert!(!r.hold_is_better(m12(), Method::Model, 3.0), "20 roll-outs are too few");
+        fed_pair(&mut r, 4e-4, 1e-4, 40);
+        assert!(r.hold_is_better(m12(), Method::Model, 3.0), "4x the hold's squared error, 60 roll-outs");
+        assert!(r.hold_is_better(m12(), Method::Model, 12.0), "older outages carry the youngest evidence forward");
+        assert!(!r.hold_is_better(m12(), Method::Model, 1.0), "one period old: the single-ping self-scoring's range");
+        assert!(!r.hold_is_better(m12(), Method::Hold, 3.0), "the hold is never guarded against itself");
+        let line = r.report().iter().find(|x| x.method == Method::Model).map(|x| x.text()).unwrap_or_default();
+        assert!(line.contains("hold fills"), "{line}");
+        // the hold track's NEES is evidence for the hold's own outage scale
+        assert!(r.report().iter().any(|x| x.method == Method::Hold && x.evidence >= MIN_EVIDENCE));
+        let mut better = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed_pair(&mut better, 1e-4, 4e-4, 100);
+        assert!(!better.hold_is_better(m12(), Method::Model, 3.0), "a method better than the hold keeps filling");
+        let mut level = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        fed_pair(&mut level, 1e-4, 1e-4, 100);
+        assert!(!level.hold_is_better(m12(), Method::Model, 3.0), "level with the hold (within the spread): no switch");
     }
 
     #[test]

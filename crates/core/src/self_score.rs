@@ -158,6 +158,16 @@ impl Ew {
     pub(crate) fn mean(&self) -> f64 {
         self.s1 / self.w
     }
+    /// Mean and its standard error (from the weighted spread and the
+    /// effective count); an infinite error without samples.
+    pub(crate) fn mean_and_se(&self) -> (f64, f64) {
+        if self.w <= 0.0 {
+            return (0.0, f64::INFINITY);
+        }
+        let mean = self.mean();
+        let var = (self.s2 / self.w - mean * mean).max(0.0);
+        (mean, (var / self.n_eff()).sqrt())
+    }
 }
 
 /// The running scores of one pattern.
@@ -227,12 +237,8 @@ impl PatternScore {
     fn paired(&self, a: usize, b: usize) -> (f64, f64, f64) {
         let (i, sign) = pair_index(a, b);
         let p = &self.pair[i];
-        if p.w <= 0.0 {
-            return (0.0, f64::INFINITY, 0.0);
-        }
-        let mean = p.mean();
-        let var = (p.s2 / p.w - mean * mean).max(0.0);
-        (sign * mean, (var / p.n_eff()).sqrt(), p.n_eff())
+        let (mean, se) = p.mean_and_se();
+        (sign * mean, se, p.n_eff())
     }
 
     /// Re-decides the choice from the incumbent `inc`.

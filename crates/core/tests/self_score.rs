@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use dvl_gapfill_core::consistency::open_nees;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
-use dvl_gapfill_core::model::{Backend, Expectation, GapModel, ModelBank};
+use dvl_gapfill_core::model::{Backend, Expectation, GapModel, LstmWeights, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::self_score::SelfScoreConfig;
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
@@ -175,4 +175,71 @@ fn shadow_rollouts_bring_the_outage_covariance_to_its_dimension_when_the_hold_gr
         }
     }
     assert!(failures.is_empty(), "outage NEES/dim not in [0.5, 2], or no closer to 1 than a static one outside it: {failures:?}");
+}
+
+/// A model right on single pings and wrong in sustained outages: no LSTM
+/// (zero weights), only a linear skip path on the current step's outage age,
+/// `bias` target scales per second beyond one period. One ping after a full
+/// ping (where the single-ping self-scoring looks) it predicts the adaptive
+/// hold's own fill; older outages drift.
+fn wrong_in_outages(like: &GapModel, bias: f32) -> GapModel {
+    let mut meta = like.meta.clone();
+    meta.features = vec!["dvx".into(), "dvy".into(), "dvz".into(), "outage_age".into()];
+    meta.feature_mean = vec![0.0, 0.0, 0.0, meta.sample_period_s];
+    meta.feature_std = vec![1.0; 4];
+    meta.feature_envelope = vec![[-50.0, 50.0], [-50.0, 50.0], [-50.0, 50.0], [0.0, 100.0]];
+    let (input, hidden, output, steps) = (4, meta.hidden_size, meta.output_size(), meta.window_len + 1);
+    let [w_ih, w_hh, b_ih, b_hh, head_w, head_b] = LstmWeights::shapes(input, hidden, output).map(|s| vec![0.0; s.iter().product()]);
+    let mut skip_w = vec![0.0; output * steps * input];
+    for o in 0..output {
+        skip_w[o * steps * input + (steps - 1) * input + 3] = bias;
+    }
+    let w = LstmWeights { input, hidden, output, w_ih, w_hh, b_ih, b_hh, head_w, head_b, skip_w };
+    GapModel::new(meta, w, PathBuf::from("wrong_in_outages"), Backend::Fused).unwrap()
+}
+
+/// Runs `engine` over `pings` with outages of `hide` (`len` pings every
+/// `every`); returns the squared errors and fills at outage age ≥ 2 s after `skip`.
+fn outage_errors(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize, every: usize, skip: usize) -> Vec<(f64, Option<Fill>)> {
+    let mut out = Vec::new();
+    for (k, p) in pings.iter().enumerate() {
+        let hidden = k % every >= every - len;
+        let s = if hidden { p.full_sample().masked(hide) } else { p.full_sample() };
+        let o = engine.step(&s).unwrap();
+        if hidden && k >= skip && o.outage_age_s >= 2.0 {
+            if let Some(v) = o.velocity {
+                out.push(((v - p.velocity).norm_squared(), o.fill));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_outage_guard_fills_with_the_hold_where_roll_outs_show_the_model_worse_in_outages() {
+    let hide = Pattern::from_missing(&[0, 1]);
+    let good = shipped();
+    let mut bad = good.clone();
+    bad.insert(wrong_in_outages(&good.get(hide).unwrap(), 0.3));
+    // rare outages: the single-ping self-scores see a measured history nearly always
+    let data = pings(0.01, 3000, 8);
+    let mse = |r: &[(f64, Option<Fill>)]| r.iter().map(|x| x.0).sum::<f64>() / r.len().max(1) as f64;
+    let mut guarded = engine(Method::Model, bad.clone(), 600.0);
+    let g = outage_errors(&mut guarded, &data, hide, 10, 100, 1500);
+    let mut forced = engine(Method::Model, bad, 0.0);
+    let f = outage_errors(&mut forced, &data, hide, 10, 100, 1500);
+    let hold = outage_errors(&mut engine(Method::Hold, ModelBank::empty(), 600.0), &data, hide, 10, 100, 1500);
+    let chosen = guarded.self_score().into_iter().find(|r| r.pattern == hide).map(|r| r.chosen);
+    let lines: Vec<String> = guarded.outage_scales().iter().map(|r| r.text()).collect();
+    eprintln!(
+        "single-ping choice {chosen:?}; outage MSE guarded {:.4e}, model {:.4e}, hold {:.4e}; {lines:#?}",
+        mse(&g),
+        mse(&f),
+        mse(&hold)
+    );
+    assert!(mse(&f) > 2.0 * mse(&hold), "the model must be clearly wrong in outages");
+    assert_ne!(chosen, Some(Method::Hold), "the single-ping self-scoring must not have caught it (else this test pins nothing)");
+    assert!(lines.iter().any(|l| l.contains("hold fills")), "the guard did not fire");
+    assert!(g.iter().all(|x| x.1 != Some(Fill::Model)), "the model still fills outages");
+    assert!(mse(&g) <= 1.02 * mse(&hold), "guarded {:.3e} vs hold {:.3e}", mse(&g), mse(&hold));
 }

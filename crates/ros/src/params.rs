@@ -294,7 +294,7 @@ pub fn table() -> Vec<ParamSpec> {
             Double,
             d(e.self_score.tau_s),
             "s",
-            "forgetting time constant of the online shadow-fill scores that choose the default method's fill and scale its covariance per pattern, and of the shadow roll-outs that scale it in sustained outages per age; 0 = off",
+            "forgetting time constant of the online shadow-fill scores that choose the default method's fill and scale its covariance per pattern, and of the shadow roll-outs that scale it in sustained outages per age and switch an outage to the plain hold where the chosen method is measurably worse; 0 = off",
             range = 0.0,
             86400.0
         ),
