@@ -369,8 +369,8 @@ impl Rollouts {
     }
 
     /// True when the roll-outs show `method` measurably worse than the plain
-    /// hold for pattern `p`'s missing count at outage age `age_s` (see the
-    /// module docs): the engine then fills with the hold. False below 1.5
+    /// hold for pattern `p` at outage age `age_s` (see the module docs): the
+    /// engine then fills with the hold. False below 1.5
     /// periods, without evidence, and for the hold itself.
     pub fn hold_is_better(&self, p: Pattern, method: Method, age_s: f64) -> bool {
         let (Some(i), Some(b), Some(j)) = (self.pattern_index(p), self.bucket(age_s), slot(method)) else { return false };
@@ -565,6 +565,11 @@ mod tests {
         let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
         fed(&mut r, 1.0, &[3.0, 6.0], 100);
         assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0);
+    }
+
+    #[test]
+    fn the_guard_arrays_hold_one_row_per_roll_out_pattern() {
+        assert_eq!(outage_patterns().count(), OUTAGE_PATTERNS);
     }
 
     #[test]

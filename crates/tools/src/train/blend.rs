@@ -15,7 +15,7 @@ use dvl_gapfill_core::pattern::Pattern;
 use nalgebra::DMatrix;
 
 use super::ridge::Ridge;
-use super::{predict_all, to_tensor, velocity_rmse, Example, TrainError, TrainOptions};
+use super::{predict_all, ridge_predict, to_tensor, velocity_rmse, Example, TrainError, TrainOptions};
 
 /// Ridge weights tried (0 = the LSTM alone, 1 = the ridge alone).
 pub const WEIGHTS: [f64; 11] = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
@@ -30,10 +30,11 @@ pub fn blended(lstm: &LstmWeights, ridge: &Ridge, weight: f64) -> LstmWeights {
     for (o, b) in w.head_b.iter_mut().enumerate() {
         *b = keep * *b + (weight * ridge.coef[(d, o)]) as f32;
     }
-    w.skip_w = (0..w.output).flat_map(|o| (0..d).map(move |r| (weight * ridge.coef[(r, o)]) as f32)).collect();
-    if weight == 0.0 {
-        w.skip_w.clear();
-    }
+    w.skip_w = if weight == 0.0 {
+        Vec::new()
+    } else {
+        (0..w.output).flat_map(|o| (0..d).map(move |r| (weight * ridge.coef[(r, o)]) as f32)).collect()
+    };
     w
 }
 
@@ -56,7 +57,7 @@ pub(super) fn choose(
         let (x, _): (Tensor, _) = to_tensor(val_ex, o.window + 1, meta.features.len(), scale).map_err(ce)?;
         predict_all(&CandleLstm::from_weights(lstm).map_err(ce)?, &x, scale).map_err(ce)?
     };
-    let ridge_pred: Vec<Vec<f64>> = val_ex.iter().map(|e| ridge.predict(&e.seq).iter().zip(scale).map(|(y, s)| y * s).collect()).collect();
+    let ridge_pred: Vec<Vec<f64>> = val_ex.iter().map(|e| ridge_predict(ridge, e, scale)).collect();
     let mut best = (0.0, f64::INFINITY);
     for weight in WEIGHTS {
         let pred: Vec<Vec<f64>> = lstm_pred

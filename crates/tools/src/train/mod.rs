@@ -683,12 +683,10 @@ fn examples(segs: &[&[Record]], p: Pattern, g: &BeamGeometry, meta: &ModelMeta, 
 /// The ridge anchor on `train_ex`, λ chosen by velocity RMSE on `val_ex`
 /// (targets normalized by the model's target scale, as the LSTM sees them).
 fn fit_ridge(train_ex: &[Example], val_ex: &[Example], open: &DMatrix<f64>, meta: &ModelMeta) -> Option<Ridge> {
-    let x: Vec<&[f32]> = train_ex.iter().map(|e| e.seq.as_slice()).collect();
-    let ys: Vec<Vec<f64>> = train_ex.iter().map(|e| e.target.iter().zip(&meta.target_scale).map(|(t, s)| t / s).collect()).collect();
+    let (x, ys) = ridge_rows(train_ex, &meta.target_scale);
     let y: Vec<&[f64]> = ys.iter().map(Vec::as_slice).collect();
-    let scale = &meta.target_scale;
     Ridge::select(&x, &y, |r| {
-        let pred: Vec<Vec<f64>> = val_ex.iter().map(|e| r.predict(&e.seq).iter().zip(scale).map(|(o, s)| o * s).collect()).collect();
+        let pred: Vec<Vec<f64>> = val_ex.iter().map(|e| ridge_predict(r, e, &meta.target_scale)).collect();
         velocity_rmse(val_ex, &pred, open, meta.target)
     })
 }
@@ -696,10 +694,22 @@ fn fit_ridge(train_ex: &[Example], val_ex: &[Example], open: &DMatrix<f64>, meta
 /// The ridge on `ex` at a given λ (targets normalized by the target scale), for
 /// the calibration twin; `None` when there are no rows or the fit is singular.
 fn fit_ridge_at(ex: &[Example], lambda: f64, meta: &ModelMeta) -> Option<Ridge> {
-    let x: Vec<&[f32]> = ex.iter().map(|e| e.seq.as_slice()).collect();
-    let ys: Vec<Vec<f64>> = ex.iter().map(|e| e.target.iter().zip(&meta.target_scale).map(|(t, s)| t / s).collect()).collect();
+    let (x, ys) = ridge_rows(ex, &meta.target_scale);
     let y: Vec<&[f64]> = ys.iter().map(Vec::as_slice).collect();
     Ridge::fit(&x, &y, lambda)
+}
+
+/// The ridge's inputs (the LSTM's normalized sequence) and targets (divided
+/// by the target scale) of every example.
+fn ridge_rows<'a>(ex: &'a [Example], scale: &[f64]) -> (Vec<&'a [f32]>, Vec<Vec<f64>>) {
+    let x = ex.iter().map(|e| e.seq.as_slice()).collect();
+    let y = ex.iter().map(|e| e.target.iter().zip(scale).map(|(t, s)| t / s).collect()).collect();
+    (x, y)
+}
+
+/// The ridge's prediction for `e`, in target units.
+fn ridge_predict(r: &Ridge, e: &Example, scale: &[f64]) -> Vec<f64> {
+    r.predict(&e.seq).iter().zip(scale).map(|(y, s)| y * s).collect()
 }
 
 /// Velocity RMSE (m/s, pooled over x/y/z) of the methods on the same held-out single samples.
@@ -742,8 +752,7 @@ pub fn compare_on(
     let pred = predict_all(&net, &x, &t.meta.target_scale).map_err(ce)?;
     let ridge = match &t.ridge {
         Some(r) => {
-            let rp: Vec<Vec<f64>> =
-                ex.iter().map(|e| r.predict(&e.seq).iter().zip(&t.meta.target_scale).map(|(o, s)| o * s).collect()).collect();
+            let rp: Vec<Vec<f64>> = ex.iter().map(|e| ridge_predict(r, e, &t.meta.target_scale)).collect();
             velocity_rmse(&ex, &rp, &open, t.meta.target)
         }
         None => f64::NAN,
