@@ -118,6 +118,9 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
         "speed, last 60 s".to_string(),
         // the live self-score of the current pattern (from /diagnostics)
         "self-score m12:".to_string(),
+        // and from the status message: the method chosen for it, its covariance factor
+        "self-scoring: using ".to_string(),
+        " cov x".to_string(),
     ] {
         assert!(screen.contains(&want), "screen lacks `{want}`:\n{screen}");
     }

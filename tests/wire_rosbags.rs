@@ -160,6 +160,13 @@ fn rosbags_and_rust_agree_on_every_message() {
             error_velocity: NAN,
             state: GapFillStatus::STATE_FILLED_MODEL,
             reason: String::new(),
+            method: "adaptive_hold".into(),
+            method_is_prior: true,
+            outage_guard: false,
+            covariance_scale: 1.25,
+            score_evidence: 42.5,
+            score_rms: 0.0125,
+            hold_rms: NAN,
         },
     );
     c.check(

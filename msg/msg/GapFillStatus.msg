@@ -20,7 +20,7 @@ string pattern
 # Per-beam source [-], one of the SOURCE_* constants.
 uint8[4] beam_source
 
-# What produced the velocity [-]: "measured", "model", "hold" or "none".
+# What produced the velocity [-]: "measured", "model", "hold" (plain or adaptive), "average", "virtual_beam" (baselines) or "none".
 string fill
 
 # Identifier of the model used for the fill [-]; empty if no model was used.
@@ -37,3 +37,25 @@ uint8 state
 
 # Why the velocity was withheld or a fallback was used [-]; empty if none.
 string reason
+
+# Live self-scoring of this sample's pattern (default method "model" with self-scoring on; see docs/estimator.md).
+# Method chosen for this pattern and outage age [-]: "model", "adaptive_hold" or "hold"; empty with 0 or 4 measured beams, no velocity, or self-scoring off.
+string method
+
+# True while that choice is still the prior: too few full pings or no decisive difference yet [-].
+bool method_is_prior
+
+# True when the outage guard fills with the plain hold because roll-outs show the choice worse at this outage age [-].
+bool outage_guard
+
+# Factor applied to the fill's covariance in the open directions [-]: 1 = the trained calibration; NaN when method is empty.
+float64 covariance_scale
+
+# Effective number of full pings behind this pattern's live scores [-]; 0 when method is empty.
+float64 score_evidence
+
+# Running RMS error of the chosen method's shadow fills on full pings [m/s]; NaN until scored.
+float64 score_rms
+
+# Running RMS error of the plain hold's shadow fills on the same pings [m/s]; NaN until scored.
+float64 hold_rms

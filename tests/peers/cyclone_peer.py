@@ -161,6 +161,13 @@ class GapFillStatus(IdlStruct, typename="dvl_gapfill_msgs::msg::dds_::GapFillSta
     error_velocity: float64
     state: uint8
     reason: str
+    method: str
+    method_is_prior: bool
+    outage_guard: bool
+    covariance_scale: float64
+    score_evidence: float64
+    score_rms: float64
+    hold_rms: float64
 
 
 def header(m):

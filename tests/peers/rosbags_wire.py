@@ -117,6 +117,13 @@ def samples(ts):
                 error_velocity=NAN,
                 state=1,
                 reason="",
+                method="adaptive_hold",
+                method_is_prior=True,
+                outage_guard=False,
+                covariance_scale=1.25,
+                score_evidence=42.5,
+                score_rms=0.0125,
+                hold_rms=NAN,
             ),
         ),
         "marine_dvl": (

@@ -350,6 +350,37 @@ pub struct StepOutput {
     pub error_velocity: Option<f64>,
     /// What the time rules did with this stamp.
     pub time_event: TimeEvent,
+    /// The default method's live choice for this sample's pattern: partial
+    /// patterns (1–3 beams measured) with self-scoring on and the configured
+    /// method `model`; `None` otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<LiveChoice>,
+}
+
+/// How the self-scoring filled one sample ([`StepOutput::live`]): the method
+/// it chose for the pattern, the covariance factor it applied and the live
+/// scores behind them (see `docs/estimator.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LiveChoice {
+    /// The method chosen for this pattern and outage age (before the
+    /// estimator's own fallbacks, e.g. the model's warm-up: see [`StepOutput::fallback`]).
+    pub method: Method,
+    /// True while the single-ping choice is still the prior (too few full
+    /// pings, or no decisive difference yet).
+    pub prior: bool,
+    /// True when the outage guard replaced the single-ping choice by the plain
+    /// hold at this outage age.
+    pub outage_guard: bool,
+    /// Factor applied to the fill's covariance in the open directions
+    /// (single-ping scale × the roll-outs' outage scale; 1 = the trained calibration).
+    pub covariance_scale: f64,
+    /// Effective number of full pings behind this pattern's scores.
+    pub evidence: f64,
+    /// Running RMS error of the chosen method's single-ping shadow fills, m/s
+    /// (`None` until scored).
+    pub rms_mps: Option<f64>,
+    /// Running RMS error of the plain hold's shadow fills on the same pings, m/s.
+    pub hold_rms_mps: Option<f64>,
 }
 
 fn ser_pattern<S: serde::Serializer>(p: &Pattern, s: S) -> Result<S::Ok, S::Error> {
@@ -682,7 +713,7 @@ impl Engine {
         }
         let full = clean.pattern.measured_count() >= 3;
         let age = self.outage_age(&clean, ev);
-        let est = self.published_estimate(&clean, age);
+        let (est, live) = self.published_estimate(&clean, age);
         let four = clean.pattern == Pattern::ALL_MEASURED && est.velocity.is_ok() && ev == TimeEvent::Ok;
         if !four {
             // no truth on this ping, or the history broke: a roll-out cannot go on
@@ -726,6 +757,7 @@ impl Engine {
             outage_age_s: if age.is_finite() { age } else { 0.0 },
             error_velocity,
             time_event: ev,
+            live: if est.velocity.is_ok() { live } else { None },
         })
     }
 
@@ -750,14 +782,14 @@ impl Engine {
                 self.score.reset();
                 scores
             });
-            let est = self.published_estimate(&clean, age);
+            let (est, _) = self.published_estimate(&clean, age);
             self.window = saved_window;
             if let Some(scores) = saved_scores {
                 self.score = scores;
             }
             return Ok(est);
         }
-        Ok(self.published_estimate(&clean, age))
+        Ok(self.published_estimate(&clean, age).0)
     }
 
     /// The outage age of `clean` (0 with ≥ 3 beams; ∞ with no earlier
@@ -774,9 +806,10 @@ impl Engine {
 
     /// The estimate the engine publishes for `clean` at outage age `age`: the
     /// self-scored method and calibration and the measured beam-noise ratio.
-    fn published_estimate(&mut self, clean: &CleanSample, age: f64) -> Estimate {
+    fn published_estimate(&mut self, clean: &CleanSample, age: f64) -> (Estimate, Option<LiveChoice>) {
         let mut method = self.score.method(clean.pattern, self.est.config.method);
-        if self.self_scoring() && self.rollouts.hold_is_better(clean.pattern, method, age) {
+        let guard = self.self_scoring() && self.rollouts.hold_is_better(clean.pattern, method, age);
+        if guard {
             // the outage guard: at this age the roll-outs show the method worse than the hold
             method = Method::Hold;
         }
@@ -785,6 +818,18 @@ impl Engine {
             // an outage older than one ping: the roll-outs' scale on top (1 until learnt)
             kappa *= self.rollouts.scale(clean.pattern, method, age);
         }
+        let live = (self.self_scoring() && self.est.config.method == Method::Model && clean.pattern.is_partial()).then(|| {
+            let r = self.score.pattern_report(clean.pattern);
+            LiveChoice {
+                method,
+                prior: r.prior,
+                outage_guard: guard,
+                covariance_scale: kappa,
+                evidence: r.evidence,
+                rms_mps: r.rms_of(method),
+                hold_rms_mps: r.rms_of(Method::Hold),
+            }
+        });
         self.est.beam_var_scale = self.beam_noise_ratio();
         let mut est = self.est.estimate_with(clean, age, &self.window, method, kappa);
         self.est.beam_var_scale = 1.0;
@@ -798,7 +843,7 @@ impl Engine {
         {
             est.fallback = Some(Fallback::NoModel);
         }
-        est
+        (est, live)
     }
 
     /// Validates a raw sample (see [`Estimator::clean`]).

@@ -302,6 +302,12 @@ pub struct PatternReport {
 }
 
 impl PatternReport {
+    /// The running RMS error of method `m`'s shadow fills, m/s (`None` when
+    /// not scored, or `m` is not one of [`CANDIDATES`]).
+    pub fn rms_of(&self, m: Method) -> Option<f64> {
+        slot(m).and_then(|j| self.rms[j])
+    }
+
     /// One line for `/diagnostics` and replay's summary: evidence, RMS per
     /// method, the method in use, the covariance factor.
     pub fn text(&self) -> String {
@@ -471,24 +477,24 @@ impl SelfScore {
 
     /// The live scores of the 14 partial patterns.
     pub fn report(&self) -> Vec<PatternReport> {
-        Pattern::partial()
-            .into_iter()
-            .map(|p| {
-                let s = &self.pats[p.bits() as usize];
-                let chosen = self.method(p, Method::Model);
-                let j = slot(chosen).unwrap_or(0);
-                let rms = std::array::from_fn(|c| (s.seen[c] && s.err[c].w > 0.0).then(|| s.err[c].mean().sqrt()));
-                PatternReport {
-                    pattern: p,
-                    evidence: s.n_eff(),
-                    rms,
-                    chosen,
-                    prior: s.chosen.is_none(),
-                    kappa: self.kappa(p, chosen, Method::Model),
-                    nees_per_dim: (s.nees[j].w > 0.0).then(|| s.nees[j].mean()),
-                }
-            })
-            .collect()
+        Pattern::partial().into_iter().map(|p| self.pattern_report(p)).collect()
+    }
+
+    /// The live scores of partial pattern `p` (all empty for another pattern).
+    pub fn pattern_report(&self, p: Pattern) -> PatternReport {
+        let s = &self.pats[p.bits() as usize & 15];
+        let chosen = self.method(p, Method::Model);
+        let j = slot(chosen).unwrap_or(0);
+        let rms = std::array::from_fn(|c| (s.seen[c] && s.err[c].w > 0.0).then(|| s.err[c].mean().sqrt()));
+        PatternReport {
+            pattern: p,
+            evidence: s.n_eff(),
+            rms,
+            chosen,
+            prior: s.chosen.is_none(),
+            kappa: self.kappa(p, chosen, Method::Model),
+            nees_per_dim: (s.nees[j].w > 0.0).then(|| s.nees[j].mean()),
+        }
     }
 }
 

@@ -126,6 +126,44 @@ fn preview_gives_what_step_would_publish_and_changes_nothing() {
     assert_eq!(a.fill, o.fill);
 }
 
+#[test]
+fn each_step_reports_the_live_choice_it_filled_with() {
+    let hide = Pattern::from_missing(&[1, 2]);
+    let ps = pings(0.01, 300, 12);
+    let mut e = engine(Method::Model, shipped(), 60.0);
+    let mut hidden = 0;
+    for (k, p) in ps.iter().enumerate() {
+        let masked = k % 5 == 4;
+        let o = e.step(&if masked { p.full_sample().masked(hide) } else { p.full_sample() }).unwrap();
+        if !masked {
+            assert_eq!(o.live, None, "full ping {k}");
+            continue;
+        }
+        hidden += 1;
+        let live = o.live.unwrap_or_else(|| panic!("ping {k}: no live choice"));
+        let report = e.self_score().into_iter().find(|r| r.pattern == hide).unwrap();
+        assert_eq!(live.method, report.chosen, "ping {k}");
+        assert_eq!(live.prior, report.prior);
+        assert!(!live.outage_guard);
+        // one ping into the outage: the single-ping scale alone
+        assert_eq!(live.covariance_scale, report.kappa);
+        assert_eq!(live.evidence, report.evidence);
+        assert_eq!(live.rms_mps, report.rms_of(live.method));
+        assert_eq!(live.hold_rms_mps, report.rms_of(Method::Hold));
+        // the choice is made before the estimator's own fallbacks (warm-up on the first pings)
+        let used_model = o.fill == Some(Fill::Model);
+        assert_eq!(used_model, live.method == Method::Model && o.fallback.is_none(), "ping {k}: {:?} {live:?}", o.fill);
+    }
+    assert_eq!(hidden, 60);
+    // self-scoring off, or a method configured explicitly: no live choice
+    for mut off in [engine(Method::Model, shipped(), 0.0), engine(Method::Hold, shipped(), 60.0)] {
+        for (k, p) in ps[..50].iter().enumerate() {
+            let o = off.step(&if k % 5 == 4 { p.full_sample().masked(hide) } else { p.full_sample() }).unwrap();
+            assert_eq!(o.live, None);
+        }
+    }
+}
+
 /// Runs `engine` over `pings` with sustained outages of `hide` (`len` pings
 /// every `every`); returns NEES/dim (against the simulated truth) of the
 /// filled pings at outage age ≥ 2 s after `skip`.

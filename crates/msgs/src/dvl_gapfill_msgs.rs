@@ -38,7 +38,7 @@ pub struct GapFillStatus {
     pub pattern: String,
     /// Per-beam source, one of the `SOURCE_*` constants (same codes as `dvl_gapfill_core::window::BeamSource::code`).
     pub beam_source: [u8; BEAMS],
-    /// What produced the velocity: `measured`, `model`, `hold` or `none`.
+    /// What produced the velocity: `measured`, `model`, `hold`, `average`, `virtual_beam` or `none`.
     pub fill: String,
     /// Model used for the fill; empty if none.
     pub model_id: String,
@@ -50,6 +50,21 @@ pub struct GapFillStatus {
     pub state: u8,
     /// Why withheld / why a fallback was used; empty if none.
     pub reason: String,
+    /// Self-scored method for this pattern and age: `model`, `adaptive_hold`,
+    /// `hold`; empty with 0 or 4 beams, no velocity, or self-scoring off.
+    pub method: String,
+    /// True while the choice is still the prior.
+    pub method_is_prior: bool,
+    /// True when the outage guard fills with the plain hold.
+    pub outage_guard: bool,
+    /// Covariance factor in the open directions; NaN when `method` is empty.
+    pub covariance_scale: f64,
+    /// Effective full pings behind the scores; 0 when `method` is empty.
+    pub score_evidence: f64,
+    /// Running RMS error of the chosen method's shadow fills, m/s; NaN until scored.
+    pub score_rms: f64,
+    /// Running RMS error of the plain hold's shadow fills, m/s; NaN until scored.
+    pub hold_rms: f64,
 }
 
 impl GapFillStatus {

@@ -58,6 +58,13 @@ fn round_trip_every_type() {
         error_velocity: 0.01,
         state: GapFillStatus::STATE_FILLED_MODEL,
         reason: String::new(),
+        method: "model".into(),
+        method_is_prior: false,
+        outage_guard: true,
+        covariance_scale: 1.25,
+        score_evidence: 120.0,
+        score_rms: 0.012,
+        hold_rms: 0.015,
     });
     round_trip(&marine_dvl());
     round_trip(&wl_beam(2, 0.3, true));
@@ -206,7 +213,24 @@ fn msg_text_field_order_matches_structs() {
     assert_eq!(fields(DvlBeams::MSG_TEXT), ["header", "velocity", "valid", "range", "velocity_variance", "altitude"]);
     assert_eq!(
         fields(GapFillStatus::MSG_TEXT),
-        ["header", "pattern", "beam_source", "fill", "model_id", "outage_age", "error_velocity", "state", "reason"]
+        [
+            "header",
+            "pattern",
+            "beam_source",
+            "fill",
+            "model_id",
+            "outage_age",
+            "error_velocity",
+            "state",
+            "reason",
+            "method",
+            "method_is_prior",
+            "outage_guard",
+            "covariance_scale",
+            "score_evidence",
+            "score_rms",
+            "hold_rms"
+        ]
     );
     assert_eq!(fields(DvlBeam::MSG_TEXT), ["id", "velocity", "distance", "rssi", "nsd", "valid"]);
     assert_eq!(

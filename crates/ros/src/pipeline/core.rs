@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 
 use dvl_gapfill_core::beam_fit::{GeometryCheck, GeometryVerdict};
-use dvl_gapfill_core::engine::{DvlSample, Engine, EngineError, Fill, StepOutput, Withheld};
+use dvl_gapfill_core::engine::{DvlSample, Engine, EngineError, Fill, LiveChoice, StepOutput, Withheld};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
@@ -305,6 +305,7 @@ impl NodeCore {
             error_velocity: f64::NAN,
             state: GapFillStatus::STATE_WITHHELD,
             reason: format!("rejected: {why}"),
+            ..live_fields(None)
         };
         Outputs { twist: None, status, step: None }
     }
@@ -552,6 +553,26 @@ fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapFillStatus {
         error_velocity: out.error_velocity.unwrap_or(f64::NAN),
         state,
         reason: reasons.join("; "),
+        ..live_fields(out.live.as_ref())
+    }
+}
+
+/// A status whose self-scoring fields say `live` (empty method, NaN scale
+/// and scores, 0 evidence without one); the other fields are defaults.
+fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
+    let nan_if_none = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    match live {
+        Some(l) => GapFillStatus {
+            method: l.method.name().into(),
+            method_is_prior: l.prior,
+            outage_guard: l.outage_guard,
+            covariance_scale: l.covariance_scale,
+            score_evidence: l.evidence,
+            score_rms: nan_if_none(l.rms_mps),
+            hold_rms: nan_if_none(l.hold_rms_mps),
+            ..GapFillStatus::default()
+        },
+        None => GapFillStatus { covariance_scale: f64::NAN, score_rms: f64::NAN, hold_rms: f64::NAN, ..GapFillStatus::default() },
     }
 }
 
@@ -626,6 +647,32 @@ mod tests {
         }
         assert_eq!(o.status.state, GapFillStatus::STATE_MEASURED);
         assert_eq!(o.status.pattern, "full");
+    }
+
+    #[test]
+    fn the_status_carries_the_live_choice_on_partial_pings_and_leaves_it_empty_on_full_ones() {
+        let mut c = core(DepthSource::None);
+        let g = dvl_gapfill_core::geometry::BeamGeometry::new(c.config.engine.geometry.clone()).unwrap();
+        let beams = |k: usize| {
+            let v = nalgebra::Vector3::new(0.5 + 0.01 * (k as f64 * 0.3).sin(), 0.1, -0.05);
+            std::array::from_fn(|i| Some(g.row(i).dot(&v)))
+        };
+        for k in 0..40 {
+            let full = c.on_input(Ok(DvlSample::new(k as f64, beams(k))), &hdr(k as f64));
+            assert_eq!(full.status.method, "", "full ping {k}");
+            assert!(full.status.covariance_scale.is_nan() && full.status.score_rms.is_nan());
+        }
+        let mut partial: [Option<f64>; 4] = beams(40);
+        partial[0] = None;
+        partial[1] = None;
+        let o = c.on_input(Ok(DvlSample::new(40.0, partial)), &hdr(40.0));
+        let live = o.step.as_ref().and_then(|s| s.live).expect("a live choice on a partial ping");
+        // no models: the prior is the plain hold, scored on 40 full pings
+        assert_eq!(o.status.method, "hold");
+        assert_eq!(o.status.method, live.method.name());
+        assert_eq!(o.status.covariance_scale, live.covariance_scale);
+        assert!(o.status.score_evidence > 30.0, "{}", o.status.score_evidence);
+        assert!(o.status.score_rms.is_finite() && o.status.score_rms == o.status.hold_rms, "{o:?}");
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub fn draw(f: &mut Frame, d: &Dashboard, now: f64) {
         .constraints([
             Constraint::Length(1),
             Constraint::Length(6),
-            Constraint::Length(7),
+            Constraint::Length(8),
             Constraint::Length(7),
             Constraint::Min(4),
             Constraint::Length(1),
@@ -126,11 +126,31 @@ fn status_lines(d: &Dashboard) -> Vec<Line<'_>> {
                     "error velocity {}",
                     if s.error_velocity.is_finite() { format!("{:.4} m/s", s.error_velocity) } else { "- (not 4 beams)".into() }
                 )),
+                Line::from(live_text(s)),
                 Line::from(format!("reason: {}", if s.reason.is_empty() { "-" } else { &s.reason })),
             ]
         }
         None => vec![Line::from("no status yet")],
     }
+}
+
+/// The status's self-scoring line: the method chosen for the pattern, the
+/// covariance factor and the live RMS of that method against the plain hold.
+pub fn live_text(s: &GapFillStatus) -> String {
+    if s.method.is_empty() {
+        return "self-scoring: - (full ping, no beam, or off)".into();
+    }
+    let rms = |x: f64| if x.is_finite() { format!("{x:.4}") } else { "-".into() };
+    format!(
+        "self-scoring: using {}{}{}   cov x{:.2}   RMS {} vs hold {} m/s over {:.0} full pings",
+        s.method,
+        if s.method_is_prior { " (prior)" } else { "" },
+        if s.outage_guard { " (outage guard)" } else { "" },
+        s.covariance_scale,
+        rms(s.score_rms),
+        rms(s.hold_rms),
+        s.score_evidence
+    )
 }
 
 /// The last minute of speed (mm/s), bars from just below the minute's
@@ -179,5 +199,28 @@ fn diagnostics_lines(d: &Dashboard) -> Vec<Line<'_>> {
             v
         }
         None => vec![Line::from("no /diagnostics yet")],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_live_line_names_method_guard_scale_and_both_rms_and_says_when_there_is_none() {
+        let s = GapFillStatus {
+            method: "hold".into(),
+            method_is_prior: false,
+            outage_guard: true,
+            covariance_scale: 1.5,
+            score_evidence: 42.4,
+            score_rms: 0.01234,
+            hold_rms: f64::NAN,
+            ..GapFillStatus::default()
+        };
+        assert_eq!(live_text(&s), "self-scoring: using hold (outage guard)   cov x1.50   RMS 0.0123 vs hold - m/s over 42 full pings");
+        let prior = GapFillStatus { method: "model".into(), method_is_prior: true, outage_guard: false, covariance_scale: 1.0, ..s };
+        assert!(live_text(&prior).starts_with("self-scoring: using model (prior)   cov x1.00"));
+        assert!(live_text(&GapFillStatus::default()).contains("- (full ping"));
     }
 }

@@ -111,6 +111,11 @@ pub struct Summary {
     pub episodes: Vec<Episode>,
     /// Hold fallbacks: no model, warm-up, out of envelope, rate mismatch.
     pub fallbacks: [u64; 4],
+    /// Partial pings per self-scored method (the status message's `method`;
+    /// empty when self-scoring is off).
+    pub live_methods: BTreeMap<String, u64>,
+    /// Partial pings the outage guard filled with the plain hold.
+    pub outage_guarded: u64,
     /// First and last DVL stamp, s.
     pub span: Option<(f64, f64)>,
     /// Diagnostics arrays written.
@@ -210,6 +215,10 @@ impl Summary {
         }
         if let Some(x) = self.beam_noise_ratio {
             s.push_str(&format!("beam variance factor in the covariance (four-beam residuals / configured sigma^2) at the end: {x:.3}\n"));
+        }
+        if !self.live_methods.is_empty() {
+            let used: Vec<String> = self.live_methods.iter().map(|(m, c)| format!("{m} {c}")).collect();
+            s.push_str(&format!("self-scored method on partial pings: {} (outage guard: {})\n", used.join(", "), self.outage_guarded));
         }
         if !self.self_score.is_empty() {
             s.push_str("self-scoring (shadow fills on full pings), per pattern at the end:\n");
@@ -510,6 +519,10 @@ impl Summary {
         }
         if outputs.twist.is_some() {
             self.twists += 1;
+        }
+        if !outputs.status.method.is_empty() {
+            *self.live_methods.entry(outputs.status.method.clone()).or_default() += 1;
+            self.outage_guarded += u64::from(outputs.status.outage_guard);
         }
     }
 
