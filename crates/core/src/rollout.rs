@@ -194,6 +194,28 @@ pub struct OutageScaleReport {
     pub hold_instead: Vec<String>,
 }
 
+/// One statistic in both memories: τ and [`KAPPA_LONG_MEMORY`]·τ.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Memories {
+    short: Ew,
+    long: Ew,
+}
+
+impl Memories {
+    fn decay(&mut self, lambda: f64, lambda_long: f64) {
+        self.short.decay(lambda);
+        self.long.decay(lambda_long);
+    }
+
+    fn add(&mut self, x: f64) {
+        self.short.add(x);
+        self.long.add(x);
+    }
+}
+
+/// Per age bucket and method slot.
+type Cells = [[Memories; 3]; BUCKETS];
+
 /// Running roll-outs and their statistics.
 #[derive(Debug, Clone)]
 pub struct Rollouts {
@@ -207,33 +229,35 @@ pub struct Rollouts {
     /// Rotation position in `patterns`.
     next: usize,
     last_stamp: Option<f64>,
-    /// `[group][bucket][method slot]`, memory τ.
-    short: [[[Ew; 3]; BUCKETS]; 2],
-    /// The same over [`KAPPA_LONG_MEMORY`]·τ.
-    long: [[[Ew; 3]; BUCKETS]; 2],
-    /// `[pattern][bucket][method slot]` (pattern as in `patterns`):
-    /// e²(method) − e²(hold), memory τ and the long memory.
-    vs_hold: [[[Ew; 3]; BUCKETS]; OUTAGE_PATTERNS],
-    vs_hold_long: [[[Ew; 3]; BUCKETS]; OUTAGE_PATTERNS],
+    /// Index in `patterns` by pattern bits (`None`: not rolled out).
+    pattern_slot: [Option<usize>; 16],
+    /// NEES/dim, `[group][bucket][method slot]`.
+    nees: [Cells; 2],
+    /// e²(method) − e²(hold), `[pattern][bucket][method slot]` (pattern as in `patterns`).
+    vs_hold: [Cells; OUTAGE_PATTERNS],
 }
 
 impl Rollouts {
     /// No roll-outs yet, for a DVL pinging every `period_s` whose engine
     /// withholds outages older than `max_outage_s`.
     pub fn new(config: SelfScoreConfig, period_s: f64, max_outage_s: f64) -> Self {
+        let patterns: Vec<Pattern> = outage_patterns().collect();
+        let mut pattern_slot = [None; 16];
+        for (i, p) in patterns.iter().enumerate() {
+            pattern_slot[p.bits() as usize & 15] = Some(i);
+        }
         Rollouts {
             tau_s: config.tau_s,
             period_s,
             concurrent: (model_shadows_per_ping(period_s) as usize).min(outage_patterns().count()),
             max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
             active: Vec::new(),
-            patterns: outage_patterns().collect(),
+            patterns,
             next: 0,
             last_stamp: None,
-            short: Default::default(),
-            long: Default::default(),
+            pattern_slot,
+            nees: Default::default(),
             vs_hold: Default::default(),
-            vs_hold_long: Default::default(),
         }
     }
 
@@ -265,16 +289,13 @@ impl Rollouts {
         let (Some(a), Some(g), Some(j), Some(h)) = (acc, group(pattern), slot(method), slot(Method::Hold)) else { return };
         let b = a.bucket;
         if a.n > 0 {
-            self.short[g][b][j].add(a.nees / a.n as f64);
-            self.long[g][b][j].add(a.nees / a.n as f64);
+            self.nees[g][b][j].add(a.nees / a.n as f64);
         }
         if a.hold_n > 0 && j != h {
             let n = a.hold_n as f64;
-            self.short[g][b][h].add(a.hold_nees / n);
-            self.long[g][b][h].add(a.hold_nees / n);
+            self.nees[g][b][h].add(a.hold_nees / n);
             if let Some(i) = self.pattern_index(pattern) {
                 self.vs_hold[i][b][j].add(a.sq_diff / n);
-                self.vs_hold_long[i][b][j].add(a.sq_diff / n);
             }
         }
     }
@@ -284,10 +305,8 @@ impl Rollouts {
         self.active.clear();
         self.next = 0;
         self.last_stamp = None;
-        self.short = Default::default();
-        self.long = Default::default();
+        self.nees = Default::default();
         self.vs_hold = Default::default();
-        self.vs_hold_long = Default::default();
     }
 
     /// Adds the scores of one full ping at `stamp` (one per running roll-out
@@ -296,13 +315,8 @@ impl Rollouts {
     pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[Pattern]) {
         let lambda = forgetting(&mut self.last_stamp, stamp, self.tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
-        for (s, l) in self.short.iter_mut().flatten().flatten().zip(self.long.iter_mut().flatten().flatten()) {
-            s.decay(lambda);
-            l.decay(lambda_long);
-        }
-        for (s, l) in self.vs_hold.iter_mut().flatten().flatten().zip(self.vs_hold_long.iter_mut().flatten().flatten()) {
-            s.decay(lambda);
-            l.decay(lambda_long);
+        for m in self.nees.iter_mut().chain(self.vs_hold.iter_mut()).flatten().flatten() {
+            m.decay(lambda, lambda_long);
         }
         let mut done = Vec::new();
         for sc in scores.iter().filter(|s| s.nees_per_dim.is_finite()) {
@@ -358,10 +372,11 @@ impl Rollouts {
     /// at or below `b` with evidence (1 when none has).
     fn scale_in(&self, g: usize, b: usize, j: usize) -> f64 {
         let k = g + 1;
-        (0..=b).rev().find(|&bb| self.long[g][bb][j].n_eff() >= MIN_EVIDENCE).map_or(1.0, |bb| {
-            let long = scale_from(&self.long[g][bb][j], k);
-            if self.short[g][bb][j].n_eff() >= MIN_EVIDENCE {
-                long.max(scale_from(&self.short[g][bb][j], k))
+        (0..=b).rev().find(|&bb| self.nees[g][bb][j].long.n_eff() >= MIN_EVIDENCE).map_or(1.0, |bb| {
+            let m = &self.nees[g][bb][j];
+            let long = scale_from(&m.long, k);
+            if m.short.n_eff() >= MIN_EVIDENCE {
+                long.max(scale_from(&m.short, k))
             } else {
                 long
             }
@@ -379,7 +394,7 @@ impl Rollouts {
 
     /// Index of `p` in the roll-out patterns.
     fn pattern_index(&self, p: Pattern) -> Option<usize> {
-        self.patterns.iter().position(|q| *q == p)
+        self.pattern_slot[p.bits() as usize & 15]
     }
 
     /// The guard of roll-out pattern `g`, bucket `b`, method slot `j`, from the
@@ -391,8 +406,8 @@ impl Rollouts {
         };
         (0..=b)
             .rev()
-            .find(|&bb| self.vs_hold_long[g][bb][j].n_eff() >= MIN_EVIDENCE)
-            .is_some_and(|bb| worse(&self.vs_hold[g][bb][j]) || worse(&self.vs_hold_long[g][bb][j]))
+            .find(|&bb| self.vs_hold[g][bb][j].long.n_eff() >= MIN_EVIDENCE)
+            .is_some_and(|bb| worse(&self.vs_hold[g][bb][j].short) || worse(&self.vs_hold[g][bb][j].long))
     }
 
     /// Names of the patterns of group `g` whose `method` the guard replaces
@@ -411,7 +426,7 @@ impl Rollouts {
         for g in 0..2 {
             for (j, &m) in CANDIDATES.iter().enumerate() {
                 for b in 0..BUCKETS {
-                    let l = &self.long[g][b][j];
+                    let l = &self.nees[g][b][j].long;
                     if l.w <= 0.0 {
                         continue;
                     }
