@@ -25,7 +25,12 @@ fn training_on_synthetic_data_lowers_the_loss_and_the_engine_then_beats_the_aver
     let mut bank = ModelBank::default();
     bank.insert(GapModel::new(t.meta.clone(), t.weights.clone(), "lstm_m12.safetensors".into(), Backend::Fused).unwrap());
     let test = eval::sim_records(1500, 99, &geom).unwrap();
-    let o = EvalOptions { engine: EngineConfig::default(), outages: vec![5], methods: vec![Method::Average, Method::Hold, Method::Model] };
+    let o = EvalOptions {
+        engine: EngineConfig::default(),
+        outages: vec![5],
+        methods: vec![Method::Average, Method::Hold, Method::Model],
+        outage_gap: None,
+    };
     let rows = eval::evaluate(&test, &bank, &o).unwrap();
     let get = |m: &str, l: f64| rows.iter().find(|r| r.method == m && r.pattern == "1,2" && r.outage_s == l).unwrap().velocity_rmse;
     assert!(get("model", 0.0) < get("average", 0.0), "model {} vs average {}", get("model", 0.0), get("average", 0.0));

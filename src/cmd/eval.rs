@@ -47,6 +47,12 @@ pub struct EvalArgs {
     /// Sustained outage lengths, s (comma list; empty = none).
     #[arg(long, default_value = "1,5,10,30")]
     pub outages: String,
+    /// Clean samples (s at 1 Hz) between two sustained outages. Default: the
+    /// window length + 2 (the published tables). The self-scoring's roll-outs
+    /// learn an outage's covariance only from full-ping stretches at least as
+    /// long as it, so a longer gap is closer to a vehicle with rare outages.
+    #[arg(long)]
+    pub outage_gap: Option<usize>,
     /// Drop the suspect block (|z| > 1.5 m/s with x, y ≈ 0) before scoring.
     #[arg(long)]
     pub exclude_suspect: bool,
@@ -128,10 +134,14 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
         .filter(|s| !s.trim().is_empty())
         .map(|s| s.trim().parse::<usize>().map_err(|_| CliError::Usage(format!("--outages: `{s}` is not a whole number of seconds"))))
         .collect::<Result<_, _>>()?;
-    let o = EvalOptions { engine: cfg, outages, ..EvalOptions::default() };
+    let o = EvalOptions { engine: cfg, outages, outage_gap: a.outage_gap, ..EvalOptions::default() };
     let t0 = std::time::Instant::now();
     let slices: Vec<&[data::Record]> = segments.iter().map(Vec::as_slice).collect();
     let result = evaluate_in(&slices, &bank, &o)?;
+    let title = match a.outage_gap {
+        Some(g) => format!("{title}, {g} clean samples between outages"),
+        None => title,
+    };
     let md = markdown(&result, &title);
     println!("{md}");
     eprintln!("evaluated {} rows in {:.1} s", slices.iter().map(|s| s.len()).sum::<usize>(), t0.elapsed().as_secs_f64());

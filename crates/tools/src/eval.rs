@@ -11,7 +11,7 @@
 //!   self-scored method and covariance calibration, learnt from earlier rows only).
 //! * **Sustained outages** (`outage_s = L`): the stream is run through
 //!   [`Engine::step`]; outages of `L` samples alternate with `window + 2` clean
-//!   samples; the window fills with the engine's own completed samples; every
+//!   samples ([`EvalOptions::outage_gap`] sets another count); the window fills with the engine's own completed samples; every
 //!   filled sample of every outage is scored.
 //! * **Covariance calibration**: NEES of the velocity error in the directions the
 //!   measured beams leave open (dimension 1 or 2), and the share of samples inside
@@ -103,6 +103,9 @@ pub struct EvalOptions {
     pub outages: Vec<usize>,
     /// Methods to score.
     pub methods: Vec<Method>,
+    /// Clean samples between two sustained outages; `None` = window length + 2
+    /// (the published tables' protocol).
+    pub outage_gap: Option<usize>,
 }
 
 impl Default for EvalOptions {
@@ -111,6 +114,7 @@ impl Default for EvalOptions {
             engine: EngineConfig::default(),
             outages: vec![1, 5, 10, 30],
             methods: vec![Method::Average, Method::VirtualBeam, Method::Hold, Method::AdaptiveHold, Method::Model],
+            outage_gap: None,
         }
     }
 }
@@ -286,7 +290,7 @@ fn score_outages(
     acc: &mut Acc,
 ) -> Result<(), EvalError> {
     let period = o.engine.sample_period_s;
-    let gap = o.engine.window.length + 2;
+    let gap = o.outage_gap.unwrap_or(o.engine.window.length + 2).max(1);
     let mut e = Engine::new(EngineConfig { method: m, ..o.engine.clone() }, bank.clone())?;
     for (k, r) in rows.iter().enumerate() {
         let in_outage = k >= gap && (k - gap) % (len + gap) < len;
