@@ -123,6 +123,31 @@ fn a_ridge_skip_path_round_trips_changes_the_output_and_both_backends_agree() {
 }
 
 #[test]
+fn a_model_whose_head_ignores_the_lstm_gives_bias_plus_skip_in_both_backends() {
+    let d = tempfile::tempdir().unwrap();
+    let p = Pattern::from_missing(&[0, 1, 2]);
+    let (meta, mut w) = tiny(p);
+    // an all-zero head (an exact one-missing model, or a blend with ridge weight 1): the
+    // fused pass skips the recurrence, and must still give what the full pass gives
+    w.head_w.iter_mut().for_each(|x| *x = 0.0);
+    w.head_b = vec![0.25, -0.5];
+    w.skip_w = (0..2 * 21).map(|k| (k as f32 * 0.11).cos() * 0.05).collect();
+    let f = write(d.path(), "lstm_m123.safetensors", &model::to_bytes(&meta, &w).unwrap());
+    let fused = model::load(&f, &expect(), Backend::Fused).unwrap();
+    let candle = model::load(&f, &expect(), Backend::Candle).unwrap();
+    let seq: Vec<f32> = (0..21).map(|k| (k as f32 * 0.3).sin()).collect();
+    let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+    fused.predict(&seq, &mut Scratch::default(), &mut a).unwrap();
+    candle.predict(&seq, &mut Scratch::default(), &mut b).unwrap();
+    for k in 0..2 {
+        let lin: f32 = w.skip_w[k * 21..(k + 1) * 21].iter().zip(&seq).map(|(w, x)| w * x).sum();
+        let want = (w.head_b[k] + lin) as f64 * meta.target_scale[k];
+        assert!((a[k] - want).abs() < 1e-6, "fused {a:?} vs {want}");
+        assert!((a[k] - b[k]).abs() < 1e-6, "fused {a:?} vs candle {b:?}");
+    }
+}
+
+#[test]
 fn a_skip_tensor_of_the_wrong_shape_is_refused() {
     let d = tempfile::tempdir().unwrap();
     let p = Pattern::from_missing(&[0, 1]);

@@ -50,6 +50,10 @@ pub struct FusedLstm {
     head_w: Vec<f32>,
     head_b: Vec<f32>,
     skip_w: Vec<f32>,
+    /// False when every head weight is 0: the output is then the head bias
+    /// plus the skip path whatever the hidden state (an *exact* one-missing
+    /// model, or a blend with ridge weight 1), and the recurrence is not run.
+    head_reads_lstm: bool,
 }
 
 /// Scratch buffers so the hot path does not allocate.
@@ -138,6 +142,7 @@ impl LstmWeights {
             head_w: self.head_w.clone(),
             head_b: self.head_b.clone(),
             skip_w: self.skip_w.clone(),
+            head_reads_lstm: self.head_w.iter().any(|w| *w != 0.0),
         }
     }
 }
@@ -147,7 +152,9 @@ impl FusedLstm {
     /// head on the last hidden state, plus the linear skip path over the whole
     /// `seq` when there is one (the caller checks its length); writes `output`
     /// values into `out`.
-    /// Uses AVX2 when the CPU has it (same arithmetic, wider lanes).
+    /// Uses AVX2 when the CPU has it (same arithmetic, wider lanes). With an
+    /// all-zero head the recurrence is skipped: its hidden state (bounded, so
+    /// finite for finite input) is multiplied by zeros only.
     pub fn forward(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         {
@@ -175,7 +182,7 @@ impl FusedLstm {
         scratch.h.resize(h_n, 0.0);
         scratch.c.clear();
         scratch.c.resize(h_n, 0.0);
-        let steps = seq.len() / i_n.max(1);
+        let steps = if self.head_reads_lstm { seq.len() / i_n.max(1) } else { 0 };
         for t in 0..steps {
             let gates = &mut scratch.gates;
             gates.copy_from_slice(&self.bias);
