@@ -249,7 +249,7 @@ impl Rollouts {
         Rollouts {
             tau_s: config.tau_s,
             period_s,
-            concurrent: (model_shadows_per_ping(period_s) as usize).min(outage_patterns().count()),
+            concurrent: (model_shadows_per_ping(period_s) as usize).min(patterns.len()),
             max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
             active: Vec::new(),
             patterns,

@@ -11,8 +11,9 @@
 //!   self-scored method and covariance calibration, learnt from earlier rows only).
 //! * **Sustained outages** (`outage_s = L`): the stream is run through
 //!   [`Engine::step`]; outages of `L` samples alternate with `window + 2` clean
-//!   samples ([`EvalOptions::outage_gap`] sets another count); the window fills with the engine's own completed samples; every
-//!   filled sample of every outage is scored.
+//!   samples ([`EvalOptions::outage_gap`] sets another count); the window fills
+//!   with the engine's own completed samples; every filled sample of every
+//!   outage is scored.
 //! * **Covariance calibration**: NEES of the velocity error in the directions the
 //!   measured beams leave open (dimension 1 or 2), and the share of samples inside
 //!   that subspace's 95 % ellipsoid. (The measured directions are exact on
