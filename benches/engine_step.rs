@@ -2,6 +2,9 @@
 //! with the physics hold beside it, and model inference alone (fused and candle-nn).
 //! `*/full` with the default method includes the online shadow scoring of all 14
 //! patterns (hold, adaptive hold and model each); `model_no_shadow` turns it off.
+//! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
+//! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
+//! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz).
 //! Run: `cargo bench --bench engine_step` (RAYON_NUM_THREADS=1 is set here).
 
 use std::path::Path;
@@ -11,6 +14,7 @@ use dvl_gapfill_core::engine::{Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
+use dvl_gapfill_core::self_score::SelfScoreConfig;
 use dvl_gapfill_core::sim::{SimConfig, Simulator};
 
 fn bank(backend: Backend) -> ModelBank {
@@ -76,9 +80,51 @@ fn step_bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// The A50 preset at 10 Hz: full pings (shadow scoring on and off) and masked ones.
+fn a50_bench(c: &mut Criterion) {
+    std::env::set_var("RAYON_NUM_THREADS", "1");
+    let geometry = GeometryConfig { tilt_deg: 22.5, azimuths_deg: [135.0, 225.0, 315.0, 45.0], signs: [1.0; 4] };
+    let e = Expectation { geometry: geometry.clone(), window_len: 6, sample_period_s: Some(0.1) };
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("models/water_linked_a50");
+    let bank = ModelBank::load_dir_strict(&dir, &e, Backend::Fused).expect("shipped A50 models");
+    let sim = SimConfig { seed: 3, rate_hz: 10.0, single_dropout_prob: 0.0, outage_rate_per_s: 0.0, ..SimConfig::default() };
+    let pings = Simulator::new(sim, BeamGeometry::new(geometry.clone()).unwrap()).take_pings(640);
+    let mut group = c.benchmark_group("engine_step_a50_10hz");
+    for (name, tau_s) in [("model", 60.0), ("model_no_shadow", 0.0)] {
+        for p in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[0, 1, 2]), Pattern::ALL_MEASURED] {
+            let cfg = EngineConfig {
+                method: Method::Model,
+                geometry: geometry.clone(),
+                sample_period_s: 0.1,
+                max_outage_s: 1e12,
+                self_score: SelfScoreConfig { tau_s },
+                ..EngineConfig::default()
+            };
+            let mut engine = Engine::new(cfg, bank.clone()).unwrap();
+            for ping in &pings[..6] {
+                engine.step(&ping.full_sample()).unwrap();
+            }
+            let (mut k, mut stamp) = (6usize, pings[5].stamp);
+            group.bench_function(format!("{name}/{}", p.name()), |b| {
+                b.iter(|| {
+                    let mut s = pings[k % pings.len()].full_sample();
+                    k += 1;
+                    stamp += 0.1;
+                    s.stamp = stamp;
+                    for i in p.missing_beams() {
+                        s.beams[i] = None;
+                    }
+                    black_box(engine.step(black_box(&s)).unwrap())
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500)).without_plots();
-    targets = step_bench
+    targets = step_bench, a50_bench
 }
 criterion_main!(benches);

@@ -76,7 +76,8 @@ dvl_gapfill:
       # and the covariance is scaled so its running NEES stays at its dimension (the scale
       # widens within this time, shrinks only as fast as a 10x longer memory allows). Shadow
       # roll-outs (replayed outages of up to 16 s on full pings, the window fed by their own
-      # fills) scale the covariance of sustained outages the same way, per age, and fill an
+      # fills, and the node's own outages scored on the full ping that ends them) scale the
+      # covariance of sustained outages the same way, per age, and fill an
       # outage with the plain hold where they show the chosen method measurably worse than
       # it (per pattern and age; at 10 Hz that needs about 250 s or more here). This is
       # the forgetting time constant of those scores, s (0..86400; 0 = off). Default 60.

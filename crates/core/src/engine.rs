@@ -669,7 +669,7 @@ impl Engine {
             let kappa = self.score.kappa(r.pattern, r.method, Method::Model);
             let est = self.est.estimate_with(&masked, age, &r.window, r.method, kappa);
             let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else {
-                failed.push(r.pattern);
+                failed.push(r.id);
                 continue;
             };
             let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
@@ -683,11 +683,57 @@ impl Engine {
                 Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
             });
             let sq_error_m2ps2 = (v - truth).norm_squared();
-            scores.push(RolloutScore { pattern: r.pattern, method: r.method, age_s: age, nees_per_dim, sq_error_m2ps2, hold });
+            scores.push(RolloutScore {
+                rollout_id: r.id,
+                pattern: r.pattern,
+                method: r.method,
+                age_s: age,
+                nees_per_dim,
+                sq_error_m2ps2,
+                hold,
+            });
             let next = window_sample(&masked, &est, v, age, &r.window);
             r.window.push(next);
         }
         self.rollouts.record(c.stamp, &scores, &failed);
+    }
+
+    /// Carries the roll-outs through the partial ping `c` (outage age `age`,
+    /// before `c` enters the engine's window): mirrors the engine's own outage
+    /// when `c` has one or two beams, ends the roll-outs that need a beam `c`
+    /// lacks, and fills the others (and their hold tracks) from `c`'s beams
+    /// into their windows, unscored (no truth for their hidden beams here).
+    fn carry_rollouts(&mut self, c: &CleanSample, age: f64) {
+        if let Some(t0) = self.last_full_stamp.filter(|_| c.pattern.measured_count() < 3 && age.is_finite()) {
+            let method = self.score.method(c.pattern, self.est.config.method);
+            self.rollouts.mirror_outage(c.pattern, (c.stamp, t0), &self.window, method);
+        }
+        self.rollouts.keep_through(c.stamp, c.pattern);
+        let mut failed = Vec::new();
+        for r in self.rollouts.active_mut() {
+            let age = c.stamp - r.start_stamp;
+            let masked = c.masked(r.pattern);
+            let kappa = self.score.kappa(r.pattern, r.method, Method::Model);
+            let est = self.est.estimate_with(&masked, age, &r.window, r.method, kappa);
+            let Ok(v) = est.velocity else {
+                failed.push(r.id);
+                continue;
+            };
+            let next = window_sample(&masked, &est, v, age, &r.window);
+            r.window.push(next);
+            if let Some(w) = r.hold_window.as_mut() {
+                let kappa = self.score.kappa(r.pattern, Method::Hold, Method::Model);
+                let est = self.est.estimate_with(&masked, age, w, Method::Hold, kappa);
+                match est.velocity {
+                    Ok(v) => {
+                        let next = window_sample(&masked, &est, v, age, w);
+                        w.push(next);
+                    }
+                    Err(_) => failed.push(r.id),
+                }
+            }
+        }
+        self.rollouts.end_failed(&failed);
     }
 
     /// Orthonormal basis of the open directions of a pattern.
@@ -715,8 +761,11 @@ impl Engine {
         let age = self.outage_age(&clean, ev);
         let (est, live) = self.published_estimate(&clean, age);
         let four = clean.pattern == Pattern::ALL_MEASURED && est.velocity.is_ok() && ev == TimeEvent::Ok;
-        if !four {
-            // no truth on this ping, or the history broke: a roll-out cannot go on
+        if clean.pattern.is_partial() && est.velocity.is_ok() && ev == TimeEvent::Ok && self.self_scoring() {
+            // no truth for every pattern here: the roll-outs that can go on are filled, unscored
+            self.carry_rollouts(&clean, age);
+        } else if !four {
+            // no velocity, or the history broke: a roll-out cannot go on
             self.rollouts.abort();
         }
         if clean.pattern == Pattern::ALL_MEASURED {

@@ -16,8 +16,20 @@
 //! taken out, under the covariance the engine would publish *without* the
 //! roll-out scale) and feeds the fill, not the truth, into its own window, as
 //! the engine does in a real outage. It ends at [`ROLLOUT_MAX_S`] (or the
-//! engine's `max_outage_s`), and is dropped when a ping is not full (no truth)
-//! or time resets.
+//! engine's `max_outage_s`), when time resets or a ping has no velocity, and
+//! on a partial ping that lacks a beam it measures; a partial ping that has
+//! them carries it on, filled from that ping's beams but unscored (no truth
+//! for its hidden beams: [`Rollouts::keep_through`]).
+//!
+//! # Mirrors of real outages
+//! A roll-out from a full ping only sees ages up to the next outage. When
+//! outages are longer than the full stretches between them, no roll-out
+//! ever sees their old ages with the truth. So on the first partial ping of
+//! an outage the engine also starts a *mirror* ([`Rollouts::mirror_outage`]):
+//! a roll-out of that pattern from the engine's own window, aged from the
+//! last full ping, carried through the outage as the engine fills it, scored
+//! once on the full ping that ends the outage (what the engine would have
+//! published had the outage lasted one ping longer), and ended there.
 //!
 //! # What is learnt, and how it is applied
 //! Mean NEES/dimension per missing-beam count (2 or 3, pooled over the
@@ -100,6 +112,8 @@ fn group(p: Pattern) -> Option<usize> {
 /// One running roll-out.
 #[derive(Debug, Clone)]
 pub struct Rollout {
+    /// Unique among the roll-outs of one [`Rollouts`] (scores name it).
+    pub id: u64,
     /// The pattern hidden.
     pub pattern: Pattern,
     /// The method filling it (the self-scored choice at the start).
@@ -111,6 +125,9 @@ pub struct Rollout {
     /// The plain hold's window beside it (the engine's at the start, then the
     /// hold's fills); `None` when the method is the plain hold itself.
     pub hold_window: Option<Window>,
+    /// A mirror of a real outage ([`Rollouts::mirror_outage`]): it ends once
+    /// it is scored, on the first full ping after the outage.
+    pub mirror: bool,
     /// The age bucket being scored and its sums: one roll-out gives one value
     /// per bucket (its scores there are not independent: the same drift, one
     /// ping apart).
@@ -158,6 +175,8 @@ pub struct HoldScore {
 /// One roll-out fill scored on a full ping.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RolloutScore {
+    /// The roll-out's [`Rollout::id`].
+    pub rollout_id: u64,
     /// The pattern hidden.
     pub pattern: Pattern,
     /// The method that filled.
@@ -224,6 +243,8 @@ pub struct Rollouts {
     concurrent: usize,
     max_age_s: f64,
     active: Vec<Rollout>,
+    /// The next [`Rollout::id`].
+    next_id: u64,
     /// [`outage_patterns`], in rotation order.
     patterns: Vec<Pattern>,
     /// Rotation position in `patterns`.
@@ -252,6 +273,7 @@ impl Rollouts {
             concurrent: (model_shadows_per_ping(period_s) as usize).min(patterns.len()),
             max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
             active: Vec::new(),
+            next_id: 0,
             patterns,
             next: 0,
             last_stamp: None,
@@ -278,8 +300,30 @@ impl Rollouts {
     /// Ends every running roll-out (a ping without truth, a time reset),
     /// keeping what they scored.
     pub fn abort(&mut self) {
-        let ended: Vec<_> = self.active.drain(..).map(|r| (r.pattern, r.method, r.bucket_acc)).collect();
-        for d in ended {
+        self.end_where(|_| true);
+    }
+
+    /// Ends the roll-outs that cannot go on through the partial ping at
+    /// `stamp` with pattern `ping`: those that need a beam it lacks, and
+    /// those that reached their length. The others go on (the engine fills
+    /// them on this ping, unscored: it has no truth for their hidden beams).
+    pub fn keep_through(&mut self, stamp: f64, ping: Pattern) {
+        let max_age = self.max_age_s;
+        self.end_where(|r| ping.bits() & !r.pattern.bits() != 0 || stamp - r.start_stamp >= max_age);
+    }
+
+    /// Ends the roll-outs with these ids (their fill failed).
+    pub fn end_failed(&mut self, ids: &[u64]) {
+        if !ids.is_empty() {
+            self.end_where(|r| ids.contains(&r.id));
+        }
+    }
+
+    /// Ends the roll-outs `ends` picks, keeping what they scored.
+    fn end_where(&mut self, ends: impl Fn(&Rollout) -> bool) {
+        let done: Vec<_> = self.active.iter().filter(|r| ends(r)).map(|r| (r.pattern, r.method, r.bucket_acc)).collect();
+        self.active.retain(|r| !ends(r));
+        for d in done {
             self.flush(d);
         }
     }
@@ -310,18 +354,20 @@ impl Rollouts {
     }
 
     /// Adds the scores of one full ping at `stamp` (one per running roll-out
-    /// at most) and ends the roll-outs that reached their length or whose
-    /// fill failed (`failed` patterns).
-    pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[Pattern]) {
+    /// at most) and ends the roll-outs that reached their length, whose fill
+    /// failed (`failed` ids) or that mirror an outage and were scored.
+    pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[u64]) {
         let lambda = forgetting(&mut self.last_stamp, stamp, self.tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for m in self.nees.iter_mut().chain(self.vs_hold.iter_mut()).flatten().flatten() {
             m.decay(lambda, lambda_long);
         }
         let mut done = Vec::new();
+        let mut scored = Vec::new();
         for sc in scores.iter().filter(|s| s.nees_per_dim.is_finite()) {
             let Some(b) = self.bucket(sc.age_s) else { continue };
-            let Some(i) = self.active.iter().position(|r| r.pattern == sc.pattern) else { continue };
+            let Some(i) = self.active.iter().position(|r| r.id == sc.rollout_id) else { continue };
+            scored.push(sc.rollout_id);
             let r = &mut self.active[i];
             match &mut r.bucket_acc {
                 Some(acc) if acc.bucket == b => acc.add(sc),
@@ -333,32 +379,54 @@ impl Rollouts {
                 }
             }
         }
-        let max_age = self.max_age_s;
-        let ended = |r: &Rollout| stamp - r.start_stamp >= max_age || failed.contains(&r.pattern);
-        done.extend(self.active.iter().filter(|r| ended(r)).map(|r| (r.pattern, r.method, r.bucket_acc)));
-        self.active.retain(|r| !ended(r));
         for d in done {
             self.flush(d);
         }
+        let max_age = self.max_age_s;
+        self.end_where(|r| stamp - r.start_stamp >= max_age || failed.contains(&r.id) || (r.mirror && scored.contains(&r.id)));
     }
 
     /// Starts roll-outs on the full ping at `stamp` (after it entered
-    /// `window`) until [`Self::concurrent`] run, in rotation over the
-    /// patterns; `method_of` gives the method the engine would fill with.
+    /// `window`) until [`Self::concurrent`] run (mirrors of real outages not
+    /// counted), in rotation over the patterns; `method_of` gives the method
+    /// the engine would fill with.
     pub fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
         let n = self.patterns.len();
         let mut tries = 0;
-        while self.active.len() < self.concurrent && tries < n {
+        while self.active.iter().filter(|r| !r.mirror).count() < self.concurrent && tries < n {
             let p = self.patterns[self.next % n];
             self.next = (self.next + 1) % n;
             tries += 1;
-            if self.active.iter().any(|r| r.pattern == p) {
+            if self.active.iter().any(|r| r.pattern == p && !r.mirror) {
                 continue;
             }
-            let method = method_of(p);
-            let hold_window = (method != Method::Hold).then(|| window.clone());
-            self.active.push(Rollout { pattern: p, method, start_stamp: stamp, window: window.clone(), hold_window, bucket_acc: None });
+            self.push(p, method_of(p), stamp, window, false);
         }
+    }
+
+    /// Mirrors the engine's real outage of pattern `p` on one of its partial
+    /// pings: a roll-out from the engine's `window` as it is now, aged from
+    /// the last full ping at `last_full_stamp`, that the engine carries
+    /// through the outage as it fills it and that ends once scored, on the
+    /// first full ping after it: what the engine would have published there
+    /// had the outage lasted one ping longer. Real outages are often longer
+    /// than the stretches of full pings between them, which is all a
+    /// roll-out from a full ping can use. Nothing when `p` is not rolled out,
+    /// the outage at `stamp` is older than a roll-out's length, or a roll-out
+    /// of `p` from that ping already runs (it is the same one).
+    pub fn mirror_outage(&mut self, p: Pattern, (stamp, last_full_stamp): (f64, f64), window: &Window, method: Method) {
+        let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_full_stamp);
+        if self.pattern_index(p).is_some() && !running && stamp - last_full_stamp < self.max_age_s {
+            self.push(p, method, last_full_stamp, window, true);
+        }
+    }
+
+    /// Adds a roll-out.
+    fn push(&mut self, pattern: Pattern, method: Method, start_stamp: f64, window: &Window, mirror: bool) {
+        let hold_window = (method != Method::Hold).then(|| window.clone());
+        let id = self.next_id;
+        self.next_id += 1;
+        self.active.push(Rollout { id, pattern, method, start_stamp, window: window.clone(), hold_window, mirror, bucket_acc: None });
     }
 
     /// The scale `γ` on the open-direction covariance of pattern `p` filled by
@@ -495,15 +563,28 @@ mod tests {
         Pattern::partial().into_iter().find(|p| p.name() == "m12").unwrap_or(Pattern::ALL_MEASURED)
     }
 
+    /// The id of the running (not mirroring) roll-out of `p`.
+    fn id_of(r: &mut Rollouts, p: Pattern) -> u64 {
+        r.active_mut().iter().find(|x| x.pattern == p && !x.mirror).map_or(u64::MAX, |x| x.id)
+    }
+
     /// `n` roll-outs of m12, each scored at `ages` with `nees`.
     fn fed(r: &mut Rollouts, nees: f64, ages: &[f64], n: usize) {
         let w = Window::new(WindowConfig::default());
         for i in 0..n {
             let t0 = 10.0 * i as f64;
             r.start(t0, &w, |_| Method::Model);
+            let rollout_id = id_of(r, m12());
             for &a in ages {
-                let sc =
-                    RolloutScore { pattern: m12(), method: Method::Model, age_s: a, nees_per_dim: nees, sq_error_m2ps2: 0.0, hold: None };
+                let sc = RolloutScore {
+                    rollout_id,
+                    pattern: m12(),
+                    method: Method::Model,
+                    age_s: a,
+                    nees_per_dim: nees,
+                    sq_error_m2ps2: 0.0,
+                    hold: None,
+                };
                 r.record(t0 + a, &[sc], &[]);
             }
             r.abort();
@@ -517,9 +598,11 @@ mod tests {
         for i in 0..n {
             let t0 = 20.0 * i as f64;
             r.start(t0, &w, |_| Method::Model);
+            let rollout_id = id_of(r, m12());
             let wiggle = if i % 2 == 0 { 1.1 } else { 0.9 };
             let hold = Some(HoldScore { nees_per_dim: 1.0, sq_error_m2ps2: hold_se });
             let sc = RolloutScore {
+                rollout_id,
                 pattern: m12(),
                 method: Method::Model,
                 age_s: 3.0,
@@ -585,6 +668,50 @@ mod tests {
     #[test]
     fn the_guard_arrays_hold_one_row_per_roll_out_pattern() {
         assert_eq!(outage_patterns().count(), OUTAGE_PATTERNS);
+    }
+
+    #[test]
+    fn a_mirror_of_a_real_outage_is_scored_once_on_the_full_ping_that_ends_it() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let w = Window::new(WindowConfig::default());
+        r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
+        assert_eq!(r.active_mut().len(), 1, "one mirror per pattern and outage");
+        r.keep_through(5.0, m12());
+        assert_eq!(r.active_mut().len(), 1, "the outage's own pings carry it");
+        let rollout_id = r.active_mut()[0].id;
+        let sc = RolloutScore {
+            rollout_id,
+            pattern: m12(),
+            method: Method::Model,
+            age_s: 11.0,
+            nees_per_dim: 2.0,
+            sq_error_m2ps2: 0.0,
+            hold: None,
+        };
+        r.record(11.0, &[sc], &[]);
+        assert!(r.active_mut().is_empty(), "ended once scored");
+        let old = r.report().into_iter().find(|x| x.age_from_s == 8.0).map_or(0.0, |x| x.evidence);
+        assert!(old > 0.0, "its score counts at its age, 8-16 s");
+        r.mirror_outage(m12(), (12.0, 11.0), &w, Method::Model);
+        r.start(12.0, &w, |_| Method::Model);
+        assert_eq!(r.active_mut().len(), 11, "mirrors do not take the regular roll-outs' places");
+        r.abort();
+        r.mirror_outage(m12(), (ROLLOUT_MAX_S, 0.0), &w, Method::Model);
+        assert!(r.active_mut().is_empty(), "no mirror of an outage older than a roll-out");
+    }
+
+    #[test]
+    fn partial_pings_end_only_the_roll_outs_that_need_a_beam_they_lack() {
+        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let w = Window::new(WindowConfig::default());
+        r.start(0.0, &w, |_| Method::Model);
+        r.keep_through(1.0, m12());
+        let mut left: Vec<String> = r.active_mut().iter().map(|x| x.pattern.name()).collect();
+        left.sort();
+        assert_eq!(left, ["m12", "m123", "m124"], "the patterns that hide beams 1 and 2 go on");
+        r.keep_through(ROLLOUT_MAX_S, m12());
+        assert!(r.active_mut().is_empty(), "and end at their length");
     }
 
     #[test]

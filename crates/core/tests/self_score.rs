@@ -7,7 +7,7 @@ use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, GapModel, LstmWeights, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::self_score::SelfScoreConfig;
+use dvl_gapfill_core::self_score::{SelfScoreConfig, MIN_EVIDENCE};
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
 
 fn shipped() -> ModelBank {
@@ -166,8 +166,14 @@ fn each_step_reports_the_live_choice_it_filled_with() {
 
 /// Runs `engine` over `pings` with sustained outages of `hide` (`len` pings
 /// every `every`); returns NEES/dim (against the simulated truth) of the
-/// filled pings at outage age ≥ 2 s after `skip`.
-fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize, every: usize, skip: usize) -> Vec<f64> {
+/// filled pings at outage age ≥ `min_age_s` after `skip`.
+fn outage_nees_from(
+    engine: &mut Engine,
+    pings: &[SimPing],
+    (hide, len, every): (Pattern, usize, usize),
+    skip: usize,
+    min_age_s: f64,
+) -> Vec<f64> {
     let open = engine.open_basis(hide).clone();
     let mut out = Vec::new();
     for (k, p) in pings.iter().enumerate() {
@@ -175,7 +181,7 @@ fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize
         let hidden = phase >= every - len;
         let s = if hidden { p.full_sample().masked(hide) } else { p.full_sample() };
         let o = engine.step(&s).unwrap();
-        if hidden && k >= skip && o.outage_age_s >= 2.0 {
+        if hidden && k >= skip && o.outage_age_s >= min_age_s {
             if let (Some(v), Some(c)) = (o.velocity, o.covariance) {
                 let (nees, dim) = open_nees(&open, &(v - p.velocity), &c);
                 out.push(nees / dim as f64);
@@ -183,6 +189,45 @@ fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize
         }
     }
     out
+}
+
+/// [`outage_nees_from`] at outage ages from 2 s.
+fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize, every: usize, skip: usize) -> Vec<f64> {
+    outage_nees_from(engine, pings, (hide, len, every), skip, 2.0)
+}
+
+#[test]
+fn outages_longer_than_the_full_stretches_between_them_learn_their_old_ages_from_the_outages_themselves() {
+    // 12 s outages with 8 full pings between them: a roll-out started on a
+    // full ping never sees an age above 8 s with its truth; the engine's own
+    // outages, scored on the full ping that ends them, do
+    let data = pings(0.01, 2400, 23);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let mut failures = Vec::new();
+    for factor in [4.0, 0.25] {
+        for hide in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[1, 2, 3])] {
+            let cfg = |tau_s: f64| EngineConfig {
+                method: Method::Model,
+                hold_sigma_mps: EngineConfig::default().hold_sigma_mps * factor,
+                self_score: SelfScoreConfig { tau_s },
+                ..EngineConfig::default()
+            };
+            let mut stat = Engine::new(cfg(0.0), ModelBank::empty()).unwrap();
+            let mut cal = Engine::new(cfg(60.0), ModelBank::empty()).unwrap();
+            let s = mean(&outage_nees_from(&mut stat, &data, (hide, 12, 20), 800, 9.0));
+            let c = mean(&outage_nees_from(&mut cal, &data, (hide, 12, 20), 800, 9.0));
+            let old = cal.outage_scales().into_iter().filter(|r| r.age_from_s >= 8.0 && r.missing == hide.missing_count());
+            let evidence = old.map(|r| r.evidence).fold(0.0, f64::max);
+            eprintln!(
+                "hold σ ×{factor} {hide}: NEES/dim at ages 9-12 s static {s:.2}, self-scored {c:.2}; evidence over 8 s {evidence:.0}"
+            );
+            // scored at those ages, and closer to consistent than without self-scoring
+            if evidence < MIN_EVIDENCE || c.ln().abs() >= s.ln().abs() {
+                failures.push(format!("hold σ ×{factor} {hide}: self-scored {c:.3}, static {s:.3}, evidence over 8 s {evidence:.1}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "old outage ages not calibrated by the outages themselves: {failures:?}");
 }
 
 #[test]
