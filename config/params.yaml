@@ -79,7 +79,8 @@ dvl_gapfill:
       # fills, and the node's own outages scored on the full ping that ends them) scale the
       # covariance of sustained outages the same way, per age, and fill an
       # outage with the plain hold where they show the chosen method measurably worse than
-      # it (per pattern and age; at 10 Hz that needs about 250 s or more here). This is
+      # it (per pattern and age; at 10 Hz that needs outages of the pattern about every 40 s,
+      # or about 250 s or more here). This is
       # the forgetting time constant of those scores, s (0..86400; 0 = off). Default 60.
       self_score_tau_s: 60.0
       # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online

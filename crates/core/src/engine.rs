@@ -107,6 +107,17 @@ struct OpenFill {
     track: Option<Vector3<f64>>,
 }
 
+/// The measured beams of `c` (the others NaN and lost): where every estimate starts.
+fn measured_only(c: &CleanSample) -> ([f64; BEAMS], [BeamSource; BEAMS]) {
+    let mut beams = [f64::NAN; BEAMS];
+    let mut source = [BeamSource::Lost; BEAMS];
+    for i in c.pattern.measured_beams() {
+        beams[i] = c.beams[i];
+        source[i] = BeamSource::Measured;
+    }
+    (beams, source)
+}
+
 /// An estimate without a velocity.
 fn withheld(why: Withheld, beams: [f64; BEAMS], source: [BeamSource; BEAMS]) -> Estimate {
     Estimate { velocity: Err(why), covariance: None, beams, source, fill: None, fallback: None, model_id: None, prior: None }
@@ -880,7 +891,11 @@ impl Engine {
             }
         });
         self.est.beam_var_scale = self.beam_noise_ratio();
-        let mut est = self.est.estimate_with(clean, age, &self.window, method, kappa);
+        let mut est = if guard {
+            self.est.estimate_guarded(clean, age, &self.window, kappa)
+        } else {
+            self.est.estimate_with(clean, age, &self.window, method, kappa)
+        };
         self.est.beam_var_scale = 1.0;
         // the default method with no model for this pattern: say so, as the model method always did
         let open = (1..=2).contains(&clean.pattern.measured_count());
@@ -963,12 +978,7 @@ impl Estimator {
     pub fn estimate_with(&mut self, c: &CleanSample, age: f64, w: &Window, method: Method, kappa: f64) -> Estimate {
         let p = c.pattern;
         let m = p.measured_count();
-        let mut beams = [f64::NAN; BEAMS];
-        let mut source = [BeamSource::Lost; BEAMS];
-        for i in p.measured_beams() {
-            beams[i] = c.beams[i];
-            source[i] = BeamSource::Measured;
-        }
+        let (beams, source) = measured_only(c);
         if m == 0 {
             return withheld(Withheld::NoBeams, beams, source);
         }
@@ -987,6 +997,22 @@ impl Estimator {
             return withheld(Withheld::OutageTooLong, beams, source);
         }
         self.estimate_open(c, age, w, last, (beams, source), (method, kappa))
+    }
+
+    /// [`Self::estimate_with`] with the plain hold, for the outage guard: held
+    /// from the window's hold track (`prior`) instead of its last published
+    /// velocity, so a guarded outage does not inherit the drift of the method
+    /// it replaces mid-outage (the roll-outs compared that method with a hold
+    /// held all along).
+    pub fn estimate_guarded(&mut self, c: &CleanSample, age: f64, w: &Window, kappa: f64) -> Estimate {
+        match w.last() {
+            Some(last) if (1..=2).contains(&c.pattern.measured_count()) && age <= self.config.max_outage_s => {
+                let mut held = last.clone();
+                held.velocity = last.prior;
+                self.estimate_open(c, age, w, &held, measured_only(c), (Method::Hold, kappa))
+            }
+            _ => self.estimate_with(c, age, w, Method::Hold, kappa),
+        }
     }
 
     /// `average` / `virtual_beam`: missing beams from the window (mean, or the

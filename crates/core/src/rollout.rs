@@ -66,10 +66,16 @@
 //! more DVL time: a tenth of the roll-outs each. At 1 Hz (ten at once, 16 s
 //! each) a pattern gets a roll-out every 16 s, 30 values in about 8 min; at
 //! 10 Hz (one at a time) one every 160 s, and the long memory (10·τ, 600 s by
-//! default) then holds only about 7.5 effective values: the guard does not
-//! act at 10 Hz unless `self_score.tau_s` is raised to about 250 s or more.
-//! The hold track's NEES feeds the hold's `γ`, so the guarded fill comes with
-//! a learnt covariance as well.
+//! default) then holds only about 7.5 effective values. The mirrors add one
+//! value per real outage of the pattern (in the bucket of its length plus a
+//! period): with outages of a pattern about every 40 s or more often the
+//! guard gets its 30 values at 10 Hz with the default τ; with rarer ones it
+//! needs `self_score.tau_s` raised (about 250 s for the roll-outs alone).
+//! The guarded fill is the plain hold from the window's hold track (the
+//! engine's `estimate_guarded`), not from the last published velocity, so an
+//! outage the guard takes over mid-way does not inherit the drift of the
+//! method it replaces. The hold track's NEES feeds the hold's `γ`, so the
+//! guarded fill comes with a learnt covariance as well.
 //!
 //! # Cost
 //! As many roll-outs run at once as models are shadow-scored per full ping

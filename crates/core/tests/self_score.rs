@@ -284,12 +284,23 @@ fn wrong_in_outages(like: &GapModel, bias: f32) -> GapModel {
 /// Runs `engine` over `pings` with outages of `hide` (`len` pings every
 /// `every`); returns the squared errors and fills at outage age ≥ 2 s after `skip`.
 fn outage_errors(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize, every: usize, skip: usize) -> Vec<(f64, Option<Fill>)> {
+    outage_errors_from(engine, pings, (hide, len, every), skip, 2.0)
+}
+
+/// [`outage_errors`] at outage ages ≥ `min_age_s`.
+fn outage_errors_from(
+    engine: &mut Engine,
+    pings: &[SimPing],
+    (hide, len, every): (Pattern, usize, usize),
+    skip: usize,
+    min_age_s: f64,
+) -> Vec<(f64, Option<Fill>)> {
     let mut out = Vec::new();
     for (k, p) in pings.iter().enumerate() {
         let hidden = k % every >= every - len;
         let s = if hidden { p.full_sample().masked(hide) } else { p.full_sample() };
         let o = engine.step(&s).unwrap();
-        if hidden && k >= skip && o.outage_age_s >= 2.0 {
+        if hidden && k >= skip && o.outage_age_s >= min_age_s {
             if let Some(v) = o.velocity {
                 out.push(((v - p.velocity).norm_squared(), o.fill));
             }
@@ -325,4 +336,40 @@ fn the_outage_guard_fills_with_the_hold_where_roll_outs_show_the_model_worse_in_
     assert!(lines.iter().any(|l| l.contains("hold fills")), "the guard did not fire");
     assert!(g.iter().all(|x| x.1 != Some(Fill::Model)), "the model still fills outages");
     assert!(mse(&g) <= 1.02 * mse(&hold), "guarded {:.3e} vs hold {:.3e}", mse(&g), mse(&hold));
+}
+
+#[test]
+fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequent() {
+    // one regular roll-out at a time gives a pattern a value every 160 s, too few for the
+    // default memory; the mirrors of the vehicle's own 3 s outages (one every 10 s) are
+    // enough. Each mirror is scored at the outage's length plus a period (3.1 s): the
+    // guard learns the 2-4 s bucket, where these outages' pings from 2.2 s on are scored
+    let hide = Pattern::from_missing(&[0, 1]);
+    let shipped_m12 = shipped().get(hide).unwrap();
+    let mut like = (*shipped_m12).clone();
+    like.meta.sample_period_s = 0.1;
+    let mut bad = ModelBank::empty();
+    bad.insert(wrong_in_outages(&like, 0.3));
+    let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+    let sim = SimConfig {
+        seed: 9,
+        rate_hz: 10.0,
+        beam_noise_mps: 0.01,
+        single_dropout_prob: 0.0,
+        outage_rate_per_s: 0.0,
+        ..SimConfig::default()
+    };
+    let data = Simulator::new(sim, g).take_pings(24_000);
+    let cfg = |method: Method| EngineConfig { method, sample_period_s: 0.1, ..EngineConfig::default() };
+    let mse = |r: &[(f64, Option<Fill>)]| r.iter().map(|x| x.0).sum::<f64>() / r.len().max(1) as f64;
+    let mut guarded = Engine::new(cfg(Method::Model), bad.clone()).unwrap();
+    let gu = outage_errors_from(&mut guarded, &data, (hide, 30, 100), 12_000, 2.2);
+    let mut forced = Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0 }, ..cfg(Method::Model) }, bad).unwrap();
+    let fo = outage_errors_from(&mut forced, &data, (hide, 30, 100), 12_000, 2.2);
+    let hold = outage_errors_from(&mut Engine::new(cfg(Method::Hold), ModelBank::empty()).unwrap(), &data, (hide, 30, 100), 12_000, 2.2);
+    let lines: Vec<String> = guarded.outage_scales().iter().map(|r| r.text()).collect();
+    eprintln!("outage MSE guarded {:.4e}, model {:.4e}, hold {:.4e}; {lines:#?}", mse(&gu), mse(&fo), mse(&hold));
+    assert!(mse(&fo) > 2.0 * mse(&hold), "the model must be clearly wrong in outages");
+    assert!(lines.iter().any(|l| l.contains("hold fills")), "the guard did not fire");
+    assert!(mse(&gu) <= 1.02 * mse(&hold), "guarded {:.3e} vs hold {:.3e}", mse(&gu), mse(&hold));
 }
