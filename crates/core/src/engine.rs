@@ -491,6 +491,27 @@ pub struct Estimator {
     beam_var_scale: f64,
 }
 
+/// One roll-out step on ping `c`: hides pattern `p`, fills it with `method`
+/// at outage age `age` against the roll-out's window `w` (under that method's
+/// κ, without the roll-out scale) and feeds the fill into `w`, as the engine
+/// does in a real outage. The fill's velocity and covariance; `None` when it
+/// has no velocity (nothing is fed then).
+fn roll_step(
+    est: &mut Estimator,
+    score: &SelfScore,
+    c: &CleanSample,
+    (p, method, age): (Pattern, Method, f64),
+    w: &mut Window,
+) -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
+    let masked = c.masked(p);
+    let kappa = score.kappa(p, method, Method::Model);
+    let e = est.estimate_with(&masked, age, w, method, kappa);
+    let v = e.velocity.ok()?;
+    let next = window_sample(&masked, &e, v, age, w);
+    w.push(next);
+    Some((v, e.covariance))
+}
+
 /// What window `w` records next of a sample `c` estimated as `est`
 /// (velocity `v`) at outage age `age`; altitude and depth carry over from
 /// `w`'s last sample when `c` has none.
@@ -676,21 +697,14 @@ impl Engine {
         let mut failed = Vec::new();
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
-            let masked = c.masked(r.pattern);
-            let kappa = self.score.kappa(r.pattern, r.method, Method::Model);
-            let est = self.est.estimate_with(&masked, age, &r.window, r.method, kappa);
-            let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else {
+            let Some((v, Some(cov))) = roll_step(&mut self.est, &self.score, c, (r.pattern, r.method, age), &mut r.window) else {
                 failed.push(r.id);
                 continue;
             };
             let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
             let hold = r.hold_window.as_mut().and_then(|w| {
-                let kappa = self.score.kappa(r.pattern, Method::Hold, Method::Model);
-                let est = self.est.estimate_with(&masked, age, w, Method::Hold, kappa);
-                let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else { return None };
-                let next = window_sample(&masked, &est, v, age, w);
-                w.push(next);
-                let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
+                let (v, cov) = roll_step(&mut self.est, &self.score, c, (r.pattern, Method::Hold, age), w)?;
+                let nees_per_dim = crate::rollout::score_fill(self.est.open_basis(r.pattern), &v, &cov?, truth, truth_cov);
                 Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
             });
             let sq_error_m2ps2 = (v - truth).norm_squared();
@@ -703,8 +717,6 @@ impl Engine {
                 sq_error_m2ps2,
                 hold,
             });
-            let next = window_sample(&masked, &est, v, age, &r.window);
-            r.window.push(next);
         }
         self.rollouts.record(c.stamp, &scores, &failed);
     }
@@ -723,25 +735,13 @@ impl Engine {
         let mut failed = Vec::new();
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
-            let masked = c.masked(r.pattern);
-            let kappa = self.score.kappa(r.pattern, r.method, Method::Model);
-            let est = self.est.estimate_with(&masked, age, &r.window, r.method, kappa);
-            let Ok(v) = est.velocity else {
+            let method_ok = roll_step(&mut self.est, &self.score, c, (r.pattern, r.method, age), &mut r.window).is_some();
+            let hold_ok = r
+                .hold_window
+                .as_mut()
+                .is_none_or(|w| roll_step(&mut self.est, &self.score, c, (r.pattern, Method::Hold, age), w).is_some());
+            if !(method_ok && hold_ok) {
                 failed.push(r.id);
-                continue;
-            };
-            let next = window_sample(&masked, &est, v, age, &r.window);
-            r.window.push(next);
-            if let Some(w) = r.hold_window.as_mut() {
-                let kappa = self.score.kappa(r.pattern, Method::Hold, Method::Model);
-                let est = self.est.estimate_with(&masked, age, w, Method::Hold, kappa);
-                match est.velocity {
-                    Ok(v) => {
-                        let next = window_sample(&masked, &est, v, age, w);
-                        w.push(next);
-                    }
-                    Err(_) => failed.push(r.id),
-                }
             }
         }
         self.rollouts.end_failed(&failed);
