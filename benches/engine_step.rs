@@ -5,12 +5,15 @@
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
 //! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
 //! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz).
+//! `engine_outage*/…/outage_ping_8_10` times the partial pings of 10-ping m12
+//! outages between 8 full pings (they also fill the roll-outs they carry).
 //! Run: `cargo bench --bench engine_step` (RAYON_NUM_THREADS=1 is set here).
 
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use dvl_gapfill_core::engine::{Engine, EngineConfig, Method};
+use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
@@ -80,6 +83,61 @@ fn step_bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// Outage cycles: 8 four-beam pings, then 10 with m12 hidden, in a loop; each
+/// criterion iteration is one *partial* ping, timed alone (the full pings
+/// between outages run untimed): the cost of an outage ping when the partial
+/// pings of an outage's first 16 s also fill the roll-outs they carry.
+/// Ids `<group>/<name>/outage_ping_8_10`.
+fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig, &ModelBank), pings: &[dvl_gapfill_core::sim::SimPing]) {
+    let (full, hidden) = (8usize, 10usize);
+    let hide = Pattern::from_missing(&[0, 1]);
+    let period = cfg.sample_period_s;
+    let mut group = c.benchmark_group(group_name);
+    for (name, tau_s) in [("model", 60.0), ("model_no_shadow", 0.0)] {
+        let mut engine = Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s }, ..cfg.clone() }, bank.clone()).unwrap();
+        let (mut k, mut stamp) = (0usize, pings[0].stamp);
+        let mut step = |engine: &mut Engine| -> (bool, DvlSample) {
+            let mut s = pings[k % pings.len()].full_sample();
+            let partial = k % (full + hidden) >= full;
+            k += 1;
+            stamp += period;
+            s.stamp = stamp;
+            if partial {
+                for i in hide.missing_beams() {
+                    s.beams[i] = None;
+                }
+            } else {
+                engine.step(&s).unwrap();
+            }
+            (partial, s)
+        };
+        group.bench_function(format!("{name}/outage_ping_{full}_{hidden}"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    let s = loop {
+                        if let (true, s) = step(&mut engine) {
+                            break s;
+                        }
+                    };
+                    let t0 = Instant::now();
+                    black_box(engine.step(black_box(&s)).unwrap());
+                    total += t0.elapsed();
+                }
+                total
+            })
+        });
+    }
+    group.finish();
+}
+
+/// [`outage_cycles`] at 1 Hz with the shipped bank.
+fn outage_bench(c: &mut Criterion) {
+    std::env::set_var("RAYON_NUM_THREADS", "1");
+    let cfg = EngineConfig { method: Method::Model, max_outage_s: 1e12, ..EngineConfig::default() };
+    outage_cycles(c, "engine_outage", (cfg, &bank(Backend::Fused)), &pings());
+}
+
 /// The A50 preset at 10 Hz: full pings (shadow scoring on and off) and masked ones.
 fn a50_bench(c: &mut Criterion) {
     std::env::set_var("RAYON_NUM_THREADS", "1");
@@ -120,11 +178,13 @@ fn a50_bench(c: &mut Criterion) {
         }
     }
     group.finish();
+    let cfg = EngineConfig { method: Method::Model, geometry, sample_period_s: 0.1, max_outage_s: 1e12, ..EngineConfig::default() };
+    outage_cycles(c, "engine_outage_a50_10hz", (cfg, &bank), &pings);
 }
 
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(50).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500)).without_plots();
-    targets = step_bench, a50_bench
+    targets = step_bench, outage_bench, a50_bench
 }
 criterion_main!(benches);
