@@ -12,22 +12,56 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::self_score::SelfScoreConfig;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
 
 fn bank(backend: Backend) -> ModelBank {
     let e = Expectation { geometry: GeometryConfig::missbeamnet(), window_len: 6, sample_period_s: Some(1.0) };
     ModelBank::load_dir_strict(&Path::new(env!("CARGO_MANIFEST_DIR")).join("models"), &e, backend).expect("shipped models")
 }
 
-fn pings() -> Vec<dvl_gapfill_core::sim::SimPing> {
+fn pings() -> Vec<SimPing> {
     let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
     Simulator::new(SimConfig { seed: 3, single_dropout_prob: 0.0, outage_rate_per_s: 0.0, ..SimConfig::default() }, g).take_pings(64)
+}
+
+/// `ping`'s four-beam sample restamped at `stamp`, with `hide`'s beams missing.
+fn sample_at(ping: &SimPing, stamp: f64, hide: Pattern) -> DvlSample {
+    let mut s = ping.full_sample();
+    s.stamp = stamp;
+    for i in hide.missing_beams() {
+        s.beams[i] = None;
+    }
+    s
+}
+
+/// Benchmarks `id`: `engine`'s step on `pings` (one every `period_s`) with
+/// `hide`'s beams missing on every step, after six full pings fill the window.
+fn masked_steps(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    id: &str,
+    mut engine: Engine,
+    (pings, period_s): (&[SimPing], f64),
+    hide: Pattern,
+) {
+    for ping in &pings[..6] {
+        engine.step(&ping.full_sample()).unwrap();
+    }
+    let (mut k, mut stamp) = (6usize, pings[5].stamp);
+    group.bench_function(id, |b| {
+        b.iter(|| {
+            stamp += period_s;
+            let s = sample_at(&pings[k % pings.len()], stamp, hide);
+            k += 1;
+            black_box(engine.step(black_box(&s)).unwrap())
+        })
+    });
 }
 
 fn step_bench(c: &mut Criterion) {
@@ -46,26 +80,8 @@ fn step_bench(c: &mut Criterion) {
             if name == "model_no_shadow" {
                 cfg.self_score.tau_s = 0.0;
             }
-            let mut engine = Engine::new(cfg, bank(backend)).unwrap();
-            // warm the window with six full samples, then alternate masked samples with full ones
-            for ping in &pings[..6] {
-                engine.step(&ping.full_sample()).unwrap();
-            }
-            let mut k = 6usize;
-            let mut stamp = pings[5].stamp;
-            group.bench_function(format!("{name}/{}", p.name()), |b| {
-                b.iter(|| {
-                    let ping = &pings[k % pings.len()];
-                    k += 1;
-                    stamp += 1.0;
-                    let mut s = ping.full_sample();
-                    s.stamp = stamp;
-                    for i in p.missing_beams() {
-                        s.beams[i] = None;
-                    }
-                    black_box(engine.step(black_box(&s)).unwrap())
-                })
-            });
+            let engine = Engine::new(cfg, bank(backend)).unwrap();
+            masked_steps(&mut group, &format!("{name}/{}", p.name()), engine, (&pings, 1.0), p);
         }
     }
     group.finish();
@@ -88,7 +104,7 @@ fn step_bench(c: &mut Criterion) {
 /// between outages run untimed): the cost of an outage ping when the partial
 /// pings of an outage's first 16 s also fill the roll-outs they carry.
 /// Ids `<group>/<name>/outage_ping_8_10`.
-fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig, &ModelBank), pings: &[dvl_gapfill_core::sim::SimPing]) {
+fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig, &ModelBank), pings: &[SimPing]) {
     let (full, hidden) = (8usize, 10usize);
     let hide = Pattern::from_missing(&[0, 1]);
     let period = cfg.sample_period_s;
@@ -97,16 +113,11 @@ fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig
         let mut engine = Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s }, ..cfg.clone() }, bank.clone()).unwrap();
         let (mut k, mut stamp) = (0usize, pings[0].stamp);
         let mut step = |engine: &mut Engine| -> (bool, DvlSample) {
-            let mut s = pings[k % pings.len()].full_sample();
             let partial = k % (full + hidden) >= full;
-            k += 1;
             stamp += period;
-            s.stamp = stamp;
-            if partial {
-                for i in hide.missing_beams() {
-                    s.beams[i] = None;
-                }
-            } else {
+            let s = sample_at(&pings[k % pings.len()], stamp, if partial { hide } else { Pattern::ALL_MEASURED });
+            k += 1;
+            if !partial {
                 engine.step(&s).unwrap();
             }
             (partial, s)
@@ -158,23 +169,7 @@ fn a50_bench(c: &mut Criterion) {
                 self_score: SelfScoreConfig { tau_s },
                 ..EngineConfig::default()
             };
-            let mut engine = Engine::new(cfg, bank.clone()).unwrap();
-            for ping in &pings[..6] {
-                engine.step(&ping.full_sample()).unwrap();
-            }
-            let (mut k, mut stamp) = (6usize, pings[5].stamp);
-            group.bench_function(format!("{name}/{}", p.name()), |b| {
-                b.iter(|| {
-                    let mut s = pings[k % pings.len()].full_sample();
-                    k += 1;
-                    stamp += 0.1;
-                    s.stamp = stamp;
-                    for i in p.missing_beams() {
-                        s.beams[i] = None;
-                    }
-                    black_box(engine.step(black_box(&s)).unwrap())
-                })
-            });
+            masked_steps(&mut group, &format!("{name}/{}", p.name()), Engine::new(cfg, bank.clone()).unwrap(), (&pings, 0.1), p);
         }
     }
     group.finish();

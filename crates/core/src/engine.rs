@@ -708,26 +708,18 @@ impl Engine {
                 Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
             });
             let sq_error_m2ps2 = (v - truth).norm_squared();
-            scores.push(RolloutScore {
-                rollout_id: r.id,
-                pattern: r.pattern,
-                method: r.method,
-                age_s: age,
-                nees_per_dim,
-                sq_error_m2ps2,
-                hold,
-            });
+            scores.push(RolloutScore { rollout_id: r.id, age_s: age, nees_per_dim, sq_error_m2ps2, hold });
         }
         self.rollouts.record(c.stamp, &scores, &failed);
     }
 
-    /// Carries the roll-outs through the partial ping `c` (outage age `age`,
-    /// before `c` enters the engine's window): mirrors the engine's own outage
-    /// when `c` has one or two beams, ends the roll-outs that need a beam `c`
-    /// lacks, and fills the others (and their hold tracks) from `c`'s beams
-    /// into their windows, unscored (no truth for their hidden beams here).
-    fn carry_rollouts(&mut self, c: &CleanSample, age: f64) {
-        if let Some(t0) = self.last_full_stamp.filter(|_| c.pattern.measured_count() < 3 && age.is_finite()) {
+    /// Carries the roll-outs through the partial ping `c` (before `c` enters
+    /// the engine's window, time in order): mirrors the engine's own outage
+    /// (when `c`'s pattern is rolled out), ends the roll-outs that need a beam
+    /// `c` lacks, and fills the others (and their hold tracks) from `c`'s
+    /// beams into their windows, unscored (no truth for their hidden beams).
+    fn carry_rollouts(&mut self, c: &CleanSample) {
+        if let Some(t0) = self.last_full_stamp {
             let method = self.score.method(c.pattern, self.est.config.method);
             self.rollouts.mirror_outage(c.pattern, (c.stamp, t0), &self.window, method);
         }
@@ -774,7 +766,7 @@ impl Engine {
         let four = clean.pattern == Pattern::ALL_MEASURED && est.velocity.is_ok() && ev == TimeEvent::Ok;
         if clean.pattern.is_partial() && est.velocity.is_ok() && ev == TimeEvent::Ok && self.self_scoring() {
             // no truth for every pattern here: the roll-outs that can go on are filled, unscored
-            self.carry_rollouts(&clean, age);
+            self.carry_rollouts(&clean);
         } else if !four {
             // no velocity, or the history broke: a roll-out cannot go on
             self.rollouts.abort();
@@ -976,6 +968,21 @@ impl Estimator {
     /// [`Estimator::estimate`] with method `method` and the open directions'
     /// covariance scaled by `kappa` (the self-scored calibration; 1 = static).
     pub fn estimate_with(&mut self, c: &CleanSample, age: f64, w: &Window, method: Method, kappa: f64) -> Estimate {
+        self.estimate_from(c, age, w, (method, kappa), false)
+    }
+
+    /// [`Self::estimate_with`] with the plain hold, for the outage guard: held
+    /// from the window's hold track (`prior`) instead of its last published
+    /// velocity, so a guarded outage does not inherit the drift of the method
+    /// it replaces mid-outage (the roll-outs compared that method with a hold
+    /// held all along).
+    pub fn estimate_guarded(&mut self, c: &CleanSample, age: f64, w: &Window, kappa: f64) -> Estimate {
+        self.estimate_from(c, age, w, (Method::Hold, kappa), true)
+    }
+
+    /// [`Self::estimate_with`]; with `hold_on_prior` the 1–2-beam hold starts
+    /// from the last sample's hold track instead of its velocity.
+    fn estimate_from(&mut self, c: &CleanSample, age: f64, w: &Window, (method, kappa): (Method, f64), hold_on_prior: bool) -> Estimate {
         let p = c.pattern;
         let m = p.measured_count();
         let (beams, source) = measured_only(c);
@@ -996,23 +1003,11 @@ impl Estimator {
         if age > self.config.max_outage_s {
             return withheld(Withheld::OutageTooLong, beams, source);
         }
-        self.estimate_open(c, age, w, last, (beams, source), (method, kappa))
-    }
-
-    /// [`Self::estimate_with`] with the plain hold, for the outage guard: held
-    /// from the window's hold track (`prior`) instead of its last published
-    /// velocity, so a guarded outage does not inherit the drift of the method
-    /// it replaces mid-outage (the roll-outs compared that method with a hold
-    /// held all along).
-    pub fn estimate_guarded(&mut self, c: &CleanSample, age: f64, w: &Window, kappa: f64) -> Estimate {
-        match w.last() {
-            Some(last) if (1..=2).contains(&c.pattern.measured_count()) && age <= self.config.max_outage_s => {
-                let mut held = last.clone();
-                held.velocity = last.prior;
-                self.estimate_open(c, age, w, &held, measured_only(c), (Method::Hold, kappa))
-            }
-            _ => self.estimate_with(c, age, w, Method::Hold, kappa),
+        if hold_on_prior {
+            let held = WindowSample { velocity: last.prior, ..last.clone() };
+            return self.estimate_open(c, age, w, &held, (beams, source), (method, kappa));
         }
+        self.estimate_open(c, age, w, last, (beams, source), (method, kappa))
     }
 
     /// `average` / `virtual_beam`: missing beams from the window (mean, or the

@@ -183,12 +183,8 @@ pub struct HoldScore {
 /// One roll-out fill scored on a full ping.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RolloutScore {
-    /// The roll-out's [`Rollout::id`].
+    /// The roll-out's [`Rollout::id`] (its pattern and method).
     pub rollout_id: u64,
-    /// The pattern hidden.
-    pub pattern: Pattern,
-    /// The method that filled.
-    pub method: Method,
     /// Outage age of the fill, s.
     pub age_s: f64,
     /// NEES / dimension under the covariance without the roll-out scale.
@@ -584,15 +580,7 @@ mod tests {
             r.start(t0, &w, |_| Method::Model);
             let rollout_id = id_of(r, m12());
             for &a in ages {
-                let sc = RolloutScore {
-                    rollout_id,
-                    pattern: m12(),
-                    method: Method::Model,
-                    age_s: a,
-                    nees_per_dim: nees,
-                    sq_error_m2ps2: 0.0,
-                    hold: None,
-                };
+                let sc = RolloutScore { rollout_id, age_s: a, nees_per_dim: nees, sq_error_m2ps2: 0.0, hold: None };
                 r.record(t0 + a, &[sc], &[]);
             }
             r.abort();
@@ -609,15 +597,7 @@ mod tests {
             let rollout_id = id_of(r, m12());
             let wiggle = if i % 2 == 0 { 1.1 } else { 0.9 };
             let hold = Some(HoldScore { nees_per_dim: 1.0, sq_error_m2ps2: hold_se });
-            let sc = RolloutScore {
-                rollout_id,
-                pattern: m12(),
-                method: Method::Model,
-                age_s: 3.0,
-                nees_per_dim: 1.0,
-                sq_error_m2ps2: method_se * wiggle,
-                hold,
-            };
+            let sc = RolloutScore { rollout_id, age_s: 3.0, nees_per_dim: 1.0, sq_error_m2ps2: method_se * wiggle, hold };
             r.record(t0 + 3.0, &[sc], &[]);
             r.abort();
         }
@@ -688,15 +668,7 @@ mod tests {
         r.keep_through(5.0, m12());
         assert_eq!(r.active_mut().len(), 1, "the outage's own pings carry it");
         let rollout_id = r.active_mut()[0].id;
-        let sc = RolloutScore {
-            rollout_id,
-            pattern: m12(),
-            method: Method::Model,
-            age_s: 11.0,
-            nees_per_dim: 2.0,
-            sq_error_m2ps2: 0.0,
-            hold: None,
-        };
+        let sc = RolloutScore { rollout_id, age_s: 11.0, nees_per_dim: 2.0, sq_error_m2ps2: 0.0, hold: None };
         r.record(11.0, &[sc], &[]);
         assert!(r.active_mut().is_empty(), "ended once scored");
         let old = r.report().into_iter().find(|x| x.age_from_s == 8.0).map_or(0.0, |x| x.evidence);

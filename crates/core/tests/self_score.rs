@@ -196,14 +196,11 @@ fn outage_nees(engine: &mut Engine, pings: &[SimPing], hide: Pattern, len: usize
     outage_nees_from(engine, pings, (hide, len, every), skip, 2.0)
 }
 
-#[test]
-fn outages_longer_than_the_full_stretches_between_them_learn_their_old_ages_from_the_outages_themselves() {
-    // 12 s outages with 8 full pings between them: a roll-out started on a
-    // full ping never sees an age above 8 s with its truth; the engine's own
-    // outages, scored on the full ping that ends them, do
-    let data = pings(0.01, 2400, 23);
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let mut failures = Vec::new();
+/// For the hold's configured σ 4× too large (too cautious) and 4× too small
+/// (overconfident), and patterns m12 and m234: (factor, pattern, a static
+/// engine, a self-scored one), both with no models.
+fn mis_sized_hold_engines() -> Vec<(f64, Pattern, Engine, Engine)> {
+    let mut out = Vec::new();
     for factor in [4.0, 0.25] {
         for hide in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[1, 2, 3])] {
             let cfg = |tau_s: f64| EngineConfig {
@@ -212,19 +209,34 @@ fn outages_longer_than_the_full_stretches_between_them_learn_their_old_ages_from
                 self_score: SelfScoreConfig { tau_s },
                 ..EngineConfig::default()
             };
-            let mut stat = Engine::new(cfg(0.0), ModelBank::empty()).unwrap();
-            let mut cal = Engine::new(cfg(60.0), ModelBank::empty()).unwrap();
-            let s = mean(&outage_nees_from(&mut stat, &data, (hide, 12, 20), 800, 9.0));
-            let c = mean(&outage_nees_from(&mut cal, &data, (hide, 12, 20), 800, 9.0));
-            let old = cal.outage_scales().into_iter().filter(|r| r.age_from_s >= 8.0 && r.missing == hide.missing_count());
-            let evidence = old.map(|r| r.evidence).fold(0.0, f64::max);
-            eprintln!(
-                "hold σ ×{factor} {hide}: NEES/dim at ages 9-12 s static {s:.2}, self-scored {c:.2}; evidence over 8 s {evidence:.0}"
-            );
-            // scored at those ages, and closer to consistent than without self-scoring
-            if evidence < MIN_EVIDENCE || c.ln().abs() >= s.ln().abs() {
-                failures.push(format!("hold σ ×{factor} {hide}: self-scored {c:.3}, static {s:.3}, evidence over 8 s {evidence:.1}"));
-            }
+            out.push((
+                factor,
+                hide,
+                Engine::new(cfg(0.0), ModelBank::empty()).unwrap(),
+                Engine::new(cfg(60.0), ModelBank::empty()).unwrap(),
+            ));
+        }
+    }
+    out
+}
+
+#[test]
+fn outages_longer_than_the_full_stretches_between_them_learn_their_old_ages_from_the_outages_themselves() {
+    // 12 s outages with 8 full pings between them: a roll-out started on a
+    // full ping never sees an age above 8 s with its truth; the engine's own
+    // outages, scored on the full ping that ends them, do
+    let data = pings(0.01, 2400, 23);
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let mut failures = Vec::new();
+    for (factor, hide, mut stat, mut cal) in mis_sized_hold_engines() {
+        let s = mean(&outage_nees_from(&mut stat, &data, (hide, 12, 20), 800, 9.0));
+        let c = mean(&outage_nees_from(&mut cal, &data, (hide, 12, 20), 800, 9.0));
+        let old = cal.outage_scales().into_iter().filter(|r| r.age_from_s >= 8.0 && r.missing == hide.missing_count());
+        let evidence = old.map(|r| r.evidence).fold(0.0, f64::max);
+        eprintln!("hold σ ×{factor} {hide}: NEES/dim at ages 9-12 s static {s:.2}, self-scored {c:.2}; evidence over 8 s {evidence:.0}");
+        // scored at those ages, and closer to consistent than without self-scoring
+        if evidence < MIN_EVIDENCE || c.ln().abs() >= s.ln().abs() {
+            failures.push(format!("hold σ ×{factor} {hide}: self-scored {c:.3}, static {s:.3}, evidence over 8 s {evidence:.1}"));
         }
     }
     assert!(failures.is_empty(), "old outage ages not calibrated by the outages themselves: {failures:?}");
@@ -236,25 +248,15 @@ fn shadow_rollouts_bring_the_outage_covariance_to_its_dimension_when_the_hold_gr
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     // the hold's configured σ 4× too large (too cautious) and 4× too small (overconfident)
     let mut failures = Vec::new();
-    for factor in [4.0, 0.25] {
-        for hide in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[1, 2, 3])] {
-            let cfg = |tau_s: f64| EngineConfig {
-                method: Method::Model,
-                hold_sigma_mps: EngineConfig::default().hold_sigma_mps * factor,
-                self_score: SelfScoreConfig { tau_s },
-                ..EngineConfig::default()
-            };
-            let mut stat = Engine::new(cfg(0.0), ModelBank::empty()).unwrap();
-            let mut cal = Engine::new(cfg(60.0), ModelBank::empty()).unwrap();
-            let s = mean(&outage_nees(&mut stat, &data, hide, 8, 24, 800));
-            let c = mean(&outage_nees(&mut cal, &data, hide, 8, 24, 800));
-            let scales = cal.outage_scales();
-            eprintln!("hold σ ×{factor} {hide}: outage NEES/dim static {s:.2}, self-scored {c:.2}; {} roll-out buckets", scales.len());
-            assert!(!scales.is_empty() && scales.iter().all(|r| r.evidence > 0.0), "no roll-out scores");
-            // in the band, and closer to 1 than static wherever static is outside it
-            if !(0.5..=2.0).contains(&c) || (!(0.5..=2.0).contains(&s) && c.ln().abs() >= s.ln().abs()) {
-                failures.push(format!("hold σ ×{factor} {hide}: self-scored outage NEES/dim {c:.3}, static {s:.3}"));
-            }
+    for (factor, hide, mut stat, mut cal) in mis_sized_hold_engines() {
+        let s = mean(&outage_nees(&mut stat, &data, hide, 8, 24, 800));
+        let c = mean(&outage_nees(&mut cal, &data, hide, 8, 24, 800));
+        let scales = cal.outage_scales();
+        eprintln!("hold σ ×{factor} {hide}: outage NEES/dim static {s:.2}, self-scored {c:.2}; {} roll-out buckets", scales.len());
+        assert!(!scales.is_empty() && scales.iter().all(|r| r.evidence > 0.0), "no roll-out scores");
+        // in the band, and closer to 1 than static wherever static is outside it
+        if !(0.5..=2.0).contains(&c) || (!(0.5..=2.0).contains(&s) && c.ln().abs() >= s.ln().abs()) {
+            failures.push(format!("hold σ ×{factor} {hide}: self-scored outage NEES/dim {c:.3}, static {s:.3}"));
         }
     }
     assert!(failures.is_empty(), "outage NEES/dim not in [0.5, 2], or no closer to 1 than a static one outside it: {failures:?}");
