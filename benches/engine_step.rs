@@ -1,5 +1,6 @@
 //! Engine step cost: one sample in → completed velocity out, model included,
-//! with the physics hold beside it, and model inference alone (fused and candle-nn).
+//! with the physics hold beside it, and model inference alone (fused and candle-nn;
+//! `inference/fused_isa/*`: the fused pass's portable, AVX2 and AVX-512 builds).
 //! `*/full` with the default method includes the online shadow scoring of all 14
 //! patterns (hold, adaptive hold and model each); `model_no_shadow` turns it off.
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
@@ -16,7 +17,7 @@ use criterion::measurement::WallTime;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
-use dvl_gapfill_core::model::{Backend, Expectation, ModelBank, Scratch};
+use dvl_gapfill_core::model::{Backend, Expectation, Isa, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::self_score::SelfScoreConfig;
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
@@ -94,6 +95,16 @@ fn step_bench(c: &mut Criterion) {
         let mut out = [0.0; 3];
         group.bench_function(format!("{backend:?}/m123/hidden{}", m.meta.hidden_size), |bch| {
             bch.iter(|| m.predict(black_box(&seq), &mut scratch, &mut out).unwrap())
+        });
+    }
+    // the fused pass's builds side by side (the best one is what `Fused` runs)
+    let m123 = bank(Backend::Fused).get(Pattern::from_missing(&[0, 1, 2])).unwrap();
+    let fused = m123.weights.fused();
+    let seq: Vec<f32> = (0..(m123.meta.window_len + 1) * m123.meta.features.len()).map(|k| (k as f32 * 0.1).sin()).collect();
+    let (mut scratch, mut out) = (Scratch::default(), [0.0f32; 2]);
+    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.available()) {
+        group.bench_function(format!("fused_isa/{}/m123", isa.name()), |bch| {
+            bch.iter(|| fused.forward_on(isa, black_box(&seq), &mut scratch, &mut out))
         });
     }
     group.finish();

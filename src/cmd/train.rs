@@ -232,7 +232,7 @@ fn prepare_bags(a: &TrainArgs, config: NodeConfig, opts: &mut TrainOptions) -> R
 
 fn patterns(list: &Option<String>) -> Result<Vec<Pattern>, CliError> {
     match list {
-        None => Ok(Pattern::partial()),
+        None => Ok(Pattern::partial().to_vec()),
         Some(list) => list
             .split(',')
             .map(|s| {

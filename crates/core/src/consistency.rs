@@ -2,7 +2,7 @@
 //! pattern, and the χ² quantiles it is judged against. Used by evaluation,
 //! training's calibration and replay, so all three judge a covariance alike.
 
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 
 /// NEES of `err` in the subspace spanned by the orthonormal columns of `open`
 /// under `cov`, and that subspace's dimension (`(0, 0)` when nothing is open;
@@ -28,21 +28,26 @@ pub fn open_nees(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>) ->
 /// solution) is itself noisy with covariance `ref_cov`, independent of the fill
 /// in the open directions, its mean is the dimension for a consistent `cov`
 /// (single values may be negative). `(0, 0)` when nothing is open, infinite
-/// when `Sₒ` is singular.
+/// when `Sₒ` is singular. Runs on every shadow fill of every full ping, so it
+/// works on fixed-size matrices (no allocation; the same arithmetic as the
+/// dynamic form, pinned bit for bit by a unit test).
 pub fn open_nees_debiased(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> (f64, usize) {
-    let k = open.ncols();
-    if k == 0 {
-        return (0.0, 0);
+    macro_rules! fixed {
+        ($k:literal) => {{
+            let o = SMatrix::<f64, 3, $k>::from_fn(|r, c| open[(r, c)]);
+            let ot = o.transpose();
+            let (eo, so, ro) = (ot * err, ot * cov * o, ot * ref_cov * o);
+            match so.try_inverse() {
+                Some(si) => ((eo.transpose() * si * eo)[(0, 0)] - (si * ro).trace(), $k),
+                None => (f64::INFINITY, $k),
+            }
+        }};
     }
-    let e = DMatrix::from_fn(3, 1, |r, _| err[r]);
-    let c = DMatrix::from_fn(3, 3, |r, cc| cov[(r, cc)]);
-    let rc = DMatrix::from_fn(3, 3, |r, cc| ref_cov[(r, cc)]);
-    let eo = open.transpose() * e;
-    let so = open.transpose() * c * open;
-    let ro = open.transpose() * rc * open;
-    match so.try_inverse() {
-        Some(si) => ((eo.transpose() * &si * &eo)[(0, 0)] - (si * ro).trace(), k),
-        None => (f64::INFINITY, k),
+    match open.ncols() {
+        0 => (0.0, 0),
+        1 => fixed!(1),
+        2 => fixed!(2),
+        _ => fixed!(3),
     }
 }
 
@@ -58,6 +63,43 @@ pub fn chi2_95(k: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dynamic-size form `open_nees_debiased` had before it went fixed-size.
+    fn debiased_dynamic(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> (f64, usize) {
+        let k = open.ncols();
+        if k == 0 {
+            return (0.0, 0);
+        }
+        let e = DMatrix::from_fn(3, 1, |r, _| err[r]);
+        let c = DMatrix::from_fn(3, 3, |r, cc| cov[(r, cc)]);
+        let rc = DMatrix::from_fn(3, 3, |r, cc| ref_cov[(r, cc)]);
+        let eo = open.transpose() * e;
+        let so = open.transpose() * c * open;
+        let ro = open.transpose() * rc * open;
+        match so.try_inverse() {
+            Some(si) => ((eo.transpose() * &si * &eo)[(0, 0)] - (si * ro).trace(), k),
+            None => (f64::INFINITY, k),
+        }
+    }
+
+    #[test]
+    fn the_fixed_size_debiased_nees_equals_the_dynamic_one_bit_for_bit() {
+        use rand::{rngs::StdRng, Rng, SeedableRng};
+        let mut rng = StdRng::seed_from_u64(5);
+        let spd = |rng: &mut StdRng| {
+            let a = Matrix3::from_fn(|_, _| rng.gen_range(-1.0..1.0));
+            a * a.transpose() + Matrix3::identity() * 1e-3
+        };
+        for case in 0..3000 {
+            let k = case % 4;
+            let open = DMatrix::from_fn(3, k, |_, _| rng.gen_range(-1.0..1.0));
+            let err = Vector3::from_fn(|_, _| rng.gen_range(-0.3..0.3));
+            let (cov, ref_cov) = (spd(&mut rng), spd(&mut rng) * 0.01);
+            let fixed = open_nees_debiased(&open, &err, &cov, &ref_cov);
+            let dynamic = debiased_dynamic(&open, &err, &cov, &ref_cov);
+            assert_eq!((fixed.0.to_bits(), fixed.1), (dynamic.0.to_bits(), dynamic.1), "k {k}: {fixed:?} vs {dynamic:?}");
+        }
+    }
 
     #[test]
     fn nees_of_a_one_sigma_error_along_an_open_axis_is_one() {

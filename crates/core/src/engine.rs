@@ -321,6 +321,28 @@ pub enum Fallback {
 /// (configured at load, measured at run time): ±50 %.
 pub const PERIOD_TOLERANCE: f64 = 0.5;
 
+/// `N C⁻¹ Nᵀ`: the information `c_open` (k × k, in the open directions `open`,
+/// 3 × k) puts on the velocity; `None` when `c_open` is singular. Fixed-size
+/// for k ≤ 3 (it runs on every fill), the same arithmetic as the dynamic form.
+fn open_information(open: &DMatrix<f64>, c_open: &DMatrix<f64>) -> Option<Matrix3<f64>> {
+    macro_rules! fixed {
+        ($k:literal) => {{
+            let o = nalgebra::SMatrix::<f64, 3, $k>::from_fn(|r, cc| open[(r, cc)]);
+            let co = nalgebra::SMatrix::<f64, $k, $k>::from_fn(|r, cc| c_open[(r, cc)]);
+            co.try_inverse().map(|ci| o * ci * o.transpose())
+        }};
+    }
+    match (open.ncols(), c_open.shape()) {
+        (1, (1, 1)) => fixed!(1),
+        (2, (2, 2)) => fixed!(2),
+        (3, (3, 3)) => fixed!(3),
+        _ => c_open.clone().try_inverse().map(|ci| {
+            let n = open * ci * open.transpose();
+            Matrix3::from_fn(|r, cc| n[(r, cc)])
+        }),
+    }
+}
+
 /// True when the period measured from `w`'s stamps (or, before two pings,
 /// nothing yet) is within [`PERIOD_TOLERANCE`] of `model_period_s`.
 fn rate_matches(w: &Window, model_period_s: f64) -> bool {
@@ -1151,8 +1173,7 @@ impl Estimator {
     fn open_covariance(&self, c: &CleanSample, c_open: &DMatrix<f64>) -> Option<Matrix3<f64>> {
         let open = &self.per_pattern[c.pattern.bits() as usize].open;
         let info_m = self.geometry.normal_matrix(c.pattern, &c.weights) / self.beam_var_scale;
-        c_open.clone().try_inverse().and_then(|ci| {
-            let n_ci_nt = open * ci * open.transpose();
+        open_information(open, c_open).and_then(|n_ci_nt| {
             let mut info = info_m;
             for r in 0..3 {
                 for cc in 0..3 {
@@ -1288,4 +1309,26 @@ pub fn build_features<'a>(
         push(seq, &e.prior, e.altitude, e.depth, filled, e.outage_age_s);
     }
     push(seq, &current.velocity, current.altitude, current.depth, current.filled_fraction, current.outage_age_s);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{rngs::StdRng, Rng, SeedableRng};
+
+    #[test]
+    fn the_fixed_size_open_information_equals_the_dynamic_product_bit_for_bit() {
+        let mut rng = StdRng::seed_from_u64(9);
+        for case in 0..3000 {
+            let k = 1 + case % 3;
+            let open = DMatrix::from_fn(3, k, |_, _| rng.gen_range(-1.0..1.0));
+            let a = DMatrix::from_fn(k, k, |_, _| rng.gen_range(-1.0..1.0));
+            let c_open = &a * a.transpose() + DMatrix::identity(k, k) * 1e-3;
+            let fixed = open_information(&open, &c_open).expect("positive definite");
+            let dynamic = &open * c_open.clone().try_inverse().expect("positive definite") * open.transpose();
+            let bits = |m: &[f64]| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(fixed.as_slice()), bits(dynamic.as_slice()), "k {k}");
+        }
+        assert!(open_information(&DMatrix::from_element(3, 1, 1.0), &DMatrix::zeros(1, 1)).is_none());
+    }
 }

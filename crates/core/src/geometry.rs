@@ -66,6 +66,10 @@ impl Default for GeometryConfig {
 pub struct BeamGeometry {
     config: GeometryConfig,
     rows: [Vector3<f64>; BEAMS],
+    /// Pseudo-inverse of each pattern's measured rows, by pattern bits
+    /// (`None`: no beam measured, or the SVD failed); computed once here, used
+    /// by [`BeamGeometry::minimal_correction`] on every fill.
+    measured_pinv: Vec<Option<DMatrix<f64>>>,
 }
 
 impl BeamGeometry {
@@ -89,7 +93,8 @@ impl BeamGeometry {
             let p = psi.to_radians();
             *row = s * Vector3::new(p.cos() * th.sin(), p.sin() * th.sin(), th.cos());
         }
-        let g = BeamGeometry { config, rows };
+        let mut g = BeamGeometry { config, rows, measured_pinv: Vec::new() };
+        g.measured_pinv = (0u8..16).map(|bits| Pattern::from_bits(bits).and_then(|p| g.measured_pseudo_inverse(p))).collect();
         let ata: Matrix3<f64> = g.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]);
         if ata.determinant().abs() < 1e-9 {
             return Err(GeometryError::Degenerate);
@@ -233,19 +238,29 @@ impl BeamGeometry {
     /// With three or four measured beams this is the (unweighted) least-squares
     /// projection; with none it returns `prior`.
     pub fn minimal_correction(&self, pattern: Pattern, beams: &[f64; BEAMS], prior: &Vector3<f64>) -> Vector3<f64> {
-        let m: Vec<usize> = pattern.measured_beams().collect();
-        if m.is_empty() {
+        let Some(Some(pinv)) = self.measured_pinv.get(usize::from(pattern.bits())) else {
             return *prior;
-        }
-        let am = DMatrix::from_fn(m.len(), 3, |r, c| self.rows[m[r]][c]);
-        let resid = DVector::from_fn(m.len(), |r, _| beams[m[r]] - self.rows[m[r]].dot(prior));
-        // pseudo-inverse handles the over-determined 4-beam case too
-        let pinv = match am.clone().pseudo_inverse(1e-12) {
-            Ok(p) => p,
-            Err(_) => return *prior,
         };
+        let mut measured = [0usize; BEAMS];
+        let mut n = 0;
+        for i in pattern.measured_beams() {
+            measured[n] = i;
+            n += 1;
+        }
+        let resid = DVector::from_fn(n, |r, _| beams[measured[r]] - self.rows[measured[r]].dot(prior));
         let dv = pinv * resid;
         prior + Vector3::new(dv[0], dv[1], dv[2])
+    }
+
+    /// Pseudo-inverse (3 × m) of the pattern's measured rows; `None` when no
+    /// beam is measured or the SVD fails. It handles the over-determined
+    /// 4-beam case too.
+    fn measured_pseudo_inverse(&self, pattern: Pattern) -> Option<DMatrix<f64>> {
+        let m: Vec<usize> = pattern.measured_beams().collect();
+        if m.is_empty() {
+            return None;
+        }
+        DMatrix::from_fn(m.len(), 3, |r, c| self.rows[m[r]][c]).pseudo_inverse(1e-12).ok()
     }
 }
 

@@ -78,11 +78,17 @@ impl Pattern {
         (1..=3).contains(&self.missing_count())
     }
 
-    /// The 14 partial patterns ordered by missing count, then beams.
-    pub fn partial() -> Vec<Pattern> {
-        let mut v: Vec<Pattern> = (1u8..15).map(Pattern).collect();
-        v.sort_by_key(|p| (p.missing_count(), p.missing_beams().collect::<Vec<_>>()));
-        v
+    /// The 14 partial patterns ordered by missing count, then beams (sorted
+    /// once, on first use: the engine walks them on every full ping).
+    pub fn partial() -> [Pattern; 14] {
+        static PARTIAL: std::sync::OnceLock<[Pattern; 14]> = std::sync::OnceLock::new();
+        *PARTIAL.get_or_init(|| {
+            let mut v: Vec<Pattern> = (1u8..15).map(Pattern).collect();
+            v.sort_by_key(|p| (p.missing_count(), p.missing_beams().collect::<Vec<_>>()));
+            let mut sorted = [Pattern::ALL_MEASURED; 14];
+            sorted.copy_from_slice(&v);
+            sorted
+        })
     }
 
     /// All 16 patterns: all measured, the 14 partial ones, none measured.

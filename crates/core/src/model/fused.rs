@@ -1,5 +1,6 @@
-//! The fused f32 LSTM forward pass (input projection hoisted, branch-free
-//! rational tanh/sigmoid, AVX2 where the CPU has it): the hot path.
+//! The fused f32 LSTM forward pass (gates summed per register-held block of
+//! lanes, branch-free rational tanh/sigmoid, AVX-512 or AVX2 builds of the
+//! same code where the CPU has them): the hot path.
 
 /// LSTM + linear head weights as flat f32 arrays, PyTorch layout and gate order (i, f, g, o).
 #[derive(Debug, Clone, PartialEq)]
@@ -35,17 +36,71 @@ pub const SKIP_TENSOR: &str = "skip.weight";
 pub const TENSOR_NAMES: [&str; 6] =
     ["lstm.weight_ih_l0", "lstm.weight_hh_l0", "lstm.bias_ih_l0", "lstm.bias_hh_l0", "head.weight", "head.bias"];
 
+/// Gate lanes summed together, their accumulators held in registers over
+/// the whole input and hidden sum (eight AVX2 vectors of eight f32). The 4H
+/// gates are padded with zero weights to a multiple of this; the AVX-512
+/// build sums [`WIDE_GATE_BLOCK`] lanes at a time where it can. Each lane's sum
+/// keeps the order bias, input, hidden whatever the block, so every build
+/// gives the same bits.
+pub const GATE_BLOCK: usize = 64;
+
+/// Lanes per block in the AVX-512 build (sixteen vectors of sixteen f32: the
+/// add latency is hidden behind that many independent sums).
+pub const WIDE_GATE_BLOCK: usize = 256;
+
+/// Instruction sets the fused pass is built for. Every build does the same
+/// f32 operations in the same order (no fused multiply-add), so all give the
+/// same bits; they differ in lanes per instruction only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// Baseline build (SSE2 on x86-64), any CPU.
+    Portable,
+    /// AVX2 build, eight f32 lanes.
+    Avx2,
+    /// AVX-512F build, sixteen f32 lanes and [`WIDE_GATE_BLOCK`] blocks.
+    Avx512,
+}
+
+impl Isa {
+    /// The widest build this CPU runs (what [`FusedLstm::forward`] uses).
+    pub fn best() -> Isa {
+        [Isa::Avx512, Isa::Avx2].into_iter().find(|isa| isa.available()).unwrap_or(Isa::Portable)
+    }
+
+    /// True when this CPU runs the build.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Isa::Avx2 | Isa::Avx512 => false,
+        }
+    }
+
+    /// Lower-case name (benchmark ids, logs).
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Portable => "portable",
+            Isa::Avx2 => "avx2",
+            Isa::Avx512 => "avx512",
+        }
+    }
+}
+
 /// Precomputed layout for the fused forward pass.
 #[derive(Debug, Clone)]
 pub struct FusedLstm {
     input: usize,
     hidden: usize,
     output: usize,
-    /// W_ih transposed: [I][4H]
+    /// W_ih transposed, [I][G] with G = 4H padded to whole [`GATE_BLOCK`]s.
     w_ih_t: Vec<f32>,
-    /// W_hh transposed: [H][4H]
+    /// W_hh transposed, [H][G], zero padded like `w_ih_t`.
     w_hh_t: Vec<f32>,
-    /// b_ih + b_hh
+    /// b_ih + b_hh, zero padded to G.
     bias: Vec<f32>,
     head_w: Vec<f32>,
     head_b: Vec<f32>,
@@ -116,28 +171,20 @@ impl LstmWeights {
         self.skip_w.len() / self.output.max(1)
     }
 
-    /// The fused, transposed layout for [`FusedLstm::forward`].
+    /// The fused, transposed and padded layout for [`FusedLstm::forward`].
     pub fn fused(&self) -> FusedLstm {
-        let g = 4 * self.hidden;
-        let mut w_ih_t = vec![0.0; self.input * g];
-        for r in 0..g {
-            for c in 0..self.input {
-                w_ih_t[c * g + r] = self.w_ih[r * self.input + c];
-            }
+        let gates = 4 * self.hidden;
+        let padded = gates.div_ceil(GATE_BLOCK) * GATE_BLOCK;
+        let mut bias = vec![0.0; padded];
+        for (r, b) in bias.iter_mut().enumerate().take(gates) {
+            *b = self.b_ih[r] + self.b_hh[r];
         }
-        let mut w_hh_t = vec![0.0; self.hidden * g];
-        for r in 0..g {
-            for c in 0..self.hidden {
-                w_hh_t[c * g + r] = self.w_hh[r * self.hidden + c];
-            }
-        }
-        let bias = self.b_ih.iter().zip(&self.b_hh).map(|(a, b)| a + b).collect();
         FusedLstm {
             input: self.input,
             hidden: self.hidden,
             output: self.output,
-            w_ih_t,
-            w_hh_t,
+            w_ih_t: transpose_padded(&self.w_ih, (gates, self.input), padded),
+            w_hh_t: transpose_padded(&self.w_hh, (gates, self.hidden), padded),
             bias,
             head_w: self.head_w.clone(),
             head_b: self.head_b.clone(),
@@ -147,37 +194,102 @@ impl LstmWeights {
     }
 }
 
+/// A row-major [gates, cols] matrix transposed to [cols][padded], rows past
+/// `gates` zero.
+fn transpose_padded(w: &[f32], (gates, cols): (usize, usize), padded: usize) -> Vec<f32> {
+    let mut t = vec![0.0; cols * padded];
+    for r in 0..gates {
+        for c in 0..cols {
+            t[c * padded + r] = w[r * cols + c];
+        }
+    }
+    t
+}
+
+/// Lanes `offset..offset + B` of the gate pre-activations, `bias + W_ih·x
+/// (+ W_hh·h)` summed in that order per lane with the block held in registers
+/// (`w_ih_t`: [I][G], `w_hh_t`: [H][G]; `h` is `None` at the first step, where
+/// it is zero).
+#[inline(always)]
+fn gate_block<const B: usize>(
+    offset: usize,
+    bias: &[f32],
+    (w_ih_t, x): (&[f32], &[f32]),
+    (w_hh_t, h): (&[f32], Option<&[f32]>),
+    out: &mut [f32],
+) {
+    let g_n = bias.len();
+    let mut acc = [0.0f32; B];
+    acc.copy_from_slice(&bias[offset..offset + B]);
+    for (c, &xc) in x.iter().enumerate() {
+        let row = &w_ih_t[c * g_n + offset..c * g_n + offset + B];
+        for (a, w) in acc.iter_mut().zip(row) {
+            *a += w * xc;
+        }
+    }
+    if let Some(h) = h {
+        for (c, &hc) in h.iter().enumerate() {
+            let row = &w_hh_t[c * g_n + offset..c * g_n + offset + B];
+            for (a, w) in acc.iter_mut().zip(row) {
+                *a += w * hc;
+            }
+        }
+    }
+    out[offset..offset + B].copy_from_slice(&acc);
+}
+
 impl FusedLstm {
     /// Runs the LSTM over `seq` (`steps × input`, row-major, normalized) and the
     /// head on the last hidden state, plus the linear skip path over the whole
     /// `seq` when there is one (the caller checks its length); writes `output`
     /// values into `out`.
-    /// Uses AVX2 when the CPU has it (same arithmetic, wider lanes). With an
-    /// all-zero head the recurrence is skipped: its hidden state (bounded, so
-    /// finite for finite input) is multiplied by zeros only.
+    /// Uses the best [`Isa`] the CPU has (same arithmetic, so the same bits,
+    /// wider lanes). With an all-zero head the recurrence is skipped: its
+    /// hidden state (bounded, so finite for finite input) is multiplied by
+    /// zeros only.
     pub fn forward(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                unsafe { self.forward_avx2(seq, scratch, out) };
-                return;
-            }
+        self.forward_on(Isa::best(), seq, scratch, out);
+    }
+
+    /// [`FusedLstm::forward`] built for `isa`; false (nothing written) when
+    /// this CPU cannot run it. For benchmarks and the parity tests.
+    pub fn forward_on(&self, isa: Isa, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) -> bool {
+        if !isa.available() {
+            return false;
         }
-        self.forward_portable(seq, scratch, out)
+        match isa {
+            Isa::Portable => self.forward_portable::<GATE_BLOCK>(seq, scratch, out),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU supports AVX-512F (`available` checked it above).
+            Isa::Avx512 => unsafe { self.forward_avx512(seq, scratch, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: the CPU supports AVX2 (`available` checked it above).
+            Isa::Avx2 => unsafe { self.forward_avx2(seq, scratch, out) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Isa::Avx512 | Isa::Avx2 => return false,
+        }
+        true
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn forward_avx512(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
+        self.forward_portable::<WIDE_GATE_BLOCK>(seq, scratch, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn forward_avx2(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
-        self.forward_portable(seq, scratch, out)
+        self.forward_portable::<GATE_BLOCK>(seq, scratch, out)
     }
 
+    /// The pass, gates summed `WIDE` lanes at a time while whole blocks of
+    /// `WIDE` remain, then [`GATE_BLOCK`] at a time.
     #[inline(always)]
-    fn forward_portable(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
+    fn forward_portable<const WIDE: usize>(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f32]) {
         let (i_n, h_n) = (self.input, self.hidden);
         let g_n = 4 * h_n;
-        scratch.gates.resize(g_n, 0.0);
+        scratch.gates.resize(self.bias.len(), 0.0);
         scratch.h.clear();
         scratch.h.resize(h_n, 0.0);
         scratch.c.clear();
@@ -185,36 +297,35 @@ impl FusedLstm {
         let steps = if self.head_reads_lstm { seq.len() / i_n.max(1) } else { 0 };
         for t in 0..steps {
             let gates = &mut scratch.gates;
-            gates.copy_from_slice(&self.bias);
             let x = &seq[t * i_n..(t + 1) * i_n];
-            for (c, &xc) in x.iter().enumerate() {
-                let col = &self.w_ih_t[c * g_n..(c + 1) * g_n];
-                for (g, w) in gates.iter_mut().zip(col) {
-                    *g += w * xc;
-                }
+            let h = (t > 0).then_some(&scratch.h[..]);
+            let mut offset = 0;
+            while offset + WIDE <= gates.len() {
+                gate_block::<WIDE>(offset, &self.bias, (&self.w_ih_t, x), (&self.w_hh_t, h), gates);
+                offset += WIDE;
             }
-            if t > 0 {
-                for c in 0..h_n {
-                    let hc = scratch.h[c];
-                    let col = &self.w_hh_t[c * g_n..(c + 1) * g_n];
-                    for (g, w) in gates.iter_mut().zip(col) {
-                        *g += w * hc;
-                    }
-                }
+            while offset < gates.len() {
+                gate_block::<GATE_BLOCK>(offset, &self.bias, (&self.w_ih_t, x), (&self.w_hh_t, h), gates);
+                offset += GATE_BLOCK;
             }
+            let gates = &mut gates[..g_n];
             let (ifg, rest) = gates.split_at_mut(2 * h_n);
             let (gg, og) = rest.split_at_mut(h_n);
-            for x in ifg.iter_mut().chain(og.iter_mut()) {
+            // Separate plain slice loops (a chained iterator would not vectorize).
+            for x in ifg.iter_mut() {
+                *x = fast_sigmoid(*x);
+            }
+            for x in og.iter_mut() {
                 *x = fast_sigmoid(*x);
             }
             for x in gg.iter_mut() {
                 *x = fast_tanh(*x);
             }
             let (ig, fg) = ifg.split_at(h_n);
-            for j in 0..h_n {
-                let c = fg[j] * scratch.c[j] + ig[j] * gg[j];
-                scratch.c[j] = c;
-                scratch.h[j] = og[j] * fast_tanh(c);
+            let cells = scratch.c.iter_mut().zip(scratch.h.iter_mut());
+            for ((cell, h), ((&i, &f), (&g, &o))) in cells.zip(ig.iter().zip(fg).zip(gg.iter().zip(og.iter()))) {
+                *cell = f * *cell + i * g;
+                *h = o * fast_tanh(*cell);
             }
         }
         for (o, slot) in out.iter_mut().enumerate().take(self.output) {
@@ -241,5 +352,91 @@ impl FusedLstm {
     /// Number of outputs.
     pub fn output_size(&self) -> usize {
         self.output
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{rngs::StdRng, Rng, SeedableRng};
+
+    /// The LSTM written out plainly (PyTorch layout, one gate at a time), with
+    /// each gate summed in the fused pass's order: bias, input, hidden.
+    #[allow(clippy::needless_range_loop)] // indexed on purpose: the textbook form
+    fn plain_forward(w: &LstmWeights, seq: &[f32]) -> Vec<f32> {
+        let (i_n, h_n) = (w.input, w.hidden);
+        let (mut h, mut c) = (vec![0.0f32; h_n], vec![0.0f32; h_n]);
+        for (t, x) in seq.chunks_exact(i_n).enumerate() {
+            let gate = |r: usize| {
+                let mut a = w.b_ih[r] + w.b_hh[r];
+                for k in 0..i_n {
+                    a += w.w_ih[r * i_n + k] * x[k];
+                }
+                if t > 0 {
+                    for k in 0..h_n {
+                        a += w.w_hh[r * h_n + k] * h[k];
+                    }
+                }
+                a
+            };
+            let pre: Vec<f32> = (0..4 * h_n).map(gate).collect();
+            for j in 0..h_n {
+                let (i, f) = (fast_sigmoid(pre[j]), fast_sigmoid(pre[h_n + j]));
+                let (g, o) = (fast_tanh(pre[2 * h_n + j]), fast_sigmoid(pre[3 * h_n + j]));
+                c[j] = f * c[j] + i * g;
+                h[j] = o * fast_tanh(c[j]);
+            }
+        }
+        (0..w.output)
+            .map(|o| {
+                let mut a = w.head_b[o];
+                for k in 0..h_n {
+                    a += w.head_w[o * h_n + k] * h[k];
+                }
+                a
+            })
+            .collect()
+    }
+
+    fn random_weights(rng: &mut StdRng, (input, hidden, output): (usize, usize, usize)) -> LstmWeights {
+        let mut v = |n: usize| (0..n).map(|_| rng.gen_range(-0.4f32..0.4)).collect::<Vec<_>>();
+        LstmWeights {
+            input,
+            hidden,
+            output,
+            w_ih: v(4 * hidden * input),
+            w_hh: v(4 * hidden * hidden),
+            b_ih: v(4 * hidden),
+            b_hh: v(4 * hidden),
+            head_w: v(output * hidden),
+            head_b: v(output),
+            skip_w: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_blocked_pass_gives_the_plain_lstm_bit_for_bit_for_whole_and_padded_blocks() {
+        let mut rng = StdRng::seed_from_u64(11);
+        // hidden 64: one wide block; 80: a wide block and a narrow one; 20 and
+        // 5: narrow blocks, the last one padded.
+        for shape in [(3, 64, 2), (3, 80, 1), (4, 20, 1), (2, 5, 3)] {
+            let w = random_weights(&mut rng, shape);
+            let fused = w.fused();
+            let seq: Vec<f32> = (0..7 * shape.0).map(|_| rng.gen_range(-2.0f32..2.0)).collect();
+            let mut out = vec![0.0; shape.2];
+            fused.forward(&seq, &mut Scratch::default(), &mut out);
+            let plain = plain_forward(&w, &seq);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&plain), "shape {shape:?}: fused {out:?} plain {plain:?}");
+            for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+                let mut built = vec![0.0; shape.2];
+                if fused.forward_on(isa, &seq, &mut Scratch::default(), &mut built) {
+                    assert_eq!(bits(&out), bits(&built), "shape {shape:?}: the {} build differs", isa.name());
+                }
+            }
+            let mut wide = vec![0.0; shape.2];
+            fused.forward_portable::<WIDE_GATE_BLOCK>(&seq, &mut Scratch::default(), &mut wide);
+            assert_eq!(bits(&out), bits(&wide), "shape {shape:?}: wide and narrow blocks differ");
+        }
     }
 }
