@@ -48,6 +48,8 @@ pub struct GapModel {
     bounds: Vec<[f32; 2]>,
     /// `error_covariance` as a matrix (target coordinates).
     pub error_covariance: nalgebra::DMatrix<f64>,
+    /// [`GapModel::id`], formed once at construction (it labels every fill).
+    id: String,
 }
 
 impl GapModel {
@@ -91,7 +93,9 @@ impl GapModel {
                 [n(e[0] - margin), n(e[1] + margin)]
             })
             .collect();
+        let id = model_id(&file, &meta);
         Ok(GapModel {
+            id,
             meta,
             weights,
             file,
@@ -144,10 +148,16 @@ impl GapModel {
         Ok(())
     }
 
-    /// Short identifier for status messages: `file-stem@fingerprint-prefix`.
+    /// Short identifier for status messages: `file-stem@fingerprint-prefix`
+    /// (of the file and metadata the model was built from).
     pub fn id(&self) -> String {
-        let stem = self.file.file_stem().and_then(|s| s.to_str()).unwrap_or("model");
-        let fp: String = self.meta.data_fingerprint.chars().take(8).collect();
-        format!("{stem}@{fp}")
+        self.id.clone()
     }
+}
+
+/// `file-stem@fingerprint-prefix` (first 8 characters of the data fingerprint).
+fn model_id(file: &std::path::Path, meta: &ModelMeta) -> String {
+    let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("model");
+    let fp: String = meta.data_fingerprint.chars().take(8).collect();
+    format!("{stem}@{fp}")
 }
