@@ -82,7 +82,7 @@
 //! ([`crate::self_score::model_shadows_per_ping`], at most the 10 patterns):
 //! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
 //! same at any rate: one extra fill per roll-out and full ping, plus one hold
-//! fill (about 2 µs) for the guard. In the first 16 s of an outage each
+//! fill (under 1 µs) for the guard. In the first 16 s of an outage each
 //! partial ping also fills the roll-outs it carries (its mirror and the
 //! regular ones whose pattern hides more beams), with their hold tracks.
 

@@ -416,8 +416,8 @@ impl SelfScore {
 
     /// The candidates to score for `p` on the current full ping: the holds
     /// always; the model where one is loaded, for [`model_shadows_per_ping`]
-    /// patterns per full ping in rotation (an LSTM pass costs ~15–30 µs, the
-    /// holds ~1 µs).
+    /// patterns per full ping in rotation (an LSTM pass costs ~3 µs in the
+    /// AVX-512 build, ~6 µs in the AVX2 one; the holds well under 1 µs).
     pub fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
         let turn = Pattern::partial().iter().position(|&q| q == p).unwrap_or(0) as u64;
         let rotation = (self.full_pings.saturating_sub(1) * self.model_shadows) % 14;
