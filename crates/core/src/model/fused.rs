@@ -48,6 +48,9 @@ pub const GATE_BLOCK: usize = 64;
 /// add latency is hidden behind that many independent sums).
 pub const WIDE_GATE_BLOCK: usize = 256;
 
+/// Environment variable naming the [`Isa`] build to run ([`Isa::best`]).
+pub const ISA_ENV: &str = "DVL_GAPFILL_ISA";
+
 /// Instruction sets the fused pass is built for. Every build does the same
 /// f32 operations in the same order (no fused multiply-add), so all give the
 /// same bits; they differ in lanes per instruction only.
@@ -62,9 +65,27 @@ pub enum Isa {
 }
 
 impl Isa {
-    /// The widest build this CPU runs (what [`FusedLstm::forward`] uses).
+    /// The build [`FusedLstm::forward`] uses: the widest this CPU runs, or the
+    /// one named by the environment variable [`ISA_ENV`] (`portable`, `avx2`,
+    /// `avx512`) when the CPU runs that one; any other value is ignored. All
+    /// builds give the same bits, so the variable changes only the speed (to
+    /// measure a narrower CPU's cost on a wider one). Read once per process.
     pub fn best() -> Isa {
+        static CHOSEN: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+        *CHOSEN.get_or_init(|| {
+            let named = std::env::var(ISA_ENV).ok().and_then(|v| Isa::from_name(v.trim()));
+            named.filter(|isa| isa.available()).unwrap_or_else(Isa::widest)
+        })
+    }
+
+    /// The widest build this CPU runs.
+    pub fn widest() -> Isa {
         [Isa::Avx512, Isa::Avx2].into_iter().find(|isa| isa.available()).unwrap_or(Isa::Portable)
+    }
+
+    /// The build with this [`Isa::name`], if any.
+    pub fn from_name(name: &str) -> Option<Isa> {
+        [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().find(|isa| isa.name() == name)
     }
 
     /// True when this CPU runs the build.
@@ -412,6 +433,15 @@ mod tests {
             head_b: v(output),
             skip_w: Vec::new(),
         }
+    }
+
+    #[test]
+    fn isa_names_round_trip_and_the_widest_build_runs_here() {
+        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            assert_eq!(Isa::from_name(isa.name()), Some(isa));
+        }
+        assert_eq!(Isa::from_name("sse9"), None);
+        assert!(Isa::widest().available() && Isa::best().available());
     }
 
     #[test]

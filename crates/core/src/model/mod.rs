@@ -29,7 +29,7 @@ pub use bank::{ModelBank, ModelProblem, ProblemKind};
 pub use candle::CandleLstm;
 pub use error::ModelError;
 pub use file::{file_stem, from_bytes, load, load_as_trained, save, to_bytes, write_atomic, Expectation};
-pub use fused::{fast_sigmoid, fast_tanh, FusedLstm, Isa, LstmWeights, Scratch, SKIP_TENSOR, TENSOR_NAMES};
+pub use fused::{fast_sigmoid, fast_tanh, FusedLstm, Isa, LstmWeights, Scratch, ISA_ENV, SKIP_TENSOR, TENSOR_NAMES};
 pub use gap_model::{Backend, GapModel};
 pub use meta::{scale_at, HeldOut, ModelMeta, TargetKind, TrainingInfo, FORMAT, KNOWN_FEATURES};
 
