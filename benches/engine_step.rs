@@ -96,16 +96,16 @@ fn step_bench(c: &mut Criterion) {
         group.bench_function(format!("{backend:?}/m123/hidden{}", m.meta.hidden_size), |bch| {
             bch.iter(|| m.predict(black_box(&seq), &mut scratch, &mut out).unwrap())
         });
-    }
-    // the fused pass's builds side by side (the best one is what `Fused` runs)
-    let m123 = bank(Backend::Fused).get(Pattern::from_missing(&[0, 1, 2])).unwrap();
-    let fused = m123.weights.fused();
-    let seq: Vec<f32> = (0..(m123.meta.window_len + 1) * m123.meta.features.len()).map(|k| (k as f32 * 0.1).sin()).collect();
-    let (mut scratch, mut out) = (Scratch::default(), [0.0f32; 2]);
-    for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.available()) {
-        group.bench_function(format!("fused_isa/{}/m123", isa.name()), |bch| {
-            bch.iter(|| fused.forward_on(isa, black_box(&seq), &mut scratch, &mut out))
-        });
+        if backend == Backend::Fused {
+            // the fused pass's builds side by side (`Fused` runs `Isa::best`)
+            let fused = m.weights.fused();
+            let mut raw = [0.0f32; 3];
+            for isa in Isa::ALL.into_iter().filter(|isa| isa.available()) {
+                group.bench_function(format!("fused_isa/{}/m123", isa.name()), |bch| {
+                    bch.iter(|| fused.forward_on(isa, black_box(&seq), &mut scratch, &mut raw))
+                });
+            }
+        }
     }
     group.finish();
 }

@@ -94,11 +94,11 @@ impl BeamGeometry {
             *row = s * Vector3::new(p.cos() * th.sin(), p.sin() * th.sin(), th.cos());
         }
         let mut g = BeamGeometry { config, rows, measured_pinv: Vec::new() };
-        g.measured_pinv = (0u8..16).map(|bits| Pattern::from_bits(bits).and_then(|p| g.measured_pseudo_inverse(p))).collect();
         let ata: Matrix3<f64> = g.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]);
         if ata.determinant().abs() < 1e-9 {
             return Err(GeometryError::Degenerate);
         }
+        g.measured_pinv = (0u8..16).map(|bits| Pattern::from_bits(bits).and_then(|p| g.measured_pseudo_inverse(p))).collect();
         Ok(g)
     }
 
@@ -241,13 +241,7 @@ impl BeamGeometry {
         let Some(Some(pinv)) = self.measured_pinv.get(usize::from(pattern.bits())) else {
             return *prior;
         };
-        let mut measured = [0usize; BEAMS];
-        let mut n = 0;
-        for i in pattern.measured_beams() {
-            measured[n] = i;
-            n += 1;
-        }
-        let resid = DVector::from_fn(n, |r, _| beams[measured[r]] - self.rows[measured[r]].dot(prior));
+        let resid = DVector::from_iterator(pinv.ncols(), pattern.measured_beams().map(|i| beams[i] - self.rows[i].dot(prior)));
         let dv = pinv * resid;
         prior + Vector3::new(dv[0], dv[1], dv[2])
     }

@@ -65,6 +65,9 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// Every build, narrowest first.
+    pub const ALL: [Isa; 3] = [Isa::Portable, Isa::Avx2, Isa::Avx512];
+
     /// The build [`FusedLstm::forward`] uses: the widest this CPU runs, or the
     /// one named by the environment variable [`ISA_ENV`] (`portable`, `avx2`,
     /// `avx512`) when the CPU runs that one; any other value is ignored. All
@@ -80,12 +83,12 @@ impl Isa {
 
     /// The widest build this CPU runs.
     pub fn widest() -> Isa {
-        [Isa::Avx512, Isa::Avx2].into_iter().find(|isa| isa.available()).unwrap_or(Isa::Portable)
+        Isa::ALL.into_iter().rev().find(|isa| isa.available()).unwrap_or(Isa::Portable)
     }
 
     /// The build with this [`Isa::name`], if any.
     pub fn from_name(name: &str) -> Option<Isa> {
-        [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().find(|isa| isa.name() == name)
+        Isa::ALL.into_iter().find(|isa| isa.name() == name)
     }
 
     /// True when this CPU runs the build.
@@ -437,7 +440,7 @@ mod tests {
 
     #[test]
     fn isa_names_round_trip_and_the_widest_build_runs_here() {
-        for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+        for isa in Isa::ALL {
             assert_eq!(Isa::from_name(isa.name()), Some(isa));
         }
         assert_eq!(Isa::from_name("sse9"), None);
@@ -458,7 +461,7 @@ mod tests {
             let plain = plain_forward(&w, &seq);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&out), bits(&plain), "shape {shape:?}: fused {out:?} plain {plain:?}");
-            for isa in [Isa::Portable, Isa::Avx2, Isa::Avx512] {
+            for isa in Isa::ALL {
                 let mut built = vec![0.0; shape.2];
                 if fused.forward_on(isa, &seq, &mut Scratch::default(), &mut built) {
                     assert_eq!(bits(&out), bits(&built), "shape {shape:?}: the {} build differs", isa.name());
