@@ -32,7 +32,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{BeamGeometry, GeometryConfig, GeometryError, BEAMS};
-use crate::model::{GapModel, ModelBank, Scratch};
+use crate::model::{GapModel, ModelBank, PassCounts, PassMemo, Scratch};
 use crate::pattern::Pattern;
 use crate::rollout::{HoldScore, OutageScaleReport, RolloutScore, Rollouts};
 use crate::self_score::{PatternReport, SelfScore, SelfScoreConfig, ShadowError};
@@ -505,6 +505,10 @@ pub struct Estimator {
     per_pattern: Vec<PatternGeom>,
     scratch: Scratch,
     seq: Vec<f32>,
+    /// The last pass of each pattern's model with its input: a repeated pass
+    /// (a roll-out's first step, a mirror of the engine's own fill) is answered
+    /// from it with the same bits.
+    memo: PassMemo,
     /// Reused buffer for the window track of the adaptive reference.
     track: Vec<Vector3<f64>>,
     /// Factor on the measured beams' variance in the published covariance
@@ -597,6 +601,7 @@ impl Engine {
                 per_pattern,
                 scratch: Scratch::default(),
                 seq: Vec::with_capacity(64),
+                memo: PassMemo::default(),
                 track: Vec::with_capacity(16),
                 beam_var_scale: 1.0,
             },
@@ -631,6 +636,21 @@ impl Engine {
     pub fn shadow_estimate(&mut self, sample: &DvlSample, window: &Window, age_s: f64) -> Result<Estimate, EngineError> {
         let clean = self.est.clean(sample)?;
         Ok(self.est.estimate(&clean, age_s, window))
+    }
+
+    /// How many model passes the engine ran and how many repeated passes it
+    /// answered from the last pass of the same model on the same input
+    /// ([`crate::model::memo`]); for benchmarks and tests.
+    pub fn pass_counts(&self) -> PassCounts {
+        self.est.memo.counts()
+    }
+
+    /// Turns the reuse of repeated model passes on (the default) or off. The
+    /// outputs are the same bits either way (a reused pass is the same model on
+    /// the same input; pinned by a test); off is the reference for that test
+    /// and for the benchmark of what reuse saves.
+    pub fn set_pass_reuse(&mut self, on: bool) {
+        self.est.memo.set_reuse(on);
     }
 
     /// Forgets all history (as after a backwards jump in time).
@@ -1251,7 +1271,13 @@ impl Estimator {
         if !model.in_envelope(&self.seq) {
             return false;
         }
-        model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite())
+        if let Some((ok, kept)) = self.memo.get(c.pattern, &self.seq) {
+            *out = kept;
+            return ok;
+        }
+        let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
+        self.memo.put(c.pattern, &self.seq, ok, out);
+        ok
     }
 }
 

@@ -10,7 +10,7 @@
 //!   three-beam solution implies (the DVL's error velocity, zero on synthesized data).
 //!
 //! Modules by job: [`meta`] (what a file means), [`fused`] (the hot-path
-//! forward pass), `candle` (candle-nn's pass, feature `candle`: training and
+//! forward pass), [`memo`] (a repeated pass answered from the last one), `candle` (candle-nn's pass, feature `candle`: training and
 //! the reference), [`bank`] (one model per pattern); this module reads,
 //! validates and writes the files. `tests/model_files.rs` pins the passes to
 //! each other and to golden outputs.
@@ -22,6 +22,7 @@ mod error;
 mod file;
 pub mod fused;
 mod gap_model;
+pub mod memo;
 pub mod meta;
 
 pub use bank::{ModelBank, ModelProblem, ProblemKind};
@@ -31,6 +32,7 @@ pub use error::ModelError;
 pub use file::{file_stem, from_bytes, load, load_as_trained, save, to_bytes, write_atomic, Expectation};
 pub use fused::{fast_sigmoid, fast_tanh, FusedLstm, Isa, LstmWeights, Scratch, ISA_ENV, SKIP_TENSOR, TENSOR_NAMES};
 pub use gap_model::{Backend, GapModel};
+pub use memo::{PassCounts, PassMemo};
 pub use meta::{scale_at, HeldOut, ModelMeta, TargetKind, TrainingInfo, FORMAT, KNOWN_FEATURES};
 
 #[cfg(test)]

@@ -1,0 +1,148 @@
+//! The last model pass of each pattern, kept with its exact input.
+//!
+//! A full ping asks some passes twice: the shadow fill of a pattern and the
+//! first step of that pattern's roll-out (started on the previous full ping)
+//! see the same window, the same ping and the same outage age, so the same
+//! model input; a roll-out mirroring the engine's own outage repeats the
+//! engine's fill of the same partial ping. A model's output depends on its
+//! input alone (every pass starts the LSTM from zero state; [`super::Scratch`]
+//! only holds buffers), so a pass whose input equals the kept one bit for bit
+//! returns the kept output: the same bits, one pass fewer.
+
+use crate::pattern::Pattern;
+
+/// Number of slots: one per 4-bit pattern code.
+const SLOTS: usize = 16;
+
+/// One kept pass: its input sequence, output and success.
+#[derive(Debug, Clone, Default)]
+struct Slot {
+    input: Vec<f32>,
+    output: [f64; 3],
+    ok: bool,
+    filled: bool,
+}
+
+impl Slot {
+    /// True when `seq` is this slot's input bit for bit (so `-0.0` and `0.0`
+    /// differ, and a NaN never matches a different NaN payload).
+    fn holds(&self, seq: &[f32]) -> bool {
+        self.filled && self.input.len() == seq.len() && self.input.iter().zip(seq).all(|(a, b)| a.to_bits() == b.to_bits())
+    }
+}
+
+/// How many passes ran and how many were answered from the memo.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PassCounts {
+    /// Forward passes run.
+    pub run: u64,
+    /// Passes answered by the kept output of the same model on the same input.
+    pub reused: u64,
+}
+
+/// The last pass of each pattern's model with its input (see the module
+/// docs). Keyed by pattern: a bank holds one model per pattern and does not
+/// change under an engine.
+#[derive(Debug, Clone)]
+pub struct PassMemo {
+    slots: [Slot; SLOTS],
+    counts: PassCounts,
+    reuse: bool,
+}
+
+impl Default for PassMemo {
+    /// An empty memo that reuses.
+    fn default() -> Self {
+        PassMemo { slots: Default::default(), counts: PassCounts::default(), reuse: true }
+    }
+}
+
+impl PassMemo {
+    /// Turns reuse on (the default) or off (every pass runs: the reference
+    /// the reuse is checked and measured against); off forgets what is kept.
+    pub fn set_reuse(&mut self, on: bool) {
+        self.reuse = on;
+        if !on {
+            self.slots = Default::default();
+        }
+    }
+
+    /// The kept `(success, output)` of pattern `p`'s model when its last pass
+    /// had input `seq` exactly; counts a reuse.
+    pub fn get(&mut self, p: Pattern, seq: &[f32]) -> Option<(bool, [f64; 3])> {
+        let slot = &self.slots[p.bits() as usize % SLOTS];
+        if !slot.holds(seq) {
+            return None;
+        }
+        self.counts.reused += 1;
+        Some((slot.ok, slot.output))
+    }
+
+    /// Keeps the pass of pattern `p`'s model on `seq` (output `out`, success
+    /// `ok`) in place of the previous one; counts a run.
+    pub fn put(&mut self, p: Pattern, seq: &[f32], ok: bool, out: &[f64; 3]) {
+        self.counts.run += 1;
+        if !self.reuse {
+            return;
+        }
+        let slot = &mut self.slots[p.bits() as usize % SLOTS];
+        slot.input.clear();
+        slot.input.extend_from_slice(seq);
+        slot.output = *out;
+        slot.ok = ok;
+        slot.filled = true;
+    }
+
+    /// Passes run and reused so far.
+    pub fn counts(&self) -> PassCounts {
+        self.counts
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p(bits: u8) -> Pattern {
+        Pattern::from_bits(bits).expect("a 4-bit pattern")
+    }
+
+    #[test]
+    fn a_kept_pass_answers_only_the_same_pattern_on_the_same_input_bits() {
+        let mut memo = PassMemo::default();
+        let seq = [0.5f32, -1.25, 0.0, 3.0];
+        assert_eq!(memo.get(p(3), &seq), None, "nothing kept yet");
+        memo.put(p(3), &seq, true, &[1.0, 2.0, 3.0]);
+        assert_eq!(memo.get(p(3), &seq), Some((true, [1.0, 2.0, 3.0])));
+        assert_eq!(memo.get(p(5), &seq), None, "another pattern's model");
+        let mut signed_zero = seq;
+        signed_zero[2] = -0.0;
+        assert_eq!(memo.get(p(3), &signed_zero), None, "-0.0 is another input");
+        let mut next = seq;
+        next[1] = f32::from_bits(next[1].to_bits() + 1);
+        assert_eq!(memo.get(p(3), &next), None, "one ulp is another input");
+        assert_eq!(memo.get(p(3), &seq[..3]), None, "a shorter input");
+        assert_eq!(memo.counts(), PassCounts { run: 1, reused: 1 });
+    }
+
+    #[test]
+    fn a_new_pass_replaces_the_kept_one_and_a_failed_pass_is_kept_as_failed() {
+        let mut memo = PassMemo::default();
+        memo.put(p(3), &[1.0], true, &[1.0, 0.0, 0.0]);
+        memo.put(p(3), &[2.0], false, &[f64::NAN, 0.0, 0.0]);
+        assert_eq!(memo.get(p(3), &[1.0]), None);
+        let (ok, out) = memo.get(p(3), &[2.0]).expect("kept");
+        assert!(!ok && out[0].is_nan());
+    }
+
+    #[test]
+    fn with_reuse_off_every_pass_runs() {
+        let mut memo = PassMemo::default();
+        memo.put(p(3), &[1.0], true, &[1.0, 0.0, 0.0]);
+        memo.set_reuse(false);
+        assert_eq!(memo.get(p(3), &[1.0]), None, "what was kept is forgotten");
+        memo.put(p(3), &[1.0], true, &[1.0, 0.0, 0.0]);
+        assert_eq!(memo.get(p(3), &[1.0]), None);
+        assert_eq!(memo.counts(), PassCounts { run: 2, reused: 0 });
+    }
+}
