@@ -5,7 +5,11 @@ For each recording: `dvl_gapfill train --bag` on the other two (time-block
 split inside them for validation and calibration) with `--holdout` on it, then
 the scores `train` itself measures on the held-out recording: single samples
 per pattern (hold, adaptive hold, ridge anchor, model) and masked replay
-through the node pipeline (random:0.3 with seeds 1-3, 2 s outages every 8 s).
+through the node pipeline (random:0.3 with seeds 1-3, 2 s outages every 8 s), and here
+the same 2 s outages from every start second 0-7 for each of the 14 patterns (`many`:
+enough outages per missing count for a steady NEES; `scripts/a50_score.py` lists them) and
+random:0.3 with seeds 1-20 (`random20`: about 1,000 fills per missing count and fold against
+about 150 with seeds 1-3).
 
     scripts/a50_loro.py [--data ../shared/data/waterlinked_a50] [--bin target/release/dvl_gapfill]
                         [--out /tmp/a50_loro] [-- extra train options]
@@ -19,7 +23,10 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
+
+from a50_score import MANY_OUTAGE_RUNS, RANDOM20_RUNS, run
 
 RECORDINGS = ["wl_dvl_circle", "wl_dvl_fast_rectangle", "wl_dvl_slow_rectangle"]
 
@@ -58,6 +65,15 @@ def main():
         if res.returncode != 0:
             sys.exit(f"{' '.join(cmd)} failed:\n{res.stderr[-2000:]}")
         folds[held] = json.loads(scores.read_text())
+        # the 2 s outages from every start second for every pattern, on the held-out recording
+        # and random:0.3 with seeds 1-20 (`random20`): about 1,000 fills per missing count, not 150
+        runs = MANY_OUTAGE_RUNS + RANDOM20_RUNS
+        with tempfile.TemporaryDirectory() as tmp:
+            for mask, seed in runs:
+                rows = run(held, mask, seed, tmp, binary=a.bin, data=a.data, model_dir=str(out))
+                kind = "random20" if mask.startswith("random") else "many"
+                folds[held]["holdout_replay"] += [dict(r, mask=f"{kind} {mask}", missing=len(r["pattern"].split(",")))
+                                                  for r in rows if r["samples"]]
     print(f"extra options: {' '.join(a.extra) or '(defaults)'}; seconds per fold: "
           + ", ".join(f"{f['seconds']:.0f}" for f in folds.values()))
 
@@ -98,13 +114,16 @@ def main():
 
     table("selection only: validation blocks of the training recordings, single samples", val)
     table("held out: single samples", single)
-    table("held out: masked replay random:0.3 (seeds 1-3), default method", replay("random"))
+    table("held out: masked replay random:0.3 (seeds 1-3), default method", replay("random:"))
+    table("held out: masked replay random:0.3 (seeds 1-20), default method", replay("random20"))
     table("held out: masked replay outage:2s:every=8s, default method", replay("outage"))
+    table("held out: masked replay outage:2s:every=8s from every start second 0-7, each pattern, default method",
+          replay("many"))
 
     print("\nheld out: full-state NEES (dim 3) of the default method against the pings' four-beam solutions, pooled over folds")
     print("| mask | missing | samples | mean NEES | inside 95 % |")
     print("|---|---|---|---|---|")
-    for kind in ("random", "outage"):
+    for kind in ("random:", "random20", "outage", "many"):
         for m in (1, 2, 3):
             k = nees = inside = 0.0
             for f in folds.values():
@@ -115,7 +134,9 @@ def main():
                         nees += r["full_nees"] * n
                         inside += r["full_inside95"] * n
             if k:
-                print(f"| {kind} | {m} | {k:.0f} | {nees / k:.2f} | {100 * inside / k:.1f} % |")
+                name = {"random:": "random:0.3, seeds 1-3", "random20": "random:0.3, seeds 1-20",
+                        "outage": "outage:2s:every=8s", "many": "the same, every start second x pattern"}[kind]
+                print(f"| {name} | {m} | {k:.0f} | {nees / k:.2f} | {100 * inside / k:.1f} % |")
 
 
 if __name__ == "__main__":

@@ -10,8 +10,10 @@ Usage: python3 scripts/a50_score.py [BINARY] [DATA_DIR] [MODEL_DIR]
             same recordings, so its scores here are in-sample; held-out scores of such banks
             come from scripts/a50_loro.py.
 
-For each mask (`random:0.3` with seeds 1-3, `outage:2s:every=8s` with seed 1) and each
-recording it runs `replay REC --config config/presets/water_linked_a50.yaml --mask M
+For each mask (`random:0.3` with seeds 1-3 and with seeds 1-20, `outage:2s:every=8s` with
+seed 1, and that outage from every start second 0-7 for each of the 14 patterns: 402 replays,
+under a minute)
+and each recording it runs `replay REC --config config/presets/water_linked_a50.yaml --mask M
 --seed S --json J` and pools the rows per method and missing count: velocity RMSE
 (weighted by scored samples), full-state NEES mean and share inside the 95 % ellipsoid
 (weighted by the samples behind them). Prints one markdown table. No DDS is started.
@@ -28,16 +30,31 @@ DATA = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
 PRESET = "config/presets/water_linked_a50.yaml"
 MODEL_DIR = sys.argv[3] if len(sys.argv) > 3 else ""
 RECS = ["wl_dvl_circle", "wl_dvl_fast_rectangle", "wl_dvl_slow_rectangle"]
-MASKS = [("random:0.3", [1, 2, 3]), ("outage:2s:every=8s", [1])]
+PATTERNS = ["m1", "m2", "m3", "m4", "m12", "m13", "m14", "m23", "m24", "m34", "m123", "m124", "m134", "m234"]
+# (label, [(mask, seed)]): the acceptance masks, random:0.3 with seeds 1-20, then the same
+# 2 s outages from every start second 0-7 for every pattern, so that the fills are many (seeds
+# 1-3 give about 300-470 fills per missing count, the seed-1 outages about four outages)
+RANDOM20_RUNS = [("random:0.3", s) for s in range(1, 21)]
+MANY_OUTAGE_RUNS = [(f"outage:2s:every=8s:pattern={p}:start={t}s", 1) for p in PATTERNS for t in range(8)]
+MASKS = [
+    ("random:0.3", [("random:0.3", s) for s in (1, 2, 3)]),
+    ("random:0.3, seeds 1-20", RANDOM20_RUNS),
+    ("outage:2s:every=8s", [("outage:2s:every=8s", 1)]),
+    ("outage:2s:every=8s, starts 0-7 s x 14 patterns", MANY_OUTAGE_RUNS),
+]
 METHODS = ["model", "hold", "adaptive_hold"]
 
 
-def run(rec, mask, seed, tmp):
+def run(rec, mask, seed, tmp, binary=None, data=None, model_dir=None):
+    """The `--json` score rows of one masked replay of recording `rec` (defaults: the
+    command line's binary, data folder and model folder)."""
+    binary, data = binary or BIN, data or DATA
+    model_dir = MODEL_DIR if model_dir is None else model_dir
     j = os.path.join(tmp, f"{rec}_{seed}.json")
     out = os.path.join(tmp, f"{rec}_{seed}.mcap")
     subprocess.run(
-        [BIN, "replay", os.path.join(DATA, rec), "-o", out, "--config", PRESET, "--mask", mask,
-         "--seed", str(seed), "--json", j, "--quiet", "--model-dir", MODEL_DIR],
+        [binary, "replay", os.path.join(data, rec), "-o", out, "--config", PRESET, "--mask", mask,
+         "--seed", str(seed), "--json", j, "--quiet", "--model-dir", model_dir],
         check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     with open(j) as f:
         return json.load(f)["rows"]
@@ -47,8 +64,8 @@ def main():
     print("| mask | method | missing | samples | velocity RMSE (m/s) | × hold | full NEES mean (dim 3) | inside 95 % |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
-        for mask, seeds in MASKS:
-            rows = [r for rec in RECS for s in seeds for r in run(rec, mask, s, tmp)]
+        for mask, runs in MASKS:
+            rows = [r for rec in RECS for m, s in runs for r in run(rec, m, s, tmp)]
             pooled = {}
             for r in rows:
                 if r["method"] not in METHODS or not r["samples"]:

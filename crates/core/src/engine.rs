@@ -909,8 +909,13 @@ impl Engine {
         }
         let mut kappa = self.score.kappa(clean.pattern, method, self.est.config.method);
         if self.self_scoring() {
-            // an outage older than one ping: the roll-outs' scale on top (1 until learnt)
-            kappa *= self.rollouts.scale(clean.pattern, method, age);
+            match self.rollouts.learnt_scale(clean.pattern, method, age) {
+                // an outage older than one ping: the roll-outs' scale on top
+                Some(gamma) => kappa *= gamma,
+                // not learnt yet: a shrink measured on single pings is not carried to older ages
+                None if self.rollouts.is_outage_age(age) => kappa = kappa.max(1.0),
+                None => {}
+            }
         }
         let live = (self.self_scoring() && self.est.config.method == Method::Model && clean.pattern.is_partial()).then(|| {
             let r = self.score.pattern_report(clean.pattern);

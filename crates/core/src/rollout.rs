@@ -48,7 +48,11 @@
 //! larger scale applies when both have evidence (widen fast, shrink slowly),
 //! the long one alone otherwise. Older than the last bucket, or in a bucket no
 //! roll-out reached, the nearest younger bucket with evidence applies (the
-//! ratio to the trained growth is carried forward, not extrapolated).
+//! ratio to the trained growth is carried forward, not extrapolated). Where no
+//! bucket at or below the age has evidence yet ([`Rollouts::learnt_scale`]
+//! `None`), the engine lets the one-ping κ widen but not shrink the outage
+//! covariance (`max(κ, 1)`): a one-ping error far below the prior says
+//! nothing yet about the error seconds into an outage.
 //!
 //! # The outage guard
 //! A roll-out whose method is not the plain hold also runs the plain hold
@@ -440,11 +444,30 @@ impl Rollouts {
         self.scale_in(g, b, j)
     }
 
+    /// The learnt `γ` of pattern `p` filled by `method` at outage age `age_s`
+    /// when roll-outs have evidence for that age (or a younger one); `None`
+    /// below 1.5 periods or without evidence.
+    pub fn learnt_scale(&self, p: Pattern, method: Method, age_s: f64) -> Option<f64> {
+        let (Some(g), Some(b), Some(j)) = (group(p), self.bucket(age_s), slot(method)) else { return None };
+        self.learnt_in(g, b, j)
+    }
+
+    /// True when `age_s` is an outage age the roll-outs learn (past 1.5
+    /// periods: older than the one-ping shadow calibration).
+    pub fn is_outage_age(&self, age_s: f64) -> bool {
+        self.bucket(age_s).is_some()
+    }
+
     /// `γ` of group `g`, bucket `b`, method slot `j`: from the nearest bucket
     /// at or below `b` with evidence (1 when none has).
     fn scale_in(&self, g: usize, b: usize, j: usize) -> f64 {
+        self.learnt_in(g, b, j).unwrap_or(1.0)
+    }
+
+    /// [`Self::scale_in`], `None` when no bucket at or below `b` has evidence.
+    fn learnt_in(&self, g: usize, b: usize, j: usize) -> Option<f64> {
         let k = g + 1;
-        (0..=b).rev().find(|&bb| self.nees[g][bb][j].long.n_eff() >= MIN_EVIDENCE).map_or(1.0, |bb| {
+        (0..=b).rev().find(|&bb| self.nees[g][bb][j].long.n_eff() >= MIN_EVIDENCE).map(|bb| {
             let m = &self.nees[g][bb][j];
             let long = scale_from(&m.long, k);
             if m.short.n_eff() >= MIN_EVIDENCE {

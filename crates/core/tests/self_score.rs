@@ -375,3 +375,39 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     assert!(lines.iter().any(|l| l.contains("hold fills")), "the guard did not fire");
     assert!(mse(&gu) <= 1.02 * mse(&hold), "guarded {:.3e} vs hold {:.3e}", mse(&gu), mse(&hold));
 }
+
+#[test]
+fn a_covariance_shrink_learnt_on_single_pings_is_not_carried_into_outage_ages_the_roll_outs_have_not_learnt() {
+    // 10 Hz, quiet: a one-ping hold is far better than `hold_sigma_mps` says, so κ < 1; one
+    // roll-out at a time needs minutes before the roll-outs have evidence for older ages
+    let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+    let sim = SimConfig {
+        seed: 5,
+        rate_hz: 10.0,
+        beam_noise_mps: 0.002,
+        single_dropout_prob: 0.0,
+        outage_rate_per_s: 0.0,
+        ..SimConfig::default()
+    };
+    let ps = Simulator::new(sim, g).take_pings(400);
+    let cfg = EngineConfig { sample_period_s: 0.1, self_score: SelfScoreConfig { tau_s: 60.0 }, ..EngineConfig::default() };
+    let mut e = Engine::new(cfg, ModelBank::empty()).unwrap();
+    for p in &ps[..390] {
+        e.step(&p.full_sample()).unwrap();
+    }
+    let hide = Pattern::from_missing(&[0, 1]);
+    let mut scales = Vec::new();
+    for p in &ps[390..395] {
+        let o = e.step(&p.full_sample().masked(hide)).unwrap();
+        let live = o.live.expect("a live choice in the outage");
+        scales.push((o.outage_age_s, live.covariance_scale));
+    }
+    let kappa = e.self_score().into_iter().find(|r| r.pattern == hide).unwrap().kappa;
+    assert!(kappa < 1.0, "the sim should make the one-ping hold better than configured: κ {kappa}");
+    assert!(e.outage_scales().iter().all(|r| r.evidence < MIN_EVIDENCE), "no roll-out evidence yet: {:?}", e.outage_scales());
+    // one period into the outage: the one-ping calibration κ; older: not below 1
+    assert_eq!(scales[0].1, kappa, "{scales:?}");
+    for &(age, scale) in &scales[1..] {
+        assert!(age > 0.15 && scale == 1.0, "{scales:?}");
+    }
+}

@@ -10,7 +10,6 @@
 //! and outage growth are all done on validation rows that are neither test nor
 //! training rows.
 
-use std::path::PathBuf;
 use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor, Var};
@@ -24,6 +23,7 @@ pub mod blend;
 pub mod blocks;
 pub mod from_bags;
 pub mod init;
+pub mod outage;
 pub mod report;
 pub mod ridge;
 
@@ -32,14 +32,13 @@ pub use blocks::{split_blocks, BlockSplit};
 
 use crate::data::{self, Record};
 use dvl_gapfill_core::adaptive;
-use dvl_gapfill_core::consistency::open_nees;
-use dvl_gapfill_core::engine::{build_features, CurrentStep, Engine, EngineConfig, Method};
+use dvl_gapfill_core::engine::{build_features, CurrentStep};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
-use dvl_gapfill_core::model::{
-    self, CandleLstm, GapModel, HeldOut, LstmWeights, ModelBank, ModelMeta, TargetKind, TrainingInfo, FORMAT, TENSOR_NAMES,
-};
+use dvl_gapfill_core::model::{CandleLstm, HeldOut, LstmWeights, ModelBank, ModelMeta, TargetKind, TrainingInfo, FORMAT, TENSOR_NAMES};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::window::{BeamSource, WindowSample};
+use outage::calibrate_outage;
+pub use outage::OUTAGE_KNOTS;
 use ridge::Ridge;
 
 /// Why training could not run or finish.
@@ -1042,82 +1041,6 @@ fn fit(
     }
     let (best_val, weights) = best.ok_or_else(|| TrainError::Option("--epochs 0: no epochs run (use --epochs 1 or more)".into()))?;
     Ok(Fitted { best_val, weights, loss_history, val_history, windows: n, epochs_run: o.epochs })
-}
-
-/// Ages (s, in periods) at which the outage covariance growth is sampled.
-pub const OUTAGE_KNOTS: [f64; 10] = [1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 15.0, 20.0, 30.0];
-
-/// Runs 30-period outages on the calibration rows with the engine and measures how the
-/// model's normalized error grows with outage age: scale(a) = mean NEES(a)/k,
-/// made non-decreasing (run on the calibration rows).
-fn calibrate_outage(
-    meta: &ModelMeta,
-    w: &LstmWeights,
-    geometry: &GeometryConfig,
-    val: &[&[Record]],
-    o: &TrainOptions,
-) -> Result<Vec<[f64; 2]>, TrainError> {
-    let p = meta
-        .pattern()
-        .ok_or_else(|| TrainError::Option(format!("internal: model metadata names no partial pattern (`{}`)", meta.pattern)))?;
-    let m = GapModel::new(meta.clone(), w.clone(), PathBuf::from("calibration"), model::Backend::Fused)?;
-    let mut bank = ModelBank::default();
-    bank.insert(m);
-    let cfg = EngineConfig {
-        geometry: geometry.clone(),
-        sample_period_s: o.period,
-        max_outage_s: 1e9,
-        method: Method::Model,
-        // the static calibration is what training measures: no online self-scoring in it
-        self_score: dvl_gapfill_core::self_score::SelfScoreConfig { tau_s: 0.0 },
-        ..EngineConfig::default()
-    };
-    let len = 30usize;
-    let mut sums = vec![0.0; len + 1];
-    let mut counts = vec![0usize; len + 1];
-    let mut engine = Engine::new(cfg, bank)?;
-    let mut stamp = 0.0;
-    for seg in val {
-        engine.reset();
-        for (k, r) in seg.iter().enumerate() {
-            stamp += o.period;
-            let phase = k % (len + o.window + 2);
-            let in_outage = k >= o.window + 2 && phase < len;
-            let pat = if in_outage { p } else { Pattern::ALL_MEASURED };
-            let out = engine.step(&r.sample(stamp).masked(pat))?;
-            if in_outage {
-                if let (Some(v), Some(c)) = (out.velocity, out.covariance) {
-                    let (nees, kd) = open_nees(engine.open_basis(p), &(v - r.velocity), &c);
-                    let age = (out.outage_age_s / o.period).round() as usize;
-                    if age <= len && kd > 0 && out.fill == Some(dvl_gapfill_core::engine::Fill::Model) {
-                        // the engine used scale 1 (only the first knot): nees/k is the growth itself
-                        sums[age] += nees / kd as f64;
-                        counts[age] += 1;
-                    }
-                }
-            }
-        }
-    }
-    let mut knots = Vec::new();
-    // the first knot is the single-sample calibration itself (scale 1); later
-    // knots are made non-decreasing
-    let mut run_max: f64 = 1.0;
-    for a in OUTAGE_KNOTS {
-        let ai = a as usize;
-        // pool neighbouring ages for a steadier estimate
-        let lo = ai.saturating_sub(ai / 4).max(1);
-        let hi = (ai + ai / 4).min(len);
-        let (s, c) = (lo..=hi).fold((0.0, 0usize), |(s, c), j| (s + sums[j], c + counts[j]));
-        if c == 0 {
-            continue;
-        }
-        run_max = run_max.max(s / c as f64);
-        knots.push([a * o.period, run_max.max(1e-3)]);
-    }
-    if knots.is_empty() {
-        knots.push([o.period, 1.0]);
-    }
-    Ok(knots)
 }
 
 /// Train rows split honestly: segments for training and for validation.
