@@ -22,6 +22,14 @@ fn pings(noise: f64, n: usize, seed: u64) -> Vec<SimPing> {
     Simulator::new(cfg, g).take_pings(n)
 }
 
+/// `n` simulated 10 Hz pings with beam noise `noise` (m/s), no dropouts.
+fn pings_10hz(seed: u64, noise: f64, n: usize) -> Vec<SimPing> {
+    let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+    let cfg =
+        SimConfig { seed, rate_hz: 10.0, beam_noise_mps: noise, single_dropout_prob: 0.0, outage_rate_per_s: 0.0, ..SimConfig::default() };
+    Simulator::new(cfg, g).take_pings(n)
+}
+
 /// Runs `engine` over `pings`, hiding `hide` on every 5th ping; returns, for
 /// the hidden pings after `skip`, (velocity squared error, NEES, dim, fill).
 fn run(engine: &mut Engine, pings: &[SimPing], hide: Pattern, skip: usize) -> Vec<(f64, f64, usize, Option<Fill>)> {
@@ -352,16 +360,7 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     like.meta.sample_period_s = 0.1;
     let mut bad = ModelBank::empty();
     bad.insert(wrong_in_outages(&like, 0.3));
-    let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
-    let sim = SimConfig {
-        seed: 9,
-        rate_hz: 10.0,
-        beam_noise_mps: 0.01,
-        single_dropout_prob: 0.0,
-        outage_rate_per_s: 0.0,
-        ..SimConfig::default()
-    };
-    let data = Simulator::new(sim, g).take_pings(24_000);
+    let data = pings_10hz(9, 0.01, 24_000);
     let cfg = |method: Method| EngineConfig { method, sample_period_s: 0.1, ..EngineConfig::default() };
     let mse = |r: &[(f64, Option<Fill>)]| r.iter().map(|x| x.0).sum::<f64>() / r.len().max(1) as f64;
     let mut guarded = Engine::new(cfg(Method::Model), bad.clone()).unwrap();
@@ -380,16 +379,7 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
 fn a_covariance_shrink_learnt_on_single_pings_is_not_carried_into_outage_ages_the_roll_outs_have_not_learnt() {
     // 10 Hz, quiet: a one-ping hold is far better than `hold_sigma_mps` says, so κ < 1; one
     // roll-out at a time needs minutes before the roll-outs have evidence for older ages
-    let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
-    let sim = SimConfig {
-        seed: 5,
-        rate_hz: 10.0,
-        beam_noise_mps: 0.002,
-        single_dropout_prob: 0.0,
-        outage_rate_per_s: 0.0,
-        ..SimConfig::default()
-    };
-    let ps = Simulator::new(sim, g).take_pings(400);
+    let ps = pings_10hz(5, 0.002, 400);
     let cfg = EngineConfig { sample_period_s: 0.1, self_score: SelfScoreConfig { tau_s: 60.0 }, ..EngineConfig::default() };
     let mut e = Engine::new(cfg, ModelBank::empty()).unwrap();
     for p in &ps[..390] {
