@@ -8,9 +8,10 @@
 //! behind it, an outage of up to [`OUTAGE_LEN`] periods is run on a copy of
 //! the engine (the other pings stay measured), and NEES/k of each model fill
 //! is pooled per age. Overlapping outages are not independent, but they use
-//! all the rows: with one outage per stretch, a recording of a few hundred
-//! held-out pings (the Water Linked A50 case: seven 5 s blocks) gave four
-//! outages, and the growth was set by whichever of them met a turn.
+//! all the rows: with back-to-back outages after an 8-ping warm-up, a few
+//! hundred held-out pings (the Water Linked A50 case: seven 5 s blocks) gave
+//! about fourteen outages, half of them cut short by the block's end, and the
+//! growth at each age rested on a handful of them.
 //!
 //! The per-age means are then made non-decreasing by a count-weighted
 //! isotonic fit (pool adjacent violators, [`non_decreasing_fit`]), floored at
