@@ -70,7 +70,7 @@ def main():
         runs = MANY_OUTAGE_RUNS + RANDOM20_RUNS
         with tempfile.TemporaryDirectory() as tmp:
             for mask, seed in runs:
-                rows = run(held, mask, seed, tmp, binary=a.bin, data=a.data, model_dir=str(out))
+                rows = run(held, mask, seed, tmp, a.bin, a.data, str(out))
                 kind = "random20" if mask.startswith("random") else "many"
                 folds[held]["holdout_replay"] += [dict(r, mask=f"{kind} {mask}", missing=len(r["pattern"].split(",")))
                                                   for r in rows if r["samples"]]

@@ -25,10 +25,7 @@ import subprocess
 import sys
 import tempfile
 
-BIN = sys.argv[1] if len(sys.argv) > 1 else "target/release/dvl_gapfill"
-DATA = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
 PRESET = "config/presets/water_linked_a50.yaml"
-MODEL_DIR = sys.argv[3] if len(sys.argv) > 3 else ""
 RECS = ["wl_dvl_circle", "wl_dvl_fast_rectangle", "wl_dvl_slow_rectangle"]
 PATTERNS = ["m1", "m2", "m3", "m4", "m12", "m13", "m14", "m23", "m24", "m34", "m123", "m124", "m134", "m234"]
 # (label, [(mask, seed)]): the acceptance masks, random:0.3 with seeds 1-20, then the same
@@ -45,11 +42,9 @@ MASKS = [
 METHODS = ["model", "hold", "adaptive_hold"]
 
 
-def run(rec, mask, seed, tmp, binary=None, data=None, model_dir=None):
-    """The `--json` score rows of one masked replay of recording `rec` (defaults: the
-    command line's binary, data folder and model folder)."""
-    binary, data = binary or BIN, data or DATA
-    model_dir = MODEL_DIR if model_dir is None else model_dir
+def run(rec, mask, seed, tmp, binary, data, model_dir):
+    """The `--json` score rows of one masked replay of recording `rec` in folder `data`
+    with `binary` and the bank in `model_dir` ("" = none)."""
     j = os.path.join(tmp, f"{rec}_{seed}.json")
     out = os.path.join(tmp, f"{rec}_{seed}.mcap")
     subprocess.run(
@@ -61,11 +56,14 @@ def run(rec, mask, seed, tmp, binary=None, data=None, model_dir=None):
 
 
 def main():
+    binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/dvl_gapfill"
+    data = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
+    model_dir = sys.argv[3] if len(sys.argv) > 3 else ""
     print("| mask | method | missing | samples | velocity RMSE (m/s) | × hold | full NEES mean (dim 3) | inside 95 % |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for mask, runs in MASKS:
-            rows = [r for rec in RECS for m, s in runs for r in run(rec, m, s, tmp)]
+            rows = [r for rec in RECS for m, s in runs for r in run(rec, m, s, tmp, binary, data, model_dir)]
             pooled = {}
             for r in rows:
                 if r["method"] not in METHODS or not r["samples"]:

@@ -647,8 +647,8 @@ impl Engine {
 
     /// Turns the reuse of repeated model passes on (the default) or off. The
     /// outputs are the same bits either way (a reused pass is the same model on
-    /// the same input; pinned by a test); off is the reference for that test
-    /// and for the benchmark of what reuse saves.
+    /// the same input; pinned by `tests/pass_reuse.rs`); off is that test's
+    /// reference.
     pub fn set_pass_reuse(&mut self, on: bool) {
         self.est.memo.set_reuse(on);
     }

@@ -440,8 +440,7 @@ impl Rollouts {
     /// The scale `γ` on the open-direction covariance of pattern `p` filled by
     /// `method` at outage age `age_s` (1 below 1.5 periods or without evidence).
     pub fn scale(&self, p: Pattern, method: Method, age_s: f64) -> f64 {
-        let (Some(g), Some(b), Some(j)) = (group(p), self.bucket(age_s), slot(method)) else { return 1.0 };
-        self.scale_in(g, b, j)
+        self.learnt_scale(p, method, age_s).unwrap_or(1.0)
     }
 
     /// The learnt `γ` of pattern `p` filled by `method` at outage age `age_s`
@@ -459,12 +458,7 @@ impl Rollouts {
     }
 
     /// `γ` of group `g`, bucket `b`, method slot `j`: from the nearest bucket
-    /// at or below `b` with evidence (1 when none has).
-    fn scale_in(&self, g: usize, b: usize, j: usize) -> f64 {
-        self.learnt_in(g, b, j).unwrap_or(1.0)
-    }
-
-    /// [`Self::scale_in`], `None` when no bucket at or below `b` has evidence.
+    /// at or below `b` with evidence (`None` when none has).
     fn learnt_in(&self, g: usize, b: usize, j: usize) -> Option<f64> {
         let k = g + 1;
         (0..=b).rev().find(|&bb| self.nees[g][bb][j].long.n_eff() >= MIN_EVIDENCE).map(|bb| {
@@ -533,7 +527,7 @@ impl Rollouts {
                         age_to_s: AGE_EDGES_S[b],
                         evidence: l.n_eff(),
                         nees_per_dim: Some(l.mean()),
-                        scale: self.scale_in(g, b, j),
+                        scale: self.learnt_in(g, b, j).unwrap_or(1.0),
                         hold_instead: self.guarded(g, b, m),
                     });
                 }

@@ -89,8 +89,9 @@ fn growth_samples(mut engine: Engine, p: Pattern, rows: &[&[Record]], o: &TrainO
     let mut stamp = 0.0;
     let mut start_no = 0usize;
     for seg in rows {
+        // `reset` forgets the previous segment; the stamps keep increasing
+        // (with a margin) as a recording's would
         engine.reset();
-        // a gap between segments, so the window never spans two of them
         stamp += 1000.0 * o.period;
         let t0 = stamp;
         for (k, r) in seg.iter().enumerate() {
