@@ -4,11 +4,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use dvl_gapfill_core::geometry::GeometryConfig;
+use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Fallback};
+use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{
-    self, Backend, Expectation, HeldOut, LstmWeights, ModelBank, ModelError, ModelMeta, Scratch, TargetKind, TrainingInfo, FORMAT,
+    self, Backend, Expectation, HeldOut, HoldBase, LstmWeights, ModelBank, ModelError, ModelMeta, Scratch, TargetKind, TrainingInfo, FORMAT,
 };
 use dvl_gapfill_core::pattern::Pattern;
+use dvl_gapfill_core::self_score::SelfScoreConfig;
+use nalgebra::Vector3;
 
 fn expect() -> Expectation {
     Expectation { geometry: GeometryConfig::missbeamnet(), window_len: 6, sample_period_s: Some(1.0) }
@@ -56,6 +59,7 @@ fn tiny(p: Pattern) -> (ModelMeta, LstmWeights) {
             sources: Vec::new(),
             ridge_weight: 0.0,
         },
+        hold_base: HoldBase::AdaptiveHold,
     };
     (meta, w)
 }
@@ -90,6 +94,27 @@ fn a_valid_file_round_trips_and_both_backends_agree() {
     for k in 0..2 {
         assert!((a[k] - b[k]).abs() < 1e-6, "{a:?} vs {b:?}");
     }
+}
+
+#[test]
+fn the_hold_base_round_trips_and_a_file_without_it_corrects_the_adaptive_hold() {
+    let d = tempfile::tempdir().unwrap();
+    let p = Pattern::from_missing(&[0, 1]);
+    let (mut meta, w) = tiny(p);
+    meta.hold_base = HoldBase::Hold;
+    let f = write(d.path(), "lstm_m12.safetensors", &model::to_bytes(&meta, &w).unwrap());
+    let loaded = model::load(&f, &expect(), Backend::Fused).unwrap();
+    assert_eq!(loaded.meta.hold_base, HoldBase::Hold);
+    // a header written before the entry existed (the shipped MissBeamNet bank): the adaptive hold
+    let mut header = meta.to_header();
+    assert_eq!(header["hold_base"], "hold");
+    header.remove("hold_base");
+    assert_eq!(ModelMeta::from_header(&f, &header).unwrap().hold_base, HoldBase::AdaptiveHold);
+    let shipped = model::load(&shipped_dir().join("lstm_m12.safetensors"), &expect(), Backend::Fused).unwrap();
+    assert_eq!(shipped.meta.hold_base, HoldBase::AdaptiveHold);
+    // an unknown base is refused, naming the entry
+    header.insert("hold_base".into(), "sideways".into());
+    assert_eq!(field_of(&ModelMeta::from_header(&f, &header).unwrap_err()), "hold_base");
 }
 
 #[test]
@@ -288,5 +313,54 @@ fn shipped_models_give_the_same_output_through_candle_nn() {
         for k in 0..m.meta.output_size() {
             assert!((a[k] - b[k]).abs() <= 1e-5 * (m.meta.target_scale[k] + a[k].abs()), "{p}: fused {} vs candle {}", a[k], b[k]);
         }
+    }
+}
+
+/// The velocity an engine with `bank` (default method, self-scoring off)
+/// publishes for an m12 ping of velocity `truth` after six full pings of
+/// `track`, and the fill's fallback.
+fn m12_fill_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) -> (Vector3<f64>, Option<Fallback>) {
+    let cfg = EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0 }, ..EngineConfig::default() };
+    let g = BeamGeometry::new(cfg.geometry.clone()).unwrap();
+    let mut e = Engine::new(cfg, bank).unwrap();
+    let beams = |v: &Vector3<f64>, p: Pattern| {
+        let y = g.beams_from_velocity(v);
+        std::array::from_fn(|i| p.measured_beams().any(|j| j == i).then_some(y[i]))
+    };
+    for (k, v) in track.iter().enumerate() {
+        e.step(&DvlSample::new(k as f64, beams(v, Pattern::ALL_MEASURED))).unwrap();
+    }
+    let out = e.step(&DvlSample::new(track.len() as f64, beams(&truth, Pattern::from_missing(&[0, 1])))).unwrap();
+    (out.velocity.unwrap(), out.fallback)
+}
+
+#[test]
+fn a_model_corrects_its_hold_base_and_falls_back_to_that_hold_out_of_envelope() {
+    let p = Pattern::from_missing(&[0, 1]);
+    // jitter around a constant velocity: the adaptive hold recovers it, the plain hold keeps the last sample's jitter
+    let truth = Vector3::new(1.5, 0.1, 0.0);
+    let jitter = Vector3::new(0.1, -0.08, 0.06);
+    let track: Vec<Vector3<f64>> = (0..6).map(|k| truth + jitter * if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
+    let bank_of = |base: HoldBase, envelope: f64| {
+        let (mut meta, mut w) = tiny(p);
+        meta.hold_base = base;
+        meta.feature_envelope = vec![[-envelope, envelope]; 3];
+        w.head_w.iter_mut().chain(w.head_b.iter_mut()).for_each(|x| *x = 0.0);
+        let mut bank = ModelBank::empty();
+        bank.insert(model::from_bytes(Path::new("m12"), &model::to_bytes(&meta, &w).unwrap(), &expect(), Backend::Fused).unwrap());
+        bank
+    };
+    let hold = |bank| m12_fill_after(bank, &track, truth);
+    let (plain, _) = hold(ModelBank::empty());
+    // no model: the default method's hold is the adaptive one (near the truth here)
+    assert!((plain - truth).norm() < 1e-9, "{plain:?}");
+    for envelope in [1.0, 1e-6] {
+        let (adaptive_base, fa) = hold(bank_of(HoldBase::AdaptiveHold, envelope));
+        let (plain_base, fp) = hold(bank_of(HoldBase::Hold, envelope));
+        let expected_fallback = (envelope < 1.0).then_some(Fallback::OutOfEnvelope);
+        assert_eq!((fa, fp), (expected_fallback, expected_fallback), "envelope {envelope}");
+        assert!((adaptive_base - truth).norm() < 1e-9, "adaptive base, envelope {envelope}: {adaptive_base:?}");
+        // the plain hold starts from the last (jittered) sample: measured beams exact, open directions off
+        assert!((plain_base - truth).norm() > 0.05, "plain base, envelope {envelope}: {plain_base:?}");
     }
 }

@@ -1142,8 +1142,13 @@ impl Estimator {
         (method, kappa): (Method, f64),
     ) -> Estimate {
         let p = c.pattern;
-        // the hold (and the model's fallback); adaptive for `adaptive_hold` and `model`
-        let adaptive = matches!(method, Method::AdaptiveHold | Method::Model);
+        // the hold (and the model's fallback): adaptive for `adaptive_hold`, and for
+        // `model` unless the pattern's model corrects the plain hold
+        let adaptive = match method {
+            Method::AdaptiveHold => true,
+            Method::Model => self.base_is_adaptive(p),
+            _ => false,
+        };
         let v_hold = self.held(c, w, |e| e.velocity, last.velocity, adaptive);
         let k = 3 - p.measured_count();
         let period = self.config.sample_period_s;
@@ -1163,9 +1168,15 @@ impl Estimator {
         est
     }
 
+    /// Whether the hold pattern `p`'s model corrects is the adaptive one (also
+    /// without a model: the default method's hold is then the adaptive hold).
+    fn base_is_adaptive(&self, p: Pattern) -> bool {
+        self.bank.get(p).is_none_or(|m| m.meta.hold_base.is_adaptive())
+    }
+
     /// Replaces the hold in `fill` by the model's correction of the hold track
-    /// (the hold over the window's priors, never fed by model outputs), or
-    /// records why the hold stays.
+    /// (the hold over the window's priors, never fed by model outputs; plain or
+    /// adaptive as the model's `hold_base` says), or records why the hold stays.
     fn model_fill(&mut self, c: &CleanSample, age: f64, w: &Window, last: &WindowSample, fill: &mut OpenFill) {
         let p = c.pattern;
         let model = match self.bank.get(p) {
@@ -1174,7 +1185,7 @@ impl Estimator {
             Some(model) if !rate_matches(w, model.meta.sample_period_s) => return fill.fallback = Some(Fallback::RateMismatch),
             Some(model) => model,
         };
-        let v_track = self.held(c, w, |e| e.prior, last.prior, true);
+        let v_track = self.held(c, w, |e| e.prior, last.prior, model.meta.hold_base.is_adaptive());
         let mut out = [0.0; 3];
         if !self.run_model(&model, w, c, &v_track, age, &mut out) {
             return fill.fallback = Some(Fallback::OutOfEnvelope);

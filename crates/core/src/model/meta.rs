@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 
 use super::error::ModelError;
 
-use crate::geometry::GeometryConfig;
+use nalgebra::Vector3;
+
+use crate::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use crate::pattern::Pattern;
 
 /// Version of the model file layout this build reads and writes.
@@ -46,6 +48,36 @@ impl TargetKind {
     }
 }
 
+/// The hold a 2-/3-missing model corrects: the engine adds the model's
+/// open-direction output to this hold of the window's hold track.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HoldBase {
+    /// The jitter-adaptive hold ([`crate::adaptive`]); models written before
+    /// this field existed.
+    #[default]
+    AdaptiveHold,
+    /// The plain hold: the previous velocity, measured beams exact.
+    Hold,
+}
+
+impl HoldBase {
+    /// True for the adaptive hold.
+    pub fn is_adaptive(self) -> bool {
+        self == HoldBase::AdaptiveHold
+    }
+
+    /// This hold for pattern `p` with measured `beams`, from the hold track
+    /// `track` (oldest first) and its last value `last`: what training builds
+    /// its targets on and the engine adds the model's output to.
+    pub fn hold(self, g: &BeamGeometry, p: Pattern, beams: &[f64; BEAMS], track: &[Vector3<f64>], last: &Vector3<f64>) -> Vector3<f64> {
+        match self {
+            HoldBase::AdaptiveHold => crate::adaptive::hold(g, p, beams, track, last),
+            HoldBase::Hold => g.minimal_correction(p, beams, last),
+        }
+    }
+}
+
 /// Held-out scores recorded when the model was trained.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HeldOut {
@@ -55,8 +87,8 @@ pub struct HeldOut {
     pub samples: usize,
     /// Velocity RMSE of this model, pooled over x/y/z, m/s.
     pub velocity_rmse: f64,
-    /// Velocity RMSE on the same samples of the reference the model corrects
-    /// (the adaptive hold, [`crate::adaptive`]), m/s.
+    /// Velocity RMSE on the same samples of the hold the model corrects
+    /// ([`ModelMeta::hold_base`]), m/s.
     pub hold_velocity_rmse: f64,
 }
 
@@ -127,6 +159,10 @@ pub struct ModelMeta {
     pub outage_scale: Vec<[f64; 2]>,
     /// Training provenance.
     pub training: TrainingInfo,
+    /// The hold the model corrects (metadata entry `hold_base`, optional:
+    /// without it, the adaptive hold).
+    #[serde(default)]
+    pub hold_base: HoldBase,
 }
 
 impl ModelMeta {
@@ -202,6 +238,10 @@ impl ModelMeta {
                 })?
             };
             obj.insert(f.to_string(), val);
+        }
+        // optional entries (absent in models written before they existed)
+        if let Some(raw) = header.get("hold_base") {
+            obj.insert("hold_base".into(), serde_json::Value::String(raw.clone()));
         }
         // serde_path_to_error names the field that failed to deserialize
         let whole = serde_json::Value::Object(obj);

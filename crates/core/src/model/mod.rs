@@ -33,7 +33,7 @@ pub use file::{file_stem, from_bytes, load, load_as_trained, save, to_bytes, wri
 pub use fused::{fast_sigmoid, fast_tanh, FusedLstm, Isa, LstmWeights, Scratch, ISA_ENV, SKIP_TENSOR, TENSOR_NAMES};
 pub use gap_model::{Backend, GapModel};
 pub use memo::{PassCounts, PassMemo};
-pub use meta::{scale_at, HeldOut, ModelMeta, TargetKind, TrainingInfo, FORMAT, KNOWN_FEATURES};
+pub use meta::{scale_at, HeldOut, HoldBase, ModelMeta, TargetKind, TrainingInfo, FORMAT, KNOWN_FEATURES};
 
 #[cfg(test)]
 mod tests {

@@ -34,7 +34,9 @@ use crate::data::{self, Record};
 use dvl_gapfill_core::adaptive;
 use dvl_gapfill_core::engine::{build_features, CurrentStep};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
-use dvl_gapfill_core::model::{CandleLstm, HeldOut, LstmWeights, ModelBank, ModelMeta, TargetKind, TrainingInfo, FORMAT, TENSOR_NAMES};
+use dvl_gapfill_core::model::{
+    CandleLstm, HeldOut, HoldBase, LstmWeights, ModelBank, ModelMeta, TargetKind, TrainingInfo, FORMAT, TENSOR_NAMES,
+};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_core::window::{BeamSource, WindowSample};
 use outage::calibrate_outage;
@@ -166,6 +168,13 @@ pub struct TrainOptions {
     /// ships the LSTM alone.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = true, action = clap::ArgAction::Set))]
     pub ridge_blend: bool,
+    /// The hold each 2-/3-missing model corrects: `hold` (the previous
+    /// velocity), `adaptive_hold` (the jitter-adaptive reference, the only base
+    /// before this option existed) or `auto`: per pattern, the plain hold unless
+    /// the adaptive hold has the lower velocity RMSE on the validation rows.
+    /// Stored in the model file (`hold_base`).
+    #[cfg_attr(feature = "cli", arg(long, default_value = "auto"))]
+    pub hold_base: String,
 }
 
 impl Default for TrainOptions {
@@ -186,6 +195,7 @@ impl Default for TrainOptions {
             amplitude: 1.0,
             history_dropout: 0.0,
             ridge_blend: true,
+            hold_base: "auto".into(),
         }
     }
 }
@@ -289,9 +299,12 @@ pub const MAX_ROLLOUT: usize = 30;
 struct Example {
     seq: Vec<f32>,
     target: Vec<f64>,
+    /// The model's base hold ([`ModelMeta::hold_base`]): the output corrects it.
     v_hold: Vector3<f64>,
     /// The plain hold's velocity (from the previous velocity, measured beams exact).
     v_plain: Vector3<f64>,
+    /// The adaptive hold's velocity (the three-beam solution for one missing beam).
+    v_adaptive: Vector3<f64>,
     v_true: Vector3<f64>,
 }
 
@@ -320,7 +333,7 @@ fn example(
         prev = seg[k - filled - 1].velocity;
         let mut track: Vec<Vector3<f64>> = seg[(k - filled).saturating_sub(w)..k - filled].iter().map(|r| r.velocity).collect();
         for t in k - filled..k {
-            let v = adaptive::hold(g, p, &seg[t].beams, &track, &prev);
+            let v = meta.hold_base.hold(g, p, &seg[t].beams, &track, &prev);
             if track.len() >= w {
                 track.remove(0);
             }
@@ -356,18 +369,19 @@ fn example(
         }
     }
     let cur = &seg[k];
-    let (v_now, target) = match meta.target {
+    let (v_now, v_adaptive, target) = match meta.target {
         TargetKind::OpenVelocity => {
-            // the engine's model track: the hold from the adaptive reference over the window
+            // the engine's model track: the model's base hold over the window's hold track
             let track: Vec<Vector3<f64>> = hist.iter().map(|e| e.prior).collect();
-            let vh = adaptive::hold(g, p, &cur.beams, &track, &prev);
+            let vh = meta.hold_base.hold(g, p, &cur.beams, &track, &prev);
+            let va = adaptive::hold(g, p, &cur.beams, &track, &prev);
             let d = open.transpose() * (cur.velocity - vh);
-            (vh, d.iter().copied().collect())
+            (vh, va, d.iter().copied().collect())
         }
         TargetKind::BeamResidual => {
             let vx = g.solve(p, &cur.beams, &[1.0; BEAMS]).unwrap_or(prev);
             let i = p.missing_beams().next().unwrap_or(0);
-            (vx, vec![cur.beams[i] - g.row(i).dot(&vx)])
+            (vx, vx, vec![cur.beams[i] - g.row(i).dot(&vx)])
         }
     };
     let mut seq = Vec::new();
@@ -384,7 +398,7 @@ fn example(
         &mut seq,
     );
     let v_plain = g.minimal_correction(p, &cur.beams, &prev);
-    Example { seq, target, v_hold: v_now, v_plain, v_true: cur.velocity }
+    Example { seq, target, v_hold: v_now, v_plain, v_adaptive, v_true: cur.velocity }
 }
 
 fn seeded_varmap(rng: &mut rand::rngs::StdRng, input: usize, hidden: usize, output: usize) -> candle_core::Result<VarMap> {
@@ -564,7 +578,11 @@ pub fn train_pattern(
     let mut meta = initial_meta(p, geometry, &full, fingerprint, o)?;
     meta.training.sources = ctx.sources.to_vec();
     let val = if val.is_empty() { calib } else { val };
-    let val_ex = examples(val, p, &g, &meta, &open, o);
+    let mut val_ex = examples(val, p, &g, &meta, &open, o);
+    meta.hold_base = choose_hold_base(&o.hold_base, kind, &val_ex)?;
+    if !meta.hold_base.is_adaptive() {
+        val_ex = examples(val, p, &g, &meta, &open, o);
+    }
     let hold_pred = vec![vec![0.0; meta.output_size()]; val_ex.len()];
     let hold_rmse = velocity_rmse(&val_ex, &hold_pred, &open, kind);
     meta.target_scale = target_scale(&examples(&full, p, &g, &meta, &open, o), meta.output_size());
@@ -618,6 +636,23 @@ pub fn train_pattern(
     Ok(Trained { meta, weights, loss_history, val_history, seconds: t0.elapsed().as_secs_f64(), ridge: anchor })
 }
 
+/// The hold the model of pattern kind `kind` corrects, from `--hold-base`
+/// (`choice`); `auto`: the plain hold unless the adaptive hold has the lower
+/// velocity RMSE on the validation examples `val_ex` (built on the adaptive
+/// hold, which carries both), the adaptive hold without validation rows and
+/// for one missing beam (whose target does not use it).
+fn choose_hold_base(choice: &str, kind: TargetKind, val_ex: &[Example]) -> Result<HoldBase, TrainError> {
+    let rmse = |f: fn(&Example) -> Vector3<f64>| val_ex.iter().map(|e| (f(e) - e.v_true).norm_squared()).sum::<f64>();
+    match choice {
+        "hold" => Ok(HoldBase::Hold),
+        "adaptive_hold" => Ok(HoldBase::AdaptiveHold),
+        "auto" if kind == TargetKind::BeamResidual || val_ex.is_empty() => Ok(HoldBase::AdaptiveHold),
+        "auto" if rmse(|e| e.v_adaptive) < rmse(|e| e.v_plain) => Ok(HoldBase::AdaptiveHold),
+        "auto" => Ok(HoldBase::Hold),
+        other => Err(TrainError::Option(format!("--hold-base {other}: expected auto, hold or adaptive_hold"))),
+    }
+}
+
 /// The model's metadata before fitting: features and their normalization over
 /// `rows` (widened by `--amplitude`), geometry, period, provenance.
 fn initial_meta(
@@ -665,6 +700,7 @@ fn initial_meta(
             sources: Vec::new(),
             ridge_weight: 0.0,
         },
+        hold_base: HoldBase::AdaptiveHold,
     })
 }
 
@@ -768,7 +804,7 @@ pub fn compare_on(
             (se / (3.0 * ex.len() as f64)).sqrt()
         }
     };
-    Ok(Comparison { samples: ex.len(), hold: rmse(&|e| e.v_plain), adaptive_hold: rmse(&|e| e.v_hold), ridge, model })
+    Ok(Comparison { samples: ex.len(), hold: rmse(&|e| e.v_plain), adaptive_hold: rmse(&|e| e.v_adaptive), ridge, model })
 }
 
 /// Target scale: RMS of the target per output (floored so a zero target stays finite).
@@ -1183,6 +1219,32 @@ mod tests {
         for (i, j) in [(0, 3), (1, 2), (2, 1), (3, 0)] {
             assert!((m[0].beams[i] - r.beams[j]).abs() < 1e-12, "beam {i}: {} vs {}", m[0].beams[i], r.beams[j]);
         }
+    }
+
+    fn example_with(plain_err: f64, adaptive_err: f64) -> Example {
+        let v_true = Vector3::new(1.0, 0.0, 0.0);
+        let v_plain = v_true + Vector3::new(0.0, plain_err, 0.0);
+        let v_adaptive = v_true + Vector3::new(0.0, adaptive_err, 0.0);
+        Example { seq: Vec::new(), target: Vec::new(), v_hold: v_adaptive, v_plain, v_adaptive, v_true }
+    }
+
+    #[test]
+    fn auto_hold_base_is_the_plain_hold_unless_the_adaptive_hold_validates_better() {
+        let two = TargetKind::OpenVelocity;
+        let plain_better = [example_with(0.01, 0.02), example_with(-0.02, 0.02)];
+        let adaptive_better = [example_with(0.03, 0.02), example_with(-0.02, 0.01)];
+        let tie = [example_with(0.02, 0.02)];
+        assert_eq!(choose_hold_base("auto", two, &plain_better).unwrap(), HoldBase::Hold);
+        assert_eq!(choose_hold_base("auto", two, &adaptive_better).unwrap(), HoldBase::AdaptiveHold);
+        assert_eq!(choose_hold_base("auto", two, &tie).unwrap(), HoldBase::Hold);
+        // no validation rows, or one missing beam (its target ignores the base): as before the option
+        assert_eq!(choose_hold_base("auto", two, &[]).unwrap(), HoldBase::AdaptiveHold);
+        assert_eq!(choose_hold_base("auto", TargetKind::BeamResidual, &plain_better).unwrap(), HoldBase::AdaptiveHold);
+        // explicit choices win over the validation rows
+        assert_eq!(choose_hold_base("adaptive_hold", two, &plain_better).unwrap(), HoldBase::AdaptiveHold);
+        assert_eq!(choose_hold_base("hold", two, &adaptive_better).unwrap(), HoldBase::Hold);
+        let e = choose_hold_base("kalman", two, &tie).unwrap_err().to_string();
+        assert!(e.contains("--hold-base kalman") && e.contains("auto, hold or adaptive_hold"), "{e}");
     }
 
     fn rows(n: usize) -> Vec<Record> {

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use dvl_gapfill_core::model::TargetKind;
+use dvl_gapfill_core::model::{HoldBase, TargetKind};
 use dvl_gapfill_core::pattern::Pattern;
 
 use super::{Comparison, Trained};
@@ -34,8 +34,15 @@ fn gain(x: f64, reference: f64) -> String {
     }
 }
 
+fn hold_base_name(b: HoldBase) -> &'static str {
+    match b {
+        HoldBase::Hold => "hold",
+        HoldBase::AdaptiveHold => "adaptive hold",
+    }
+}
+
 fn models_table(s: &mut String, trained: &[(Pattern, Trained)]) {
-    s.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | adaptive hold (m/s) | gain | ridge weight | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| pattern | target | windows | epochs | val. velocity RMSE model (m/s) | base hold | its RMSE (m/s) | gain | ridge weight | error σ (target units) | outage growth at 10 s | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (p, t) in trained {
         let k = t.meta.output_size();
         let sig: Vec<String> = (0..k).map(|j| format!("{:.4}", t.meta.error_covariance[j * k + j].sqrt())).collect();
@@ -43,11 +50,12 @@ fn models_table(s: &mut String, trained: &[(Pattern, Trained)]) {
         let g = if t.meta.target == TargetKind::OpenVelocity { gain(h.velocity_rmse, h.hold_velocity_rmse) } else { "exact".into() };
         let _ = writeln!(
             s,
-            "| {p} | {:?} | {} | {} | {:.4} | {:.4} | {g} | {:.1} | {} | {:.2} | {:.0} |",
+            "| {p} | {:?} | {} | {} | {:.4} | {} | {:.4} | {g} | {:.1} | {} | {:.2} | {:.0} |",
             t.meta.target,
             t.meta.training.windows,
             t.meta.training.epochs,
             h.velocity_rmse,
+            if t.meta.target == TargetKind::OpenVelocity { hold_base_name(t.meta.hold_base) } else { "–" },
             h.hold_velocity_rmse,
             t.meta.training.ridge_weight,
             sig.join(", "),
