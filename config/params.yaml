@@ -61,7 +61,8 @@ dvl_gapfill:
       # Model forward pass: fused (default) | candle.
       backend: fused
     engine:
-      # Fill method: model (default; starts from the adaptive hold and falls back to it) |
+      # Fill method: model (default; corrects its model's base hold, plain or adaptive as the model
+      # file says, and falls back to that hold; the adaptive hold where no model) |
       # hold | adaptive_hold (hold from the jitter-adaptive reference, no learning) | average | virtual_beam.
       method: model
       # The DVL's nominal ping period, s (0.001..60). Default 1 (MissBeamNet, 1 Hz); 0.1 for a

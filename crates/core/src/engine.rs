@@ -42,8 +42,9 @@ use crate::window::{BeamSource, TimeEvent, Window, WindowConfig, WindowSample};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
-    /// The learned model for the pattern, physics-constrained (default); it corrects the
-    /// adaptive hold and falls back to it (no model, warm-up, outside the envelope).
+    /// The learned model for the pattern, physics-constrained (default); it corrects its
+    /// base hold (the model file's `hold_base`: plain or adaptive) and falls back to it
+    /// (warm-up, outside the envelope, rate mismatch); the adaptive hold without a model.
     #[default]
     Model,
     /// The physics hold: previous velocity minimally corrected to the measured beams.

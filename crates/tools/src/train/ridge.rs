@@ -1,5 +1,5 @@
 //! The linear anchor every trained bank is compared with: a ridge regression
-//! of the same target (the open-direction correction of the adaptive hold, or
+//! of the same target (the open-direction correction of the model's base hold, or
 //! the missing beam's residual) on the same normalized inputs the LSTM reads
 //! (the window's velocity changes and the current step's), fitted on the same
 //! training rows, its regularization chosen on the validation rows.
