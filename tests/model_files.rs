@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Fallback};
+use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Fallback, Fill, StepOutput};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{
     self, Backend, Expectation, HeldOut, HoldBase, LstmWeights, ModelBank, ModelError, ModelMeta, Scratch, TargetKind, TrainingInfo, FORMAT,
@@ -316,10 +316,9 @@ fn shipped_models_give_the_same_output_through_candle_nn() {
     }
 }
 
-/// The velocity an engine with `bank` (default method, self-scoring off)
-/// publishes for an m12 ping of velocity `truth` after six full pings of
-/// `track`, and the fill's fallback.
-fn m12_fill_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) -> (Vector3<f64>, Option<Fallback>) {
+/// What an engine with `bank` (default method, self-scoring off) publishes
+/// for an m12 ping of velocity `truth` after full pings of `track`.
+fn m12_step_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) -> StepOutput {
     let cfg = EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0 }, ..EngineConfig::default() };
     let g = BeamGeometry::new(cfg.geometry.clone()).unwrap();
     let mut e = Engine::new(cfg, bank).unwrap();
@@ -330,37 +329,72 @@ fn m12_fill_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) 
     for (k, v) in track.iter().enumerate() {
         e.step(&DvlSample::new(k as f64, beams(v, Pattern::ALL_MEASURED))).unwrap();
     }
-    let out = e.step(&DvlSample::new(track.len() as f64, beams(&truth, Pattern::from_missing(&[0, 1])))).unwrap();
-    (out.velocity.unwrap(), out.fallback)
+    e.step(&DvlSample::new(track.len() as f64, beams(&truth, Pattern::from_missing(&[0, 1])))).unwrap()
+}
+
+/// A bank of one m12 model that outputs zero (its fill is its base hold),
+/// with base `base` and feature envelope ±`envelope`.
+fn zero_m12_bank(base: HoldBase, envelope: f64) -> ModelBank {
+    let (mut meta, mut w) = tiny(Pattern::from_missing(&[0, 1]));
+    meta.hold_base = base;
+    meta.feature_envelope = vec![[-envelope, envelope]; 3];
+    w.head_w.iter_mut().chain(w.head_b.iter_mut()).for_each(|x| *x = 0.0);
+    let mut bank = ModelBank::empty();
+    bank.insert(model::from_bytes(Path::new("m12"), &model::to_bytes(&meta, &w).unwrap(), &expect(), Backend::Fused).unwrap());
+    bank
 }
 
 #[test]
-fn a_model_corrects_its_hold_base_and_falls_back_to_that_hold_out_of_envelope() {
-    let p = Pattern::from_missing(&[0, 1]);
+fn a_model_corrects_its_hold_base_falls_back_to_it_and_runs_clamped_outside_its_envelope() {
     // jitter around a constant velocity: the adaptive hold recovers it, the plain hold keeps the last sample's jitter
     let truth = Vector3::new(1.5, 0.1, 0.0);
     let jitter = Vector3::new(0.1, -0.08, 0.06);
     let track: Vec<Vector3<f64>> = (0..6).map(|k| truth + jitter * if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
-    let bank_of = |base: HoldBase, envelope: f64| {
-        let (mut meta, mut w) = tiny(p);
-        meta.hold_base = base;
-        meta.feature_envelope = vec![[-envelope, envelope]; 3];
-        w.head_w.iter_mut().chain(w.head_b.iter_mut()).for_each(|x| *x = 0.0);
-        let mut bank = ModelBank::empty();
-        bank.insert(model::from_bytes(Path::new("m12"), &model::to_bytes(&meta, &w).unwrap(), &expect(), Backend::Fused).unwrap());
-        bank
-    };
-    let hold = |bank| m12_fill_after(bank, &track, truth);
-    let (plain, _) = hold(ModelBank::empty());
-    // no model: the default method's hold is the adaptive one (near the truth here)
-    assert!((plain - truth).norm() < 1e-9, "{plain:?}");
-    for envelope in [1.0, 1e-6] {
-        let (adaptive_base, fa) = hold(bank_of(HoldBase::AdaptiveHold, envelope));
-        let (plain_base, fp) = hold(bank_of(HoldBase::Hold, envelope));
-        let expected_fallback = (envelope < 1.0).then_some(Fallback::OutOfEnvelope);
-        assert_eq!((fa, fp), (expected_fallback, expected_fallback), "envelope {envelope}");
-        assert!((adaptive_base - truth).norm() < 1e-9, "adaptive base, envelope {envelope}: {adaptive_base:?}");
-        // the plain hold starts from the last (jittered) sample: measured beams exact, open directions off
-        assert!((plain_base - truth).norm() > 0.05, "plain base, envelope {envelope}: {plain_base:?}");
+    let err = |o: &StepOutput| (o.velocity.unwrap() - truth).norm();
+    let trace = |o: &StepOutput| o.covariance.unwrap().trace();
+    // no model: the default method's hold is the adaptive one (the truth here)
+    assert!(err(&m12_step_after(ModelBank::empty(), &track, truth)) < 1e-9);
+    let inside = m12_step_after(zero_m12_bank(HoldBase::Hold, 1.0), &track, truth);
+    let outside = m12_step_after(zero_m12_bank(HoldBase::Hold, 1e-6), &track, truth);
+    let adaptive_outside = m12_step_after(zero_m12_bank(HoldBase::AdaptiveHold, 1e-6), &track, truth);
+    for o in [&inside, &outside, &adaptive_outside] {
+        assert_eq!((o.fill, o.fallback), (Some(Fill::Model), None));
     }
+    assert!(!inside.envelope_clamped && outside.envelope_clamped && adaptive_outside.envelope_clamped);
+    // the plain hold starts from the last (jittered) sample; the adaptive base recovers the truth
+    assert!(err(&inside) > 0.05 && err(&outside) > 0.05, "{} {}", err(&inside), err(&outside));
+    assert!(err(&adaptive_outside) < 1e-9);
+    // clamped: the hold's covariance (hold_sigma 0.06 m/s), not the model's calibration (0.01 m/s)
+    assert!(trace(&outside) > 5.0 * trace(&inside), "{} vs {}", trace(&outside), trace(&inside));
+    // warm-up (five pings, the window holds six): the fallback is the model's base hold
+    let warm = |base| m12_step_after(zero_m12_bank(base, 1.0), &track[..5], truth);
+    let (plain, adaptive) = (warm(HoldBase::Hold), warm(HoldBase::AdaptiveHold));
+    assert_eq!((plain.fallback, adaptive.fallback), (Some(Fallback::Warmup), Some(Fallback::Warmup)));
+    assert!(err(&plain) > err(&adaptive) + 0.03, "{} vs {}", err(&plain), err(&adaptive));
+}
+
+#[test]
+fn clamping_brings_an_input_into_the_envelope_and_leaves_an_inside_one_alone() {
+    let d = tempfile::tempdir().unwrap();
+    let (meta, w) = tiny(Pattern::from_missing(&[0, 1]));
+    let f = write(d.path(), "lstm_m12.safetensors", &model::to_bytes(&meta, &w).unwrap());
+    let m = model::load(&f, &expect(), Backend::Fused).unwrap();
+    let inside: Vec<f32> = (0..21).map(|k| (k as f32 * 0.3).sin()).collect();
+    let mut same = inside.clone();
+    m.clamp_to_envelope(&mut same);
+    assert!(m.in_envelope(&inside));
+    assert_eq!(same, inside);
+    let raw: Vec<f32> = inside.iter().map(|x| x * 1e3).collect();
+    let mut far = raw.clone();
+    assert!(!m.in_envelope(&far));
+    m.clamp_to_envelope(&mut far);
+    assert!(m.in_envelope(&far));
+    // `tiny`'s envelope ±1 with 10 % margin of its width, normalized by std 0.1: ±12
+    for (r, c) in raw.iter().zip(&far) {
+        let want = if r.abs() > 12.0 { 12.0f32.copysign(*r) } else { *r };
+        assert!((c - want).abs() < 1e-4, "{r} clamped to {c}, want {want}");
+    }
+    let mut again = far.clone();
+    m.clamp_to_envelope(&mut again);
+    assert_eq!(again, far);
 }

@@ -44,7 +44,8 @@ use crate::window::{BeamSource, TimeEvent, Window, WindowConfig, WindowSample};
 pub enum Method {
     /// The learned model for the pattern, physics-constrained (default); it corrects its
     /// base hold (the model file's `hold_base`: plain or adaptive) and falls back to it
-    /// (warm-up, outside the envelope, rate mismatch); the adaptive hold without a model.
+    /// (warm-up, rate mismatch, a failed pass; outside its envelope it runs on the clamped
+    /// input); the adaptive hold without a model.
     #[default]
     Model,
     /// The physics hold: previous velocity minimally corrected to the measured beams.
@@ -106,6 +107,8 @@ struct OpenFill {
     model_id: Option<String>,
     /// The hold track the model read, when it ran.
     track: Option<Vector3<f64>>,
+    /// The model ran on its input clamped into the envelope.
+    clamped: bool,
 }
 
 /// The measured beams of `c` (the others NaN and lost): where every estimate starts.
@@ -121,7 +124,17 @@ fn measured_only(c: &CleanSample) -> ([f64; BEAMS], [BeamSource; BEAMS]) {
 
 /// An estimate without a velocity.
 fn withheld(why: Withheld, beams: [f64; BEAMS], source: [BeamSource; BEAMS]) -> Estimate {
-    Estimate { velocity: Err(why), covariance: None, beams, source, fill: None, fallback: None, model_id: None, prior: None }
+    Estimate {
+        velocity: Err(why),
+        covariance: None,
+        beams,
+        source,
+        fill: None,
+        fallback: None,
+        model_id: None,
+        envelope_clamped: false,
+        prior: None,
+    }
 }
 
 /// Engine parameters (see `config/params.yaml` for units and defaults).
@@ -310,8 +323,13 @@ pub enum Fallback {
     NoModel,
     /// The window is not full yet (start-up or after a reset).
     Warmup,
-    /// The input lies outside the model's training envelope.
+    /// The input lies outside the model's training envelope: with one missing
+    /// beam the three-beam solution stands (two or three missing beams run the
+    /// model on the input clamped into the envelope instead,
+    /// [`StepOutput::envelope_clamped`]).
     OutOfEnvelope,
+    /// The model's pass failed or gave a non-finite output.
+    ModelFailed,
     /// The DVL's ping period measured from the stamps differs from the model's
     /// `sample_period_s` by more than ±50 % (the model reads a history at its
     /// own rate): train models for this DVL (`dvl_gapfill train`).
@@ -378,6 +396,11 @@ pub struct StepOutput {
     pub fallback: Option<Fallback>,
     /// The model that filled this sample.
     pub model_id: Option<String>,
+    /// The model ran on its input clamped into its training envelope (the
+    /// input lay outside it): its correction saturates at the envelope's edge
+    /// and the fill carries the base hold's covariance, not the model's
+    /// calibration ([`crate::model::GapModel::clamp_to_envelope`]).
+    pub envelope_clamped: bool,
     /// Time since the last sample with ≥ 3 beams, s (0 when ≥ 3 beams now).
     pub outage_age_s: f64,
     /// Four-beam error velocity, m/s (only with 4 beams).
@@ -486,6 +509,8 @@ pub struct Estimate {
     pub fallback: Option<Fallback>,
     /// Model used.
     pub model_id: Option<String>,
+    /// The model's input was clamped into its envelope ([`StepOutput::envelope_clamped`]).
+    pub envelope_clamped: bool,
     /// The hold track to record for this sample (see [`WindowSample::prior`]).
     pub prior: Option<Vector3<f64>>,
 }
@@ -849,6 +874,7 @@ impl Engine {
             withheld: est.velocity.err(),
             fallback: est.fallback,
             model_id: est.model_id,
+            envelope_clamped: est.envelope_clamped && est.velocity.is_ok(),
             outage_age_s: if age.is_finite() { age } else { 0.0 },
             error_velocity,
             time_event: ev,
@@ -1119,11 +1145,15 @@ impl Estimator {
                     return est;
                 }
                 let mut out = [0.0; 3];
-                if self.run_model(&model, w, c, &v, 0.0, &mut out) {
-                    if let Some(i) = p.missing_beams().next() {
-                        est.beams[i] += out[0];
+                match self.run_model(&model, w, c, (&v, 0.0, false), &mut out) {
+                    Ok(_) => {
+                        if let Some(i) = p.missing_beams().next() {
+                            est.beams[i] += out[0];
+                        }
+                        est.model_id = Some(model.id());
                     }
-                    est.model_id = Some(model.id());
+                    // the three-beam solution stands; the completed beam is its projection
+                    Err(why) => est.fallback = Some(why),
                 }
             }
         }
@@ -1155,7 +1185,8 @@ impl Estimator {
         let period = self.config.sample_period_s;
         let age_periods = (age / period).max(1.0);
         let hold_open = DMatrix::identity(k, k) * (self.config.hold_sigma_mps.powi(2) * age_periods);
-        let mut fill = OpenFill { v: v_hold, c_open: hold_open, fill: Fill::Hold, fallback: None, model_id: None, track: None };
+        let mut fill =
+            OpenFill { v: v_hold, c_open: hold_open, fill: Fill::Hold, fallback: None, model_id: None, track: None, clamped: false };
         if method == Method::Model {
             self.model_fill(c, age, w, last, &mut fill);
         }
@@ -1166,6 +1197,7 @@ impl Estimator {
         let cov = self.open_covariance(c, &(fill.c_open * kappa));
         let mut est = self.finish(fill.v, cov, beams, source, Some(fill.fill), fill.fallback, fill.model_id);
         est.prior = Some(fill.track.unwrap_or(fill.v));
+        est.envelope_clamped = fill.clamped;
         est
     }
 
@@ -1188,9 +1220,11 @@ impl Estimator {
         };
         let v_track = self.held(c, w, |e| e.prior, last.prior, model.meta.hold_base.is_adaptive());
         let mut out = [0.0; 3];
-        if !self.run_model(&model, w, c, &v_track, age, &mut out) {
-            return fill.fallback = Some(Fallback::OutOfEnvelope);
-        }
+        // outside the envelope the input is clamped into it (the correction saturates)
+        let clamped = match self.run_model(&model, w, c, (&v_track, age, true), &mut out) {
+            Ok(clamped) => clamped,
+            Err(why) => return fill.fallback = Some(why),
+        };
         let open = &self.per_pattern[p.bits() as usize].open;
         let mut v = v_track;
         for j in 0..open.ncols() {
@@ -1199,10 +1233,14 @@ impl Estimator {
             }
         }
         fill.v = v;
-        fill.c_open = &model.error_covariance * model.meta.outage_scale_at(age.max(self.config.sample_period_s));
+        if !clamped {
+            // outside the envelope the calibration does not hold: the base hold's covariance stays
+            fill.c_open = &model.error_covariance * model.meta.outage_scale_at(age.max(self.config.sample_period_s));
+        }
         fill.fill = Fill::Model;
         fill.model_id = Some(model.id());
         fill.track = Some(v_track);
+        fill.clamped = clamped;
     }
 
     /// Σ = (A_mᵀ W_m A_m + N C⁻¹ Nᵀ)⁻¹: the measured beams' information plus
@@ -1241,6 +1279,7 @@ impl Estimator {
             fill,
             fallback,
             model_id,
+            envelope_clamped: false,
             prior: None,
         }
     }
@@ -1275,8 +1314,18 @@ impl Estimator {
         crate::adaptive::hold(&self.geometry, c.pattern, &c.beams, &self.track, &last_v)
     }
 
-    /// Builds the model input and runs it; returns false if the model failed.
-    fn run_model(&mut self, model: &GapModel, w: &Window, c: &CleanSample, v_now: &Vector3<f64>, age: f64, out: &mut [f64; 3]) -> bool {
+    /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
+    /// `clamp`, an input outside the training envelope is clamped into it and
+    /// `clamped` says so); `Err(OutOfEnvelope)` for such an input without
+    /// `clamp`, `Err(ModelFailed)` when the pass failed or gave a non-finite output.
+    fn run_model(
+        &mut self,
+        model: &GapModel,
+        w: &Window,
+        c: &CleanSample,
+        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
+        out: &mut [f64; 3],
+    ) -> Result<bool, Fallback> {
         let current = CurrentStep {
             velocity: *v_now,
             altitude: c.altitude.or_else(|| w.last().and_then(|l| l.altitude)),
@@ -1285,16 +1334,24 @@ impl Estimator {
             outage_age_s: if age.is_finite() { age } else { 0.0 },
         };
         build_features(&model.meta, w.entries(), &current, &mut self.seq);
-        if !model.in_envelope(&self.seq) {
-            return false;
+        let clamped = !model.in_envelope(&self.seq);
+        if clamped {
+            if !clamp {
+                return Err(Fallback::OutOfEnvelope);
+            }
+            model.clamp_to_envelope(&mut self.seq);
         }
         if let Some((ok, kept)) = self.memo.get(c.pattern, &self.seq) {
             *out = kept;
-            return ok;
+            return if ok { Ok(clamped) } else { Err(Fallback::ModelFailed) };
         }
         let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
         self.memo.put(c.pattern, &self.seq, ok, out);
-        ok
+        if ok {
+            Ok(clamped)
+        } else {
+            Err(Fallback::ModelFailed)
+        }
     }
 }
 

@@ -114,6 +114,19 @@ impl GapModel {
         seq.chunks_exact(n).all(|step| step.iter().zip(&self.bounds).all(|(x, b)| *x >= b[0] && *x <= b[1]))
     }
 
+    /// Clamps every step of a normalized input into the training envelope
+    /// (plus margin, as [`GapModel::in_envelope`] checks): the engine runs a
+    /// 2-/3-missing model on the clamped input when the input lies outside,
+    /// so the correction saturates at the edge of what the model has seen.
+    pub fn clamp_to_envelope(&self, seq: &mut [f32]) {
+        let n = self.bounds.len().max(1);
+        for step in seq.chunks_exact_mut(n) {
+            for (x, b) in step.iter_mut().zip(&self.bounds) {
+                *x = x.clamp(b[0], b[1]);
+            }
+        }
+    }
+
     /// Runs the model on a normalized sequence, returning outputs in target units
     /// (output · target_scale).
     pub fn predict(&self, seq: &[f32], scratch: &mut Scratch, out: &mut [f64]) -> Result<(), ModelError> {

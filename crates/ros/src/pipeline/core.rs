@@ -73,6 +73,11 @@ pub struct Counters {
     pub fallback_out_of_envelope: u64,
     /// Samples where the DVL's measured ping period did not match the model's.
     pub fallback_rate_mismatch: u64,
+    /// Samples where the model's pass failed or gave a non-finite output.
+    pub fallback_model_failed: u64,
+    /// Samples a 2-/3-missing model filled from its input clamped into its
+    /// training envelope (the input lay outside it).
+    pub model_envelope_clamped: u64,
     /// Samples where depth was configured but stale or missing.
     pub depth_stale: u64,
     /// Depth messages received.
@@ -363,8 +368,10 @@ impl NodeCore {
             Some(dvl_gapfill_core::engine::Fallback::Warmup) => self.counters.fallback_warmup += 1,
             Some(dvl_gapfill_core::engine::Fallback::OutOfEnvelope) => self.counters.fallback_out_of_envelope += 1,
             Some(dvl_gapfill_core::engine::Fallback::RateMismatch) => self.counters.fallback_rate_mismatch += 1,
+            Some(dvl_gapfill_core::engine::Fallback::ModelFailed) => self.counters.fallback_model_failed += 1,
             None => {}
         }
+        self.counters.model_envelope_clamped += u64::from(out.envelope_clamped);
     }
 
     /// The diagnostics array for now (stamped with the latest DVL stamp).
@@ -484,6 +491,8 @@ impl NodeCore {
             kv("fallbacks warmup", c.fallback_warmup.to_string()),
             kv("fallbacks out of envelope", c.fallback_out_of_envelope.to_string()),
             kv("fallbacks rate mismatch", c.fallback_rate_mismatch.to_string()),
+            kv("fallbacks model failed", c.fallback_model_failed.to_string()),
+            kv("model inputs clamped to the envelope", c.model_envelope_clamped.to_string()),
             kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| format!("{p:.4}")).unwrap_or_default()),
             kv("median |error velocity| [m/s]", median_ev.map(|m| format!("{m:.4}")).unwrap_or_default()),
             kv("error velocity limit [m/s]", format!("{}", self.config.max_error_velocity_mps)),
@@ -528,7 +537,11 @@ fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapFillStatus {
             dvl_gapfill_core::engine::Fallback::Warmup => "fallback: warmup".to_string(),
             dvl_gapfill_core::engine::Fallback::OutOfEnvelope => "fallback: input outside the model's training envelope".to_string(),
             dvl_gapfill_core::engine::Fallback::RateMismatch => "fallback: DVL ping period differs from the model's".to_string(),
+            dvl_gapfill_core::engine::Fallback::ModelFailed => "fallback: the model's pass failed".to_string(),
         });
+    }
+    if out.envelope_clamped {
+        reasons.push("model input clamped to its training envelope (hold covariance)".to_string());
     }
     match out.time_event {
         TimeEvent::BackwardsReset => reasons.push("time went backwards: history reset".into()),

@@ -109,8 +109,10 @@ pub struct Summary {
     pub patterns: BTreeMap<String, usize>,
     /// Outage episodes.
     pub episodes: Vec<Episode>,
-    /// Hold fallbacks: no model, warm-up, out of envelope, rate mismatch.
-    pub fallbacks: [u64; 4],
+    /// Hold fallbacks: no model, warm-up, out of envelope, rate mismatch, model failed.
+    pub fallbacks: [u64; 5],
+    /// Fills whose model input was clamped into the training envelope.
+    pub envelope_clamped: u64,
     /// Partial pings per self-scored method (the status message's `method`;
     /// empty when self-scoring is off).
     pub live_methods: BTreeMap<String, u64>,
@@ -206,8 +208,8 @@ impl Summary {
         }
         s.push('\n');
         s.push_str(&format!(
-            "fallbacks to hold: no_model {}, warmup {}, out_of_envelope {}, rate_mismatch {}\n",
-            self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3]
+            "fallbacks to hold: no_model {}, warmup {}, out_of_envelope {}, rate_mismatch {}, model_failed {}; model inputs clamped to the envelope: {}\n",
+            self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3], self.fallbacks[4], self.envelope_clamped
         ));
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
@@ -531,7 +533,9 @@ impl Summary {
         self.episodes.extend(episode);
         self.withheld = c.withheld;
         self.rejected = c.rejected;
-        self.fallbacks = [c.fallback_no_model, c.fallback_warmup, c.fallback_out_of_envelope, c.fallback_rate_mismatch];
+        self.fallbacks =
+            [c.fallback_no_model, c.fallback_warmup, c.fallback_out_of_envelope, c.fallback_rate_mismatch, c.fallback_model_failed];
+        self.envelope_clamped = c.model_envelope_clamped;
         self.wall_s = wall_s;
     }
 }
