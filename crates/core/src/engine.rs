@@ -1233,8 +1233,8 @@ impl Estimator {
             }
         }
         fill.v = v;
+        // the model's calibration holds inside its envelope; on a clamped input the hold's covariance stays
         if !clamped {
-            // outside the envelope the calibration does not hold: the base hold's covariance stays
             fill.c_open = &model.error_covariance * model.meta.outage_scale_at(age.max(self.config.sample_period_s));
         }
         fill.fill = Fill::Model;
