@@ -28,11 +28,13 @@
 //! * An outage older than `max_outage_s` (since the last ≥ 3-beam sample): no
 //!   velocity, status `outage_too_long`, until three or more beams return.
 
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{BeamGeometry, GeometryConfig, GeometryError, BEAMS};
-use crate::model::{GapModel, ModelBank, PassCounts, PassMemo, Scratch};
+use crate::model::{GapModel, HoldBase, ModelBank, PassCounts, PassMemo, Scratch};
 use crate::pattern::Pattern;
 use crate::rollout::{HoldScore, OutageScaleReport, RolloutScore, Rollouts};
 use crate::self_score::{PatternReport, SelfScore, SelfScoreConfig, ShadowError};
@@ -1174,13 +1176,14 @@ impl Estimator {
     ) -> Estimate {
         let p = c.pattern;
         // the hold (and the model's fallback): adaptive for `adaptive_hold`, and for
-        // `model` unless the pattern's model corrects the plain hold
-        let adaptive = match method {
-            Method::AdaptiveHold => true,
-            Method::Model => self.base_is_adaptive(p),
-            _ => false,
+        // `model` the base its model corrects (the adaptive hold without a model)
+        let model = if method == Method::Model { self.bank.get(p) } else { None };
+        let base = match method {
+            Method::AdaptiveHold => HoldBase::AdaptiveHold,
+            Method::Model => model.as_ref().map_or(HoldBase::AdaptiveHold, |m| m.meta.hold_base),
+            _ => HoldBase::Hold,
         };
-        let v_hold = self.held(c, w, |e| e.velocity, last.velocity, adaptive);
+        let v_hold = self.held(c, w, |e| e.velocity, last.velocity, base);
         let k = 3 - p.measured_count();
         let period = self.config.sample_period_s;
         let age_periods = (age / period).max(1.0);
@@ -1188,7 +1191,7 @@ impl Estimator {
         let mut fill =
             OpenFill { v: v_hold, c_open: hold_open, fill: Fill::Hold, fallback: None, model_id: None, track: None, clamped: false };
         if method == Method::Model {
-            self.model_fill(c, age, w, last, &mut fill);
+            self.model_fill(c, age, w, last, model, &mut fill);
         }
         for i in p.missing_beams() {
             beams[i] = self.geometry.row(i).dot(&fill.v);
@@ -1201,24 +1204,27 @@ impl Estimator {
         est
     }
 
-    /// Whether the hold pattern `p`'s model corrects is the adaptive one (also
-    /// without a model: the default method's hold is then the adaptive hold).
-    fn base_is_adaptive(&self, p: Pattern) -> bool {
-        self.bank.get(p).is_none_or(|m| m.meta.hold_base.is_adaptive())
-    }
-
     /// Replaces the hold in `fill` by the model's correction of the hold track
     /// (the hold over the window's priors, never fed by model outputs; plain or
-    /// adaptive as the model's `hold_base` says), or records why the hold stays.
-    fn model_fill(&mut self, c: &CleanSample, age: f64, w: &Window, last: &WindowSample, fill: &mut OpenFill) {
+    /// adaptive as the model's `hold_base` says), or records why the hold stays;
+    /// `model` is the bank's model for `c`'s pattern.
+    fn model_fill(
+        &mut self,
+        c: &CleanSample,
+        age: f64,
+        w: &Window,
+        last: &WindowSample,
+        model: Option<Arc<GapModel>>,
+        fill: &mut OpenFill,
+    ) {
         let p = c.pattern;
-        let model = match self.bank.get(p) {
+        let model = match model {
             None => return fill.fallback = Some(Fallback::NoModel),
             Some(_) if !w.is_full() => return fill.fallback = Some(Fallback::Warmup),
             Some(model) if !rate_matches(w, model.meta.sample_period_s) => return fill.fallback = Some(Fallback::RateMismatch),
             Some(model) => model,
         };
-        let v_track = self.held(c, w, |e| e.prior, last.prior, model.meta.hold_base.is_adaptive());
+        let v_track = self.held(c, w, |e| e.prior, last.prior, model.meta.hold_base);
         let mut out = [0.0; 3];
         // outside the envelope the input is clamped into it (the correction saturates)
         let clamped = match self.run_model(&model, w, c, (&v_track, age, true), &mut out) {
@@ -1295,23 +1301,22 @@ impl Estimator {
         self.finish(v, cov, beams, source, Some(Fill::Measured), None, None)
     }
 
-    /// The hold for `c`: from `last_v`, or with `adaptive` the adaptive hold
-    /// ([`crate::adaptive::hold`]) over the window's `pick` values, minimally
-    /// corrected to the measured beams.
+    /// The hold `base` for `c` ([`HoldBase::hold`]) from `last_v`, the adaptive
+    /// one over the window's `pick` values, minimally corrected to the measured beams.
     fn held(
         &mut self,
         c: &CleanSample,
         w: &Window,
         pick: fn(&WindowSample) -> Vector3<f64>,
         last_v: Vector3<f64>,
-        adaptive: bool,
+        base: HoldBase,
     ) -> Vector3<f64> {
-        if !adaptive {
-            return self.geometry.minimal_correction(c.pattern, &c.beams, &last_v);
-        }
         self.track.clear();
-        self.track.extend(w.entries().map(pick));
-        crate::adaptive::hold(&self.geometry, c.pattern, &c.beams, &self.track, &last_v)
+        if base.is_adaptive() {
+            // the plain hold reads no track
+            self.track.extend(w.entries().map(pick));
+        }
+        base.hold(&self.geometry, c.pattern, &c.beams, &self.track, &last_v)
     }
 
     /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
@@ -1341,12 +1346,17 @@ impl Estimator {
             }
             model.clamp_to_envelope(&mut self.seq);
         }
-        if let Some((ok, kept)) = self.memo.get(c.pattern, &self.seq) {
-            *out = kept;
-            return if ok { Ok(clamped) } else { Err(Fallback::ModelFailed) };
-        }
-        let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
-        self.memo.put(c.pattern, &self.seq, ok, out);
+        let ok = match self.memo.get(c.pattern, &self.seq) {
+            Some((ok, kept)) => {
+                *out = kept;
+                ok
+            }
+            None => {
+                let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
+                self.memo.put(c.pattern, &self.seq, ok, out);
+                ok
+            }
+        };
         if ok {
             Ok(clamped)
         } else {
