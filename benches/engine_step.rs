@@ -15,11 +15,11 @@ use std::time::{Duration, Instant};
 
 use criterion::measurement::WallTime;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkGroup, Criterion};
+use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, Isa, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::self_score::SelfScoreConfig;
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
 
 fn bank(backend: Backend) -> ModelBank {

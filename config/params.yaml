@@ -73,7 +73,7 @@ dvl_gapfill:
       sample_period_s: 1.0
       # Online self-scoring (method model only): on every 4-beam ping the hold, the adaptive
       # hold and the model are scored on shadow fills of every partial pattern; per pattern
-      # the significant winner fills (prior: the model where loaded, else the plain hold)
+      # the significant winner fills (until then the default choice: the model where loaded, else the plain hold)
       # and the covariance is scaled so its running NEES stays at its dimension (the scale
       # widens within this time, shrinks only as fast as a 10x longer memory allows). Shadow
       # roll-outs (replayed outages of up to 16 s on full pings, the window fed by their own

@@ -96,7 +96,7 @@ fn startup_with_two_beams_has_no_prior_and_model_method_falls_back_during_warmup
     let mut e = Engine::new(cfg, ModelBank::empty()).unwrap();
     let v = Vector3::new(1.0, 0.1, 0.0);
     let out = e.step(&DvlSample::new(0.0, beams_for(&g, v, Pattern::from_missing(&[0, 1])))).unwrap();
-    assert_eq!(out.withheld, Some(Withheld::NoPrior));
+    assert_eq!(out.withheld, Some(Withheld::NoHistory));
     e.step(&DvlSample::new(1.0, beams_for(&g, v, Pattern::ALL_MEASURED))).unwrap();
     let out = e.step(&DvlSample::new(2.0, beams_for(&g, v, Pattern::from_missing(&[0, 1])))).unwrap();
     assert_eq!(out.fill, Some(Fill::Hold));
@@ -137,7 +137,7 @@ fn bad_input_gives_typed_errors_or_documented_degraded_results_never_a_panic() {
     let out = e.step(&DvlSample::new(1.0, [Some(f64::NAN), Some(f64::INFINITY), Some(25.0), Some(0.5)])).unwrap();
     assert_eq!(out.pattern, Pattern::from_missing(&[0, 1, 2]));
     assert!(out.rejected[0].is_some() && out.rejected[1].is_some() && out.rejected[2].is_some() && out.rejected[3].is_none());
-    assert_eq!(out.withheld, Some(Withheld::NoPrior));
+    assert_eq!(out.withheld, Some(Withheld::NoHistory));
     // beams each under the limit but implying > 20 m/s are withheld as implausible
     let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
     let fast = beams_for(&g, Vector3::new(0.0, 0.0, 19.9), Pattern::ALL_MEASURED);

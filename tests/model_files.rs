@@ -4,13 +4,13 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Fallback, Fill, StepOutput};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{
     self, Backend, Expectation, HeldOut, HoldBase, LstmWeights, ModelBank, ModelError, ModelMeta, Scratch, TargetKind, TrainingInfo, FORMAT,
 };
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::self_score::SelfScoreConfig;
 use nalgebra::Vector3;
 
 fn expect() -> Expectation {

@@ -4,32 +4,39 @@
 //! ([`engine::Engine::step`]). The live node, bag replay, evaluation and
 //! training all drive this same code.
 //!
-//! * [`pattern`]: which beams are missing (15 patterns, 14 partial).
-//! * [`geometry`]: the Janus beam matrix, least-squares solves, open directions.
-//! * [`beam_fit`]: beam directions fitted from the DVL's own velocity, and the
-//!   live check of the configured geometry against them.
-//! * [`window`]: the six-sample history ring buffer, time checks.
-//! * [`adaptive`]: the jitter-adaptive hold reference.
-//! * [`model`]: the safetensors LSTM files, the fused forward pass (and
-//!   candle-nn's, with the `candle` feature), the per-pattern bank.
-//! * [`consistency`]: NEES in the open directions and χ² quantiles.
-//! * [`engine`]: the step: validation, method choice, physics correction,
-//!   covariance.
-//! * [`self_score`]: online shadow fills on full pings: the per-pattern
-//!   method choice and covariance calibration of the default method.
-//! * [`rollout`]: shadow roll-outs on full pings: the outage covariance
-//!   scale learnt from the engine's own fills fed back into its window.
+//! # The public surface
+//! * [`engine`]: what a driver needs: [`engine::Engine`] and its
+//!   [`engine::EngineConfig`], the sample it takes ([`engine::DvlSample`]) and
+//!   the answer it gives ([`engine::StepOutput`], [`engine::Fill`],
+//!   [`engine::Withheld`], [`engine::Fallback`], [`engine::Method`]).
+//! * [`calibration`]: the online calibration's parameters
+//!   ([`calibration::SelfScoreConfig`]) and reports ([`calibration::PatternReport`],
+//!   [`calibration::OutageScaleReport`]); the calibrator itself is internal.
+//! * [`model`]: model files, the fused forward pass, the per-pattern bank, and
+//!   the model input ([`model::features`]) that training shares.
+//! * [`geometry`], [`beam_fit`], [`pattern`], [`window`], [`adaptive`],
+//!   [`consistency`]: the Janus beam maths, the geometry check, missing-beam
+//!   patterns, the history ring buffer, the adaptive hold, NEES and χ².
 //! * [`sim`]: a seeded DVL simulator for tests and demos.
+//!
+//! # Inside (crate-private)
+//! `sample` (validation), `outcome` (result types), `error`, `estimator` (the
+//! fill maths: one sample + window + plan → estimate) and the calibrator
+//! (`calibration::Calibrator`: self-scores, roll-outs, mirrors, the outage
+//! guard, κ and ρ). `docs/estimator.md` maps one step through them.
 #![warn(missing_docs)]
 
 pub mod adaptive;
 pub mod beam_fit;
+pub mod calibration;
 pub mod consistency;
 pub mod engine;
+mod error;
+mod estimator;
 pub mod geometry;
 pub mod model;
+mod outcome;
 pub mod pattern;
-pub mod rollout;
-pub mod self_score;
+mod sample;
 pub mod sim;
 pub mod window;

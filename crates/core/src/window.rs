@@ -60,11 +60,12 @@ pub struct WindowSample {
     pub depth: Option<f64>,
     /// Velocity (measured or completed), m/s, DVL frame.
     pub velocity: Vector3<f64>,
-    /// The physics-hold track, m/s: equal to `velocity` when ≥ 3 beams were
-    /// measured; during an outage, the previous prior minimally corrected to the
-    /// measured beams. Models read this, never their own outputs, so model errors
-    /// do not feed back and compound in long outages.
-    pub prior: Vector3<f64>,
+    /// The hold track, m/s: equal to `velocity` when ≥ 3 beams were
+    /// measured; during an outage, the previous hold track minimally corrected
+    /// to the measured beams (the model's base hold). Models read this, never
+    /// their own outputs, so model errors do not feed back and compound in long
+    /// outages.
+    pub hold_track: Vector3<f64>,
     /// Outage age at this sample, s (0 when ≥ 3 beams were measured).
     pub outage_age_s: f64,
 }
@@ -183,7 +184,7 @@ impl Window {
         self.entries.iter()
     }
 
-    /// The latest sample (the physics hold's prior).
+    /// The latest sample (where the physics hold starts).
     pub fn last(&self) -> Option<&WindowSample> {
         self.last.as_ref()
     }
@@ -224,7 +225,7 @@ mod tests {
             altitude: Some(10.0),
             depth: None,
             velocity: Vector3::new(t, 0.0, 0.0),
-            prior: Vector3::new(t, 0.0, 0.0),
+            hold_track: Vector3::new(t, 0.0, 0.0),
             outage_age_s: 0.0,
         }
     }

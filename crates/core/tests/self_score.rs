@@ -2,12 +2,12 @@
 
 use std::path::PathBuf;
 
+use dvl_gapfill_core::calibration::{SelfScoreConfig, MIN_EVIDENCE};
 use dvl_gapfill_core::consistency::open_nees;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, GapModel, LstmWeights, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::self_score::{SelfScoreConfig, MIN_EVIDENCE};
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
 
 fn shipped() -> ModelBank {
@@ -151,7 +151,7 @@ fn each_step_reports_the_live_choice_it_filled_with() {
         let live = o.live.unwrap_or_else(|| panic!("ping {k}: no live choice"));
         let report = e.self_score().into_iter().find(|r| r.pattern == hide).unwrap();
         assert_eq!(live.method, report.chosen, "ping {k}");
-        assert_eq!(live.prior, report.prior);
+        assert_eq!(live.default_choice, report.default_choice);
         assert!(!live.outage_guard);
         // one ping into the outage: the single-ping scale alone
         assert_eq!(live.covariance_scale, report.kappa);

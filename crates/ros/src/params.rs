@@ -7,10 +7,10 @@
 
 use std::path::PathBuf;
 
+use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::engine::{EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::Backend;
-use dvl_gapfill_core::self_score::SelfScoreConfig;
 use dvl_gapfill_core::window::WindowConfig;
 use dvl_gapfill_rosargs::{resolve_params, ParamKind, ParamSpec, ParamValue, ResolvedParams, RosArgs, RosArgsError};
 

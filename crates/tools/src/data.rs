@@ -89,7 +89,7 @@ impl Record {
             altitude: Some(self.altitude),
             depth: None,
             velocity: self.velocity,
-            prior: self.velocity,
+            hold_track: self.velocity,
             outage_age_s: 0.0,
         }
     }

@@ -19,6 +19,7 @@ pub mod bank;
 #[cfg(feature = "candle")]
 pub mod candle;
 mod error;
+pub mod features;
 mod file;
 pub mod fused;
 mod gap_model;

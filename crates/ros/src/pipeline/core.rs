@@ -577,7 +577,7 @@ fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
     match live {
         Some(l) => GapFillStatus {
             method: l.method.name().into(),
-            method_is_prior: l.prior,
+            method_is_prior: l.default_choice,
             outage_guard: l.outage_guard,
             covariance_scale: l.covariance_scale,
             score_evidence: l.evidence,
@@ -592,7 +592,7 @@ fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
 fn withheld_name(w: Withheld) -> &'static str {
     match w {
         Withheld::NoBeams => "withheld: no_beams",
-        Withheld::NoPrior => "withheld: no_prior",
+        Withheld::NoHistory => "withheld: no_prior",
         Withheld::OutageTooLong => "withheld: outage_too_long",
         Withheld::Implausible => "withheld: implausible",
     }

@@ -127,9 +127,9 @@ pub struct Summary {
     /// Input topics that are the node's own outputs and were not copied.
     pub dropped_topics: Vec<String>,
     /// The default method's live self-scores at the end (empty when off).
-    pub self_score: Vec<dvl_gapfill_core::self_score::PatternReport>,
+    pub self_score: Vec<dvl_gapfill_core::calibration::PatternReport>,
     /// The outage covariance scales learnt by the shadow roll-outs at the end (empty when off).
-    pub outage_scales: Vec<dvl_gapfill_core::rollout::OutageScaleReport>,
+    pub outage_scales: Vec<dvl_gapfill_core::calibration::OutageScaleReport>,
     /// The engine's beam-noise ratio at the end ([`Engine::beam_noise_ratio`](dvl_gapfill_core::engine::Engine::beam_noise_ratio);
     /// with the default method's self-scoring only).
     pub beam_noise_ratio: Option<f64>,

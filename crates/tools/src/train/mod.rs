@@ -32,8 +32,8 @@ pub use blocks::{split_blocks, BlockSplit};
 
 use crate::data::{self, Record};
 use dvl_gapfill_core::adaptive;
-use dvl_gapfill_core::engine::{build_features, CurrentStep};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
+use dvl_gapfill_core::model::features::{build_features, CurrentStep};
 use dvl_gapfill_core::model::{
     CandleLstm, HeldOut, HoldBase, LstmWeights, ModelBank, ModelMeta, TargetKind, TrainingInfo, FORMAT, TENSOR_NAMES,
 };
@@ -345,7 +345,7 @@ fn example(
                     slot.source[i] = BeamSource::Filled;
                 }
                 slot.velocity = v;
-                slot.prior = v;
+                slot.hold_track = v;
                 slot.outage_age_s = (t + filled + 1 - k) as f64 * period;
             }
             prev = v;
@@ -355,7 +355,7 @@ fn example(
         let t = k - w + j;
         // the first row of a segment has no predecessor: its hold starts from itself
         let last = if j > 0 { hist[j - 1].velocity } else { seg[t.saturating_sub(1)].velocity };
-        let track: Vec<Vector3<f64>> = hist[..j].iter().map(|e| e.prior).collect();
+        let track: Vec<Vector3<f64>> = hist[..j].iter().map(|e| e.hold_track).collect();
         let v = adaptive::hold(g, q, &seg[t].beams, &track, &last);
         let slot = &mut hist[j];
         for i in q.missing_beams() {
@@ -363,7 +363,7 @@ fn example(
             slot.source[i] = BeamSource::Filled;
         }
         slot.velocity = v;
-        slot.prior = v;
+        slot.hold_track = v;
         if j + 1 == w {
             prev = v;
         }
@@ -372,7 +372,7 @@ fn example(
     let (v_now, v_adaptive, target) = match meta.target {
         TargetKind::OpenVelocity => {
             // the engine's model track: the model's base hold over the window's hold track
-            let track: Vec<Vector3<f64>> = hist.iter().map(|e| e.prior).collect();
+            let track: Vec<Vector3<f64>> = hist.iter().map(|e| e.hold_track).collect();
             let vh = meta.hold_base.hold(g, p, &cur.beams, &track, &prev);
             let va = adaptive::hold(g, p, &cur.beams, &track, &prev);
             let d = open.transpose() * (cur.velocity - vh);

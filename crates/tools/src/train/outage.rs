@@ -21,12 +21,12 @@
 
 use std::path::PathBuf;
 
+use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::consistency::open_nees;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, GapModel, LstmWeights, ModelBank, ModelMeta};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::self_score::SelfScoreConfig;
 
 use super::{TrainError, TrainOptions};
 use crate::data::Record;

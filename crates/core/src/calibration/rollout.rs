@@ -1,6 +1,6 @@
 //! Shadow roll-outs: the outage covariance learnt from the DVL's own pings.
 //!
-//! The shadow fills of [`crate::self_score`] score every pattern one ping
+//! The shadow fills of [`super::self_score`] score every pattern one ping
 //! after a full ping: they calibrate the first outage ping, not the tenth. In
 //! a sustained outage the engine feeds its window with its own fills, and how
 //! fast the error then grows depends on the vehicle's dynamics, which no
@@ -27,7 +27,7 @@
 //! ever sees their old ages with the truth. So on the first partial ping of
 //! an outage the engine also starts a *mirror* ([`Rollouts::mirror_outage`]):
 //! a roll-out of that pattern from the engine's own window, aged from the
-//! last full ping, carried through the outage as the engine fills it, scored
+//! last solved (≥ 3-beam) ping, carried through the outage as the engine fills it, scored
 //! once on the full ping that ends the outage (what the engine would have
 //! published had the outage lasted one ping longer), and ended there.
 //!
@@ -42,9 +42,9 @@
 //! (and let a noisy short memory widen the covariance on chance). The
 //! published open-direction covariance of an outage at age `a` is
 //! multiplied by `γ(a)` = that mean, as the self-scoring's `κ` is: only once
-//! [`crate::self_score::MIN_EVIDENCE`] effective values reject 1, clamped to
-//! [[`crate::self_score::KAPPA_MIN`], [`crate::self_score::KAPPA_MAX`]]. Two
-//! memories again (τ and [`crate::self_score::KAPPA_LONG_MEMORY`]·τ): the
+//! [`super::self_score::MIN_EVIDENCE`] effective values reject 1, clamped to
+//! [[`super::self_score::KAPPA_MIN`], [`super::self_score::KAPPA_MAX`]]. Two
+//! memories again (τ and [`super::self_score::KAPPA_LONG_MEMORY`]·τ): the
 //! larger scale applies when both have evidence (widen fast, shrink slowly),
 //! the long one alone otherwise. Older than the last bucket, or in a bucket no
 //! roll-out reached, the nearest younger bucket with evidence applies (the
@@ -61,7 +61,7 @@
 //! count, method and age bucket it keeps the paired difference of the squared
 //! velocity errors, e²(method) − e²(hold), again one value per roll-out and
 //! bucket. Where that difference is measurably positive (at least
-//! [`crate::self_score::MIN_EVIDENCE`] values and mean − [`SWITCH_Z`]·se > 0,
+//! [`super::self_score::MIN_EVIDENCE`] values and mean − [`SWITCH_Z`]·se > 0,
 //! in either memory: fall back fast), the engine fills outages of that age
 //! with the plain hold instead ([`Rollouts::hold_is_better`]): in sustained
 //! outages, too, the default method is never measurably worse than the hold.
@@ -76,14 +76,14 @@
 //! guard gets its 30 values at 10 Hz with the default τ; with rarer ones it
 //! needs `self_score.tau_s` raised (about 250 s for the roll-outs alone).
 //! The guarded fill is the plain hold from the window's hold track (the
-//! engine's `estimate_guarded`), not from the last published velocity, so an
+//! plan's `HoldStart::HoldTrack`), not from the last published velocity, so an
 //! outage the guard takes over mid-way does not inherit the drift of the
 //! method it replaces. The hold track's NEES feeds the hold's `γ`, so the
 //! guarded fill comes with a learnt covariance as well.
 //!
 //! # Cost
 //! As many roll-outs run at once as models are shadow-scored per full ping
-//! ([`crate::self_score::model_shadows_per_ping`], at most the 10 patterns):
+//! ([`super::self_score::model_shadows_per_ping`], at most the 10 patterns):
 //! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
 //! same at any rate: one extra fill per roll-out and full ping, plus one hold
 //! fill (under 1 µs) for the guard. In the first 16 s of an outage each
@@ -92,11 +92,11 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::engine::Method;
-use crate::pattern::Pattern;
-use crate::self_score::{
+use super::self_score::{
     forgetting, model_shadows_per_ping, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z,
 };
+use crate::outcome::Method;
+use crate::pattern::Pattern;
 use crate::window::Window;
 
 /// Longest roll-out, s of DVL time.
@@ -123,7 +123,7 @@ fn group(p: Pattern) -> Option<usize> {
 
 /// One running roll-out.
 #[derive(Debug, Clone)]
-pub struct Rollout {
+pub(crate) struct Rollout {
     /// Unique among the roll-outs of one [`Rollouts`] (scores name it).
     pub id: u64,
     /// The pattern hidden.
@@ -177,7 +177,7 @@ impl BucketAcc {
 
 /// The plain hold's fill beside a roll-out, scored on the same full ping.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HoldScore {
+pub(crate) struct HoldScore {
     /// NEES / dimension under the hold's covariance without the roll-out scale.
     pub nees_per_dim: f64,
     /// Squared velocity error against the four-beam solution, (m/s)².
@@ -186,7 +186,7 @@ pub struct HoldScore {
 
 /// One roll-out fill scored on a full ping.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RolloutScore {
+pub(crate) struct RolloutScore {
     /// The roll-out's [`Rollout::id`] (its pattern and method).
     pub rollout_id: u64,
     /// Outage age of the fill, s.
@@ -245,7 +245,7 @@ type Cells = [[Memories; 3]; BUCKETS];
 
 /// Running roll-outs and their statistics.
 #[derive(Debug, Clone)]
-pub struct Rollouts {
+pub(crate) struct Rollouts {
     tau_s: f64,
     period_s: f64,
     concurrent: usize,
@@ -414,7 +414,7 @@ impl Rollouts {
 
     /// Mirrors the engine's real outage of pattern `p` on one of its partial
     /// pings: a roll-out from the engine's `window` as it is now, aged from
-    /// the last full ping at `last_full_stamp`, that the engine carries
+    /// the last solved (≥ 3-beam) ping at `last_solved_stamp`, that the engine carries
     /// through the outage as it fills it and that ends once scored, on the
     /// first full ping after it: what the engine would have published there
     /// had the outage lasted one ping longer. Real outages are often longer
@@ -422,10 +422,10 @@ impl Rollouts {
     /// roll-out from a full ping can use. Nothing when `p` is not rolled out,
     /// the outage at `stamp` is older than a roll-out's length, or a roll-out
     /// of `p` from that ping already runs (it is the same one).
-    pub fn mirror_outage(&mut self, p: Pattern, (stamp, last_full_stamp): (f64, f64), window: &Window, method: Method) {
-        let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_full_stamp);
-        if self.pattern_index(p).is_some() && !running && stamp - last_full_stamp < self.max_age_s {
-            self.push(p, method, last_full_stamp, window, true);
+    pub fn mirror_outage(&mut self, p: Pattern, (stamp, last_solved_stamp): (f64, f64), window: &Window, method: Method) {
+        let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_solved_stamp);
+        if self.pattern_index(p).is_some() && !running && stamp - last_solved_stamp < self.max_age_s {
+            self.push(p, method, last_solved_stamp, window, true);
         }
     }
 
@@ -439,7 +439,8 @@ impl Rollouts {
 
     /// The scale `γ` on the open-direction covariance of pattern `p` filled by
     /// `method` at outage age `age_s` (1 below 1.5 periods or without evidence).
-    pub fn scale(&self, p: Pattern, method: Method, age_s: f64) -> f64 {
+    #[cfg(test)]
+    fn scale(&self, p: Pattern, method: Method, age_s: f64) -> f64 {
         self.learnt_scale(p, method, age_s).unwrap_or(1.0)
     }
 
@@ -560,7 +561,7 @@ impl OutageScaleReport {
 
 /// NEES/dimension of a roll-out fill `v` with covariance `cov` against the
 /// four-beam solution `truth` (covariance `truth_cov`) in `open`'s directions.
-pub fn score_fill(
+pub(crate) fn score_fill(
     open: &nalgebra::DMatrix<f64>,
     v: &Vector3<f64>,
     cov: &Matrix3<f64>,

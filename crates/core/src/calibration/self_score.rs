@@ -2,8 +2,8 @@
 //! is a labelled example for every partial pattern. On each such ping the
 //! engine computes, for each of the 14 partial patterns, what the plain hold,
 //! the adaptive hold and the pattern's model (when one is loaded) would have
-//! filled had those beams been missing ([`crate::engine::Engine::shadow_estimate`]'s
-//! estimator, against the engine's own window), and scores each fill against
+//! filled had those beams been missing (the
+//! estimator's fills against the engine's own window, [`super::Calibrator`]), and scores each fill against
 //! the ping's four-beam solution. From the running scores it
 //!
 //! * **chooses the method** per pattern for the default method (`model`): the
@@ -60,7 +60,7 @@
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
-use crate::engine::Method;
+use crate::outcome::Method;
 use crate::pattern::Pattern;
 
 /// Default forgetting time constant, s.
@@ -115,14 +115,14 @@ impl Default for SelfScoreConfig {
 
 /// What one method's shadow fill scored on one full ping.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ShadowError {
+pub(crate) struct ShadowError {
     /// Squared error: |v̂ − v|² + Σ over filled beams (b̂ − b)², m²/s².
-    pub sq_error: f64,
+    pub(crate) sq_error: f64,
     /// NEES in the open directions and their dimension, under the fill's
     /// uncalibrated covariance, with the four-beam reference's own noise taken
     /// out ([`crate::consistency::open_nees_debiased`]; `None` when nothing is
     /// open or no covariance).
-    pub nees: Option<(f64, usize)>,
+    pub(crate) nees: Option<(f64, usize)>,
 }
 
 /// Exponentially forgetting sums of one quantity: Σw·x, Σw·x², Σw, Σw².
@@ -185,7 +185,7 @@ struct PatternScore {
     pair: [Ew; 3],
     /// Which candidates were scored.
     seen: [bool; 3],
-    /// The current choice (slot), `None` = the prior.
+    /// The current choice (slot), `None` = the default one.
     chosen: Option<usize>,
 }
 
@@ -293,8 +293,11 @@ pub struct PatternReport {
     pub rms: [Option<f64>; 3],
     /// The method in use for this pattern (with the default method).
     pub chosen: Method,
-    /// Whether the choice is still the prior (too little or no decisive evidence).
-    pub prior: bool,
+    /// Whether the choice is still the default one (the model where loaded,
+    /// else the plain hold): too little or no decisive evidence yet. Named
+    /// `prior` in JSON and `method_is_prior` in `GapFillStatus`.
+    #[serde(rename = "prior")]
+    pub default_choice: bool,
     /// Covariance scale applied to the chosen method's open directions.
     pub kappa: f64,
     /// Running mean NEES/dimension of the chosen method, uncalibrated (`None` when none).
@@ -321,7 +324,7 @@ impl PatternReport {
             self.evidence,
             rms.join(", "),
             self.chosen.name(),
-            if self.prior { " (prior)" } else { "" },
+            if self.default_choice { " (prior)" } else { "" },
             self.kappa,
             self.nees_per_dim.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into())
         )
@@ -334,7 +337,7 @@ fn ser_pattern<S: serde::Serializer>(p: &Pattern, s: S) -> Result<S::Ok, S::Erro
 
 /// The per-pattern self-scores of one engine.
 #[derive(Debug, Clone)]
-pub struct SelfScore {
+pub(crate) struct SelfScore {
     config: SelfScoreConfig,
     /// The four-beam residual χ² (1 dof) over full pings, and its weights.
     residual: Ew,
@@ -342,7 +345,7 @@ pub struct SelfScore {
     /// Full pings scored so far (the model shadows rotate over the patterns).
     full_pings: u64,
     pats: Vec<PatternScore>,
-    /// Which patterns have a model (the prior).
+    /// Which patterns have a model (the default choice).
     has_model: [bool; 16],
     /// Models shadow-scored per full ping ([`model_shadows_per_ping`]).
     model_shadows: u64,
@@ -426,7 +429,8 @@ impl SelfScore {
         CANDIDATES.into_iter().enumerate().filter(move |(_, m)| *m != Method::Model || model)
     }
 
-    fn prior(&self, p: Pattern) -> usize {
+    /// The default choice's slot: the model where one is loaded, else the plain hold.
+    fn default_slot(&self, p: Pattern) -> usize {
         if self.has_model[p.bits() as usize & 15] {
             2
         } else {
@@ -440,10 +444,10 @@ impl SelfScore {
         if !self.enabled() || !p.is_partial() || !stamp.is_finite() {
             return;
         }
-        let prior = self.prior(p);
+        let default = self.default_slot(p);
         let s = &mut self.pats[p.bits() as usize];
         s.update(stamp, self.config.tau_s, errs);
-        let inc = s.chosen.unwrap_or(prior);
+        let inc = s.chosen.unwrap_or(default);
         s.decide(inc);
     }
 
@@ -454,7 +458,7 @@ impl SelfScore {
             return configured;
         }
         let s = &self.pats[p.bits() as usize];
-        CANDIDATES[s.chosen.unwrap_or_else(|| self.prior(p))]
+        CANDIDATES[s.chosen.unwrap_or_else(|| self.default_slot(p))]
     }
 
     /// The covariance scale for `p` filled by `m` under the configured method
@@ -491,7 +495,7 @@ impl SelfScore {
             evidence: s.n_eff(),
             rms,
             chosen,
-            prior: s.chosen.is_none(),
+            default_choice: s.chosen.is_none(),
             kappa: self.kappa(p, chosen, Method::Model),
             nees_per_dim: (s.nees[j].w > 0.0).then(|| s.nees[j].mean()),
         }
@@ -571,7 +575,7 @@ mod tests {
         }
         assert_eq!(s.method(p, Method::Model), Method::Hold);
         let r = s.report().into_iter().find(|r| r.pattern == p).unwrap();
-        assert!(!r.prior && r.evidence > MIN_EVIDENCE);
+        assert!(!r.default_choice && r.evidence > MIN_EVIDENCE);
     }
 
     #[test]

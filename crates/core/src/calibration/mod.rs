@@ -1,0 +1,308 @@
+//! Online calibration of the default method: what the engine learns from the
+//! DVL's own four-beam pings, owned by one [`Calibrator`].
+//!
+//! * [`self_score`]: on every four-beam ping, shadow fills of the 14 partial
+//!   patterns (had those beams been missing here) scored against the ping's
+//!   four-beam solve: the per-pattern method choice and the open-direction
+//!   covariance factor `κ`; the four-beam residuals give the beam-noise ratio `ρ`.
+//! * [`rollout`]: shadow outages replayed on pings whose truth is known
+//!   (roll-outs from four-beam pings, mirrors of real outages): the outage
+//!   factor `γ(age)` and the outage guard (the plain hold where the method is
+//!   measurably worse at that age).
+//!
+//! The engine asks two things: [`Calibrator::plan`] (how to fill this sample:
+//! method, `κ·γ`, `ρ`, guard) and [`Calibrator::observe`] (learn from this ping,
+//! before it enters the window), then [`Calibrator::start_rollouts`] once a
+//! four-beam ping has entered it. Only the default method (`model`) with
+//! `self_score.tau_s > 0` calibrates; otherwise every plan is the configured
+//! method with `κ = ρ = 1`.
+
+mod rollout;
+mod self_score;
+
+pub use rollout::{OutageScaleReport, AGE_EDGES_S, ROLLOUT_MAX_S};
+pub use self_score::{
+    model_shadows_per_ping, PatternReport, SelfScoreConfig, CANDIDATES, DEFAULT_TAU_S, KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN,
+    MIN_EVIDENCE, MODEL_SHADOW_CYCLE_S, SWITCH_Z,
+};
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::estimator::{window_entry, Estimator, FillPlan, HoldStart};
+use crate::geometry::BEAMS;
+use crate::outcome::{Estimate, LiveChoice, Method};
+use crate::pattern::Pattern;
+use crate::sample::CleanSample;
+use crate::window::Window;
+use rollout::{HoldScore, RolloutScore, Rollouts};
+use self_score::{SelfScore, ShadowError};
+
+/// One ping as the calibrator observes it, before it enters the window.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ping<'a> {
+    /// The validated sample.
+    pub(crate) clean: &'a CleanSample,
+    /// What the engine published for it.
+    pub(crate) published: &'a Estimate,
+    /// The time rules accepted its stamp as is (no reset).
+    pub(crate) time_ok: bool,
+    /// Stamp of the last solved (≥ 3-beam) sample before it, s.
+    pub(crate) last_solved_stamp: Option<f64>,
+}
+
+impl Ping<'_> {
+    /// A four-beam ping with a velocity and an unbroken history: a truth for
+    /// every partial pattern.
+    pub(crate) fn is_reference(&self) -> bool {
+        self.clean.pattern == Pattern::ALL_MEASURED && self.published.velocity.is_ok() && self.time_ok
+    }
+}
+
+/// The self-scores, roll-outs (with mirrors and the outage guard) and the
+/// covariance factors they give.
+#[derive(Debug, Clone)]
+pub(crate) struct Calibrator {
+    /// The configured method: only `model` calibrates.
+    configured: Method,
+    score: SelfScore,
+    rollouts: Rollouts,
+}
+
+impl Calibrator {
+    /// Empty scores for a DVL pinging every `period_s` seconds with `configured`
+    /// as the method; `has_model(p)` tells which patterns have a loaded model.
+    pub(crate) fn new(
+        (config, configured): (SelfScoreConfig, Method),
+        (period_s, max_outage_s): (f64, f64),
+        has_model: impl Fn(Pattern) -> bool,
+    ) -> Self {
+        Calibrator {
+            configured,
+            score: SelfScore::new(config, period_s, has_model),
+            rollouts: Rollouts::new(config, period_s, max_outage_s),
+        }
+    }
+
+    /// True when the online calibration runs: the default method with a
+    /// positive forgetting time constant.
+    pub(crate) fn active(&self) -> bool {
+        self.score.enabled() && self.configured == Method::Model
+    }
+
+    /// Forgets everything (after a backwards jump in time).
+    pub(crate) fn reset(&mut self) {
+        self.score.reset();
+        self.rollouts.reset();
+    }
+
+    /// The plan for a sample of pattern `p` at outage age `age_s`: the
+    /// self-scored method (the plain hold where the outage guard acts, held
+    /// from the hold track), `κ` times the roll-outs' `γ(age)` and `ρ`; and,
+    /// for partial patterns while calibrating, the choice for the status.
+    pub(crate) fn plan(&self, p: Pattern, age_s: f64) -> (FillPlan, Option<LiveChoice>) {
+        let active = self.active();
+        let mut method = self.score.method(p, self.configured);
+        let guard = active && self.rollouts.hold_is_better(p, method, age_s);
+        if guard {
+            // the outage guard: at this age the roll-outs show the method worse than the hold
+            method = Method::Hold;
+        }
+        let mut kappa = self.score.kappa(p, method, self.configured);
+        if active {
+            match self.rollouts.learnt_scale(p, method, age_s) {
+                // an outage older than one ping: the roll-outs' scale on top
+                Some(gamma) => kappa *= gamma,
+                // not learnt yet: a shrink measured on single pings is not carried to older ages
+                None if self.rollouts.is_outage_age(age_s) => kappa = kappa.max(1.0),
+                None => {}
+            }
+        }
+        let live = (active && p.is_partial()).then(|| {
+            let r = self.score.pattern_report(p);
+            LiveChoice {
+                method,
+                default_choice: r.default_choice,
+                outage_guard: guard,
+                covariance_scale: kappa,
+                evidence: r.evidence,
+                rms_mps: r.rms_of(method),
+                hold_rms_mps: r.rms_of(Method::Hold),
+            }
+        });
+        let hold_start = if guard { HoldStart::HoldTrack } else { HoldStart::LastVelocity };
+        (FillPlan { method, open_cov_scale: kappa, beam_var_scale: self.beam_noise_ratio(), hold_start }, live)
+    }
+
+    /// Learns from `ping` against the engine's window `w` (before the ping
+    /// enters it): a four-beam ping scores the shadow fills and advances the
+    /// roll-outs; a partial ping with a velocity carries the roll-outs it can
+    /// (and mirrors the engine's outage); any other ping ends them.
+    pub(crate) fn observe(&mut self, est: &mut Estimator, w: &Window, ping: &Ping) {
+        if !self.active() {
+            return;
+        }
+        let c = ping.clean;
+        if c.pattern.is_partial() && ping.published.velocity.is_ok() && ping.time_ok {
+            // no truth for every pattern here: the roll-outs that can go on are filled, unscored
+            self.carry_rollouts(est, w, c, ping.last_solved_stamp);
+        } else if !ping.is_reference() {
+            // no velocity, or the history broke: a roll-out cannot go on
+            self.rollouts.abort();
+        }
+        if c.pattern != Pattern::ALL_MEASURED {
+            return;
+        }
+        // the reference's covariance at the configured σ (the residual rescales it)
+        let cov = est.geometry().normal_matrix(Pattern::ALL_MEASURED, &c.weights).try_inverse();
+        if let (Ok(v), Some(cov)) = (ping.published.velocity, cov) {
+            let shadow_age = ping.last_solved_stamp.map_or(f64::INFINITY, |t| c.stamp - t);
+            let rho = self.observe_residual(est, c, &v);
+            if w.last().is_some() && shadow_age.is_finite() {
+                self.shadow_score(est, w, c, (&v, &(cov * rho)), shadow_age);
+            }
+            if ping.is_reference() {
+                self.advance_rollouts(est, c, &v, &(cov * self.score.noise_ratio()));
+            }
+        }
+    }
+
+    /// Starts roll-outs from the four-beam ping at `stamp` that has just
+    /// entered the engine's window `w`.
+    pub(crate) fn start_rollouts(&mut self, stamp: f64, w: &Window) {
+        if self.active() {
+            let (score, configured) = (&self.score, self.configured);
+            self.rollouts.start(stamp, w, |p| score.method(p, configured));
+        }
+    }
+
+    /// The four-beam residual χ² (1 dof) of `c` against its solve `v`: the beam
+    /// noise against the configured σ; returns the running ratio ρ.
+    fn observe_residual(&mut self, est: &Estimator, c: &CleanSample, v: &Vector3<f64>) -> f64 {
+        let chi2: f64 = (0..BEAMS).map(|i| c.weights[i] * (c.beams[i] - est.geometry().row(i).dot(v)).powi(2)).sum();
+        self.score.observe_residual(c.stamp, chi2)
+    }
+
+    /// Shadow fills of every partial pattern for the four-beam ping `c`
+    /// against window `w`, scored against its solve `truth` (covariance
+    /// `truth_cov`, ρ applied); `age` is what the outage age would have been.
+    fn shadow_score(
+        &mut self,
+        est: &mut Estimator,
+        w: &Window,
+        c: &CleanSample,
+        (truth, truth_cov): (&Vector3<f64>, &Matrix3<f64>),
+        age: f64,
+    ) {
+        for p in Pattern::partial() {
+            let masked = c.masked(p);
+            let mut errs = [None; 3];
+            let open_k = 3usize.saturating_sub(p.measured_count());
+            let mut cands = [None; 3];
+            for (j, m) in self.score.candidates(p) {
+                cands[j] = Some(m);
+            }
+            for (j, m) in cands.iter().enumerate().filter_map(|(j, m)| m.map(|m| (j, m))) {
+                let a = if p.measured_count() >= 3 { 0.0 } else { age };
+                let e = est.fill(&masked, a, w, &FillPlan::fixed(m));
+                let Ok(v) = e.velocity else { continue };
+                let dv = v - truth;
+                let beam_se: f64 = p.missing_beams().map(|i| (e.beams[i] - c.beams[i]).powi(2)).sum();
+                let nees = match e.covariance {
+                    Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, truth_cov)),
+                    _ => None,
+                };
+                errs[j] = Some(ShadowError { sq_error: dv.norm_squared() + beam_se, nees });
+            }
+            self.score.update(p, c.stamp, &errs);
+        }
+    }
+
+    /// Advances every running roll-out by the four-beam ping `c`: fill the
+    /// hidden pattern against the roll-out's window, score it against `c`'s
+    /// solve `truth`, feed the fill into that window; the same for the plain
+    /// hold beside it (the outage guard).
+    fn advance_rollouts(&mut self, est: &mut Estimator, c: &CleanSample, truth: &Vector3<f64>, truth_cov: &Matrix3<f64>) {
+        let mut scores = Vec::new();
+        let mut failed = Vec::new();
+        for r in self.rollouts.active_mut() {
+            let age = c.stamp - r.start_stamp;
+            let Some((v, Some(cov))) = roll_step(est, &self.score, c, (r.pattern, r.method, age), &mut r.window) else {
+                failed.push(r.id);
+                continue;
+            };
+            let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
+            let hold = r.hold_window.as_mut().and_then(|w| {
+                let (v, cov) = roll_step(est, &self.score, c, (r.pattern, Method::Hold, age), w)?;
+                let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov?, truth, truth_cov);
+                Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
+            });
+            let sq_error_m2ps2 = (v - truth).norm_squared();
+            scores.push(RolloutScore { rollout_id: r.id, age_s: age, nees_per_dim, sq_error_m2ps2, hold });
+        }
+        self.rollouts.record(c.stamp, &scores, &failed);
+    }
+
+    /// Carries the roll-outs through the partial ping `c` (time in order):
+    /// mirrors the engine's own outage (window `w`, last solved sample at
+    /// `last_solved_stamp`), ends the roll-outs that need a beam `c` lacks,
+    /// and fills the others (and their hold tracks) from `c`'s beams, unscored.
+    fn carry_rollouts(&mut self, est: &mut Estimator, w: &Window, c: &CleanSample, last_solved_stamp: Option<f64>) {
+        if let Some(t0) = last_solved_stamp {
+            let method = self.score.method(c.pattern, self.configured);
+            self.rollouts.mirror_outage(c.pattern, (c.stamp, t0), w, method);
+        }
+        self.rollouts.keep_through(c.stamp, c.pattern);
+        let mut failed = Vec::new();
+        for r in self.rollouts.active_mut() {
+            let age = c.stamp - r.start_stamp;
+            let method_ok = roll_step(est, &self.score, c, (r.pattern, r.method, age), &mut r.window).is_some();
+            let hold_ok =
+                r.hold_window.as_mut().is_none_or(|w| roll_step(est, &self.score, c, (r.pattern, Method::Hold, age), w).is_some());
+            if !(method_ok && hold_ok) {
+                failed.push(r.id);
+            }
+        }
+        self.rollouts.end_failed(&failed);
+    }
+
+    /// The factor ρ on the measured beams' variance: the running beam-noise
+    /// ratio while calibrating, 1 otherwise.
+    pub(crate) fn beam_noise_ratio(&self) -> f64 {
+        if self.active() {
+            self.score.noise_ratio()
+        } else {
+            1.0
+        }
+    }
+
+    /// The live self-scores of the 14 partial patterns.
+    pub(crate) fn report(&self) -> Vec<PatternReport> {
+        self.score.report()
+    }
+
+    /// The outage covariance scales learnt by the roll-outs.
+    pub(crate) fn outage_scales(&self) -> Vec<OutageScaleReport> {
+        self.rollouts.report()
+    }
+}
+
+/// One roll-out step on ping `c`: hides pattern `p`, fills it with `method`
+/// at outage age `age` against the roll-out's window `w` (under that method's
+/// κ, without the roll-out scale) and feeds the fill into `w`, as the engine
+/// does in a real outage. The fill's velocity and covariance; `None` when it
+/// has no velocity (nothing is fed then).
+fn roll_step(
+    est: &mut Estimator,
+    score: &SelfScore,
+    c: &CleanSample,
+    (p, method, age): (Pattern, Method, f64),
+    w: &mut Window,
+) -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
+    let masked = c.masked(p);
+    let kappa = score.kappa(p, method, Method::Model);
+    let e = est.fill(&masked, age, w, &FillPlan::scaled(method, kappa));
+    let v = e.velocity.ok()?;
+    let next = window_entry(&masked, &e, v, age, w);
+    w.push(next);
+    Some((v, e.covariance))
+}

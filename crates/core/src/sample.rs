@@ -1,0 +1,154 @@
+//! What the engine takes: one DVL sample as a driver hands it in
+//! ([`DvlSample`]), and the same sample after validation ([`CleanSample`]):
+//! invalid beam values rejected (with the reason), weights from the beam σ.
+
+use serde::Serialize;
+
+use crate::error::EngineError;
+use crate::geometry::BEAMS;
+use crate::pattern::Pattern;
+
+/// One DVL sample as the engine takes it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DvlSample {
+    /// Header stamp, s.
+    pub stamp: f64,
+    /// Beam velocities, m/s; `None` = not valid / not measured.
+    pub beams: [Option<f64>; BEAMS],
+    /// Per-beam σ, m/s, if the message carries one.
+    pub beam_sigma: [Option<f64>; BEAMS],
+    /// Altitude above the seafloor, m.
+    pub altitude: Option<f64>,
+    /// Depth, m (from the depth sensor).
+    pub depth: Option<f64>,
+}
+
+impl DvlSample {
+    /// The four beam velocities when all four are present (a "full ping"), m/s.
+    pub fn full_beams(&self) -> Option<[f64; BEAMS]> {
+        match self.beams {
+            [Some(a), Some(b), Some(c), Some(d)] => Some([a, b, c, d]),
+            _ => None,
+        }
+    }
+
+    /// The same sample with the beams `hidden` marks missing removed (value
+    /// and σ): how training, evaluation and replay hide beams, the way a DVL
+    /// that lost bottom lock on them would report.
+    pub fn masked(mut self, hidden: Pattern) -> Self {
+        for i in hidden.missing_beams() {
+            self.beams[i] = None;
+            self.beam_sigma[i] = None;
+        }
+        self
+    }
+
+    /// A sample from four optional beam values.
+    pub fn new(stamp: f64, beams: [Option<f64>; BEAMS]) -> Self {
+        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None }
+    }
+
+    /// Builds from slices of values and validity flags (any length; not 4 → error).
+    pub fn from_slices(stamp: f64, values: &[f64], valid: &[bool]) -> Result<Self, EngineError> {
+        if values.len() != BEAMS || valid.len() != BEAMS {
+            return Err(EngineError::WrongBeamCount { found: values.len().max(valid.len()) });
+        }
+        let mut beams = [None; BEAMS];
+        for i in 0..BEAMS {
+            if valid[i] {
+                beams[i] = Some(values[i]);
+            }
+        }
+        Ok(DvlSample::new(stamp, beams))
+    }
+}
+
+/// Why a beam marked valid was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BeamReject {
+    /// NaN or infinite.
+    NotFinite,
+    /// |value| above `max_beam_mps`.
+    TooLarge,
+    /// Exactly the Teledyne/RDI "bad velocity" sentinel −32768 mm/s
+    /// ([`BAD_VELOCITY_SENTINEL_MPS`]), rejected even when `max_beam_mps` would allow it.
+    Sentinel,
+}
+
+/// The Teledyne/RDI PD0 "bad velocity" marker, −32768 mm/s, in m/s. Drivers that
+/// forward raw PD0 values unmasked put it in the beam velocity of a lost beam.
+pub const BAD_VELOCITY_SENTINEL_MPS: f64 = -32.768;
+
+/// A sample after validation: what the estimator works on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CleanSample {
+    /// Stamp, s.
+    pub stamp: f64,
+    /// Pattern of usable beams.
+    pub pattern: Pattern,
+    /// Beam values (0 where missing).
+    pub beams: [f64; BEAMS],
+    /// Per-beam weights 1/σ².
+    pub weights: [f64; BEAMS],
+    /// Altitude, m.
+    pub altitude: Option<f64>,
+    /// Depth, m.
+    pub depth: Option<f64>,
+    /// Rejections.
+    pub rejected: [Option<BeamReject>; BEAMS],
+}
+
+impl CleanSample {
+    /// Validates a raw sample: rejects non-finite and absurd beams (|y| above
+    /// `max_beam_mps`) and the −32.768 m/s sentinel (as missing, with the
+    /// reason), and non-finite altitude/depth (as unknown); a beam without a
+    /// usable σ of its own gets `default_sigma_mps`.
+    pub fn from_sample(s: &DvlSample, max_beam_mps: f64, default_sigma_mps: f64) -> Result<CleanSample, EngineError> {
+        if !s.stamp.is_finite() {
+            return Err(EngineError::BadStamp(s.stamp));
+        }
+        let mut beams = [0.0; BEAMS];
+        let mut measured = [false; BEAMS];
+        let mut rejected = [None; BEAMS];
+        let mut weights = [0.0; BEAMS];
+        for i in 0..BEAMS {
+            if let Some(y) = s.beams[i] {
+                if !y.is_finite() {
+                    rejected[i] = Some(BeamReject::NotFinite);
+                } else if (y - BAD_VELOCITY_SENTINEL_MPS).abs() < 1e-6 {
+                    rejected[i] = Some(BeamReject::Sentinel);
+                } else if y.abs() > max_beam_mps {
+                    rejected[i] = Some(BeamReject::TooLarge);
+                } else {
+                    beams[i] = y;
+                    measured[i] = true;
+                    let sigma = s.beam_sigma[i].filter(|x| x.is_finite() && *x > 0.0).unwrap_or(default_sigma_mps);
+                    weights[i] = 1.0 / (sigma * sigma);
+                }
+            }
+        }
+        let finite = |x: Option<f64>| x.filter(|v| v.is_finite());
+        Ok(CleanSample {
+            stamp: s.stamp,
+            pattern: Pattern::from_measured(&measured),
+            beams,
+            weights,
+            altitude: finite(s.altitude),
+            depth: finite(s.depth),
+            rejected,
+        })
+    }
+
+    /// The same sample with pattern `p`'s beams removed (value and weight 0),
+    /// as if the DVL had not measured them: the input of a shadow fill.
+    pub fn masked(&self, p: Pattern) -> CleanSample {
+        let mut c = self.clone();
+        for i in p.missing_beams() {
+            c.beams[i] = 0.0;
+            c.weights[i] = 0.0;
+        }
+        c.pattern = Pattern::from_bits(c.pattern.bits() | p.bits()).unwrap_or(p);
+        c
+    }
+}
