@@ -82,7 +82,7 @@ pub struct Row {
     /// Mean full-state NEES (dimension 3) of the velocity against the
     /// reference, reference noise included: `eᵀ(C_out + C_ref)⁻¹e` with
     /// `e = v_out − v_ref` (`replay --mask` only: there the reference is the
-    /// ping's noisy four-beam solution; see `replay::run` for `C_ref`). Not
+    /// ping's noisy four-beam solution; see `replay::scorer` for `C_ref`). Not
     /// serialized when absent (`eval`, methods without a covariance).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub full_nees: Option<f64>,

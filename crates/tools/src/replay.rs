@@ -13,14 +13,24 @@
 //! * A MissBeamNet CSV (`.csv`) is accepted as the bag: rows become
 //!   `DvlBeams` at 1 Hz, stamps `k·1 s`, on the input topic.
 
+mod input_bag;
 pub mod mask;
+mod options;
+mod output;
 pub mod pooled;
+mod progress;
 mod run;
+mod scorer;
+mod summary;
+mod topics;
 
+pub use input_bag::{csv_bag, pings_bag};
 pub use mask::{MaskError, MaskSpec, Masker};
-pub use run::{
-    csv_bag, input_topic, pings_bag, replay, resolve_topic, Episode, FullNees, ReplayOptions, ReplayOutput, SampleRecord, Summary,
-};
+pub use options::{ReplayOptions, ReplayOutput, SampleRecord};
+pub use run::replay;
+pub use scorer::FullNees;
+pub use summary::{Episode, Summary};
+pub use topics::{input_topic, resolve_topic};
 
 /// Why a bag has no usable input topic for a configuration.
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,185 @@
+//! The end-of-replay [`Summary`]: counts gathered sample by sample (patterns,
+//! outage episodes, fallbacks) and its human-readable text, kept apart from
+//! the replay loop and from the scoring against the four-beam solution.
+
+use std::collections::BTreeMap;
+
+use super::scorer::FullNees;
+use dvl_gapfill_ros::pipeline::{Counters, Outputs};
+
+/// An outage episode: consecutive samples with fewer than three measured beams.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Episode {
+    /// First stamp, s.
+    pub start: f64,
+    /// Duration to the next ≥ 3-beam sample (or the last sample), s.
+    pub duration_s: f64,
+    /// Samples in it.
+    pub samples: usize,
+}
+
+/// End-of-replay summary.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// DVL samples replayed.
+    pub samples: usize,
+    /// Input messages that did not decode (skipped, counted).
+    pub undecodable: usize,
+    /// Depth messages.
+    pub depth_msgs: usize,
+    /// Twists written.
+    pub twists: usize,
+    /// Samples withheld.
+    pub withheld: u64,
+    /// Samples rejected.
+    pub rejected: u64,
+    /// Pattern name → samples (after the mask).
+    pub patterns: BTreeMap<String, usize>,
+    /// Outage episodes.
+    pub episodes: Vec<Episode>,
+    /// Hold fallbacks: no model, warm-up, out of envelope, rate mismatch, model failed.
+    pub fallbacks: [u64; 5],
+    /// Fills whose model input was clamped into the training envelope.
+    pub envelope_clamped: u64,
+    /// Partial pings per self-scored method (the status message's `method`;
+    /// empty when self-scoring is off).
+    pub live_methods: BTreeMap<String, u64>,
+    /// Partial pings the outage guard filled with the plain hold.
+    pub outage_guarded: u64,
+    /// First and last DVL stamp, s.
+    pub span: Option<(f64, f64)>,
+    /// Diagnostics arrays written.
+    pub diagnostics: usize,
+    /// Wall time of the loop, s.
+    pub wall_s: f64,
+    /// Input topics that are the node's own outputs and were not copied.
+    pub dropped_topics: Vec<String>,
+    /// The default method's live self-scores at the end (empty when off).
+    pub self_score: Vec<dvl_gapfill_core::self_score::PatternReport>,
+    /// The outage covariance scales learnt by the shadow roll-outs at the end (empty when off).
+    pub outage_scales: Vec<dvl_gapfill_core::rollout::OutageScaleReport>,
+    /// The engine's beam-noise ratio at the end ([`Engine::beam_noise_ratio`](dvl_gapfill_core::engine::Engine::beam_noise_ratio);
+    /// with the default method's self-scoring only).
+    pub beam_noise_ratio: Option<f64>,
+    /// With `--mask`: the beam noise σ measured from the four-beam residuals,
+    /// m/s (the reference's noise in the full-state NEES, see [`Row::full_nees`](crate::eval::Row::full_nees)).
+    pub reference_beam_sigma_mps: Option<f64>,
+    /// With `--mask`: the full-state NEES per method and missing count.
+    pub full_nees: Vec<FullNees>,
+}
+
+impl Summary {
+    /// Samples per wall-clock second.
+    pub fn throughput(&self) -> f64 {
+        self.samples as f64 / self.wall_s.max(1e-9)
+    }
+
+    /// The human-readable end summary.
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "replay: {} samples ({} undecodable), {} twists, {} withheld, {} rejected, {} depth messages, {} diagnostics\n",
+            self.samples, self.undecodable, self.twists, self.withheld, self.rejected, self.depth_msgs, self.diagnostics
+        );
+        let n = self.samples.max(1) as f64;
+        let mut pats: Vec<_> = self.patterns.iter().collect();
+        pats.sort_by(|a, b| b.1.cmp(a.1));
+        s.push_str("patterns: ");
+        s.push_str(&pats.iter().map(|(p, c)| format!("{p} {c} ({:.1} %)", 100.0 * **c as f64 / n)).collect::<Vec<_>>().join(", "));
+        s.push('\n');
+        let total: f64 = self.episodes.iter().map(|e| e.duration_s).sum();
+        let longest = self.episodes.iter().map(|e| e.duration_s).fold(0.0, f64::max);
+        s.push_str(&format!("outage episodes (< 3 beams): {}, total {:.1} s, longest {:.1} s", self.episodes.len(), total, longest));
+        let shown: Vec<String> = self.episodes.iter().take(10).map(|e| format!("{:.1} s @ {:.1}", e.duration_s, e.start)).collect();
+        if !shown.is_empty() {
+            s.push_str(&format!(" [{}{}]", shown.join(", "), if self.episodes.len() > 10 { ", ..." } else { "" }));
+        }
+        s.push('\n');
+        s.push_str(&format!(
+            "fallbacks to hold: no_model {}, warmup {}, out_of_envelope {}, rate_mismatch {}, model_failed {}; model inputs clamped to the envelope: {}\n",
+            self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3], self.fallbacks[4], self.envelope_clamped
+        ));
+        match self.span {
+            Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
+            None => s.push_str("time span: (no samples)\n"),
+        }
+        if let Some(x) = self.beam_noise_ratio {
+            s.push_str(&format!("beam variance factor in the covariance (four-beam residuals / configured sigma^2) at the end: {x:.3}\n"));
+        }
+        if !self.live_methods.is_empty() {
+            let used: Vec<String> = self.live_methods.iter().map(|(m, c)| format!("{m} {c}")).collect();
+            s.push_str(&format!("self-scored method on partial pings: {} (outage guard: {})\n", used.join(", "), self.outage_guarded));
+        }
+        if !self.self_score.is_empty() {
+            s.push_str("self-scoring (shadow fills on full pings), per pattern at the end:\n");
+            for r in &self.self_score {
+                s.push_str(&format!("  {:5} {}\n", r.pattern.name(), r.text()));
+            }
+        }
+        if !self.outage_scales.is_empty() {
+            s.push_str("outage roll-outs (shadow outages on full pings), covariance scale at the end:\n");
+            for r in &self.outage_scales {
+                s.push_str(&format!("  {}\n", r.text()));
+            }
+        }
+        if !self.full_nees.is_empty() {
+            s.push_str(&format!(
+                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815):\n",
+                self.reference_beam_sigma_mps.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into())
+            ));
+            for f in &self.full_nees {
+                s.push_str(&format!(
+                    "  {:13} {} missing: mean {:.2}, inside {:.1} % ({} samples)\n",
+                    f.method,
+                    f.missing,
+                    f.mean,
+                    100.0 * f.inside95,
+                    f.samples
+                ));
+            }
+        }
+        s.push_str(&format!("throughput: {:.0} samples/s ({:.2} s wall)", self.throughput(), self.wall_s));
+        s
+    }
+}
+
+impl Summary {
+    /// Counts one replayed sample (pattern, span, outage episodes, twists).
+    pub(super) fn on_sample(&mut self, stamp: f64, outputs: &Outputs, episode: &mut Option<Episode>) {
+        *self.patterns.entry(outputs.status.pattern.clone()).or_default() += 1;
+        self.span = Some(match self.span {
+            Some((a, b)) => (a.min(stamp), b.max(stamp)),
+            None => (stamp, stamp),
+        });
+        let measured = outputs.step.as_ref().map(|st| st.pattern.measured_count()).unwrap_or(0);
+        if measured < 3 {
+            match episode.as_mut() {
+                Some(e) => {
+                    e.samples += 1;
+                    e.duration_s = stamp - e.start;
+                }
+                None => *episode = Some(Episode { start: stamp, duration_s: 0.0, samples: 1 }),
+            }
+        } else if let Some(mut e) = episode.take() {
+            e.duration_s = stamp - e.start;
+            self.episodes.push(e);
+        }
+        if outputs.twist.is_some() {
+            self.twists += 1;
+        }
+        if !outputs.status.method.is_empty() {
+            *self.live_methods.entry(outputs.status.method.clone()).or_default() += 1;
+            self.outage_guarded += u64::from(outputs.status.outage_guard);
+        }
+    }
+
+    /// Takes the node's end counters.
+    pub(super) fn finish(&mut self, c: &Counters, episode: Option<Episode>, wall_s: f64) {
+        self.episodes.extend(episode);
+        self.withheld = c.withheld;
+        self.rejected = c.rejected;
+        self.fallbacks =
+            [c.fallback_no_model, c.fallback_warmup, c.fallback_out_of_envelope, c.fallback_rate_mismatch, c.fallback_model_failed];
+        self.envelope_clamped = c.model_envelope_clamped;
+        self.wall_s = wall_s;
+    }
+}
