@@ -8,13 +8,12 @@ use std::time::Instant;
 use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, Backend, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_tools::data::{self, MissionRule, Record};
+use dvl_gapfill_tools::data::{self, Record};
 use dvl_gapfill_tools::replay::pooled::{score_recording, Pool};
-use dvl_gapfill_tools::train::from_bags::{load_bags, BagData};
+use dvl_gapfill_tools::train::from_bags::BagData;
+use dvl_gapfill_tools::train::prepare::{self, BagSources, CsvSources, PrepareError, Prepared};
 use dvl_gapfill_tools::train::report::{report_markdown, ReportInput};
-use dvl_gapfill_tools::train::{
-    compare_on, split, split_missions, stage, train_bank, BlockSplit, Rows, TrainContext, TrainEvent, TrainOptions,
-};
+use dvl_gapfill_tools::train::{compare_on, stage, train_bank, Rows, TrainContext, TrainEvent, TrainOptions};
 
 use super::replay::InputConfigArgs;
 use crate::error::CliError;
@@ -82,152 +81,27 @@ pub struct TrainArgs {
     pub opts: TrainOptions,
 }
 
-/// The rows of one run and how to describe them.
-struct Prepared {
-    geometry: GeometryConfig,
-    train: Vec<Vec<Record>>,
-    val: Vec<Vec<Record>>,
-    calib: Vec<Vec<Record>>,
-    lines: Vec<String>,
-    split: String,
-    sources: Vec<String>,
-    /// Bag mode: the recordings and the configuration they were read with.
-    bags: Option<(BagData, NodeConfig)>,
+impl From<PrepareError> for CliError {
+    fn from(e: PrepareError) -> Self {
+        match e {
+            PrepareError::Usage(m) => CliError::Usage(m),
+            PrepareError::Data(e) => CliError::Data(e),
+            PrepareError::Train(e) => CliError::Train(e),
+        }
+    }
 }
 
-fn owned(segs: &[&[Record]]) -> Vec<Vec<Record>> {
-    segs.iter().map(|s| s.to_vec()).collect()
-}
-
-/// CSV mode: every file split honestly (test rows excluded), segments concatenated.
+/// CSV mode: the `--train` files (or the default one), split honestly.
 fn prepare_csv(a: &TrainArgs) -> Result<Prepared, CliError> {
     let files = if a.train.is_empty() { vec![PathBuf::from(DEFAULT_TRAIN_CSV)] } else { a.train.clone() };
-    let test = data::load_csv(&a.test)?;
-    let mut p = Prepared {
-        geometry: GeometryConfig::missbeamnet(),
-        train: Vec::new(),
-        val: Vec::new(),
-        calib: Vec::new(),
-        lines: Vec::new(),
-        split: String::new(),
-        sources: Vec::new(),
-        bags: None,
-    };
-    let holdouts = mission_holdouts(&a.holdout_missions, &files)?;
-    for (f, held) in files.iter().zip(&holdouts) {
-        let rows = data::load_csv(f)?;
-        let sp = csv_split(a, f, &rows, &test, held.as_deref(), &mut p.lines)?;
-        eprintln!("{}: {}", f.display(), sp.describe);
-        if sp.overlap == 0 && a.train.is_empty() {
-            eprintln!("warning: no test rows found inside the training file");
-        }
-        let seg = |r: &[(usize, usize)]| -> Vec<Vec<Record>> { r.iter().map(|&(s, e)| rows[s..e].to_vec()).collect() };
-        let suspect = seg(&sp.train).iter().chain(&seg(&sp.val)).flatten().filter(|r| data::is_suspect(r)).count();
-        p.train.extend(seg(&sp.train));
-        p.val.extend(seg(&sp.val));
-        p.calib.extend(seg(&sp.calib));
-        p.lines.push(format!("data: `{}`; {}; suspect-block rows in training/validation: {suspect}", f.display(), sp.describe));
-        p.split.push_str(&format!("validation rows {:?} of {}; ", sp.val, f.display()));
-        p.sources.push(f.display().to_string());
-    }
-    a.opts.period.is_finite().then_some(()).ok_or_else(|| CliError::Usage("--period: not a number".into()))?;
-    Ok(p)
+    let src = CsvSources { files: &files, default_file: a.train.is_empty(), test: &a.test, holdout_missions: &a.holdout_missions };
+    prepare::prepare_csv(&src, &a.opts, &mut |line| eprintln!("{line}")).map_err(CliError::from)
 }
 
-/// The `--holdout-missions` list of each file (by position), `None` where it holds none.
-fn mission_holdouts(specs: &[String], files: &[PathBuf]) -> Result<Vec<Option<String>>, CliError> {
-    let stem = |f: &PathBuf| f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut out = vec![None; files.len()];
-    for spec in specs {
-        let (name, list) = match spec.rsplit_once(':') {
-            Some((name, list)) => (Some(name), list),
-            None => (None, spec.as_str()),
-        };
-        let i = match name {
-            Some(n) => files.iter().position(|f| stem(f) == n),
-            None if files.len() == 1 => Some(0),
-            None => {
-                return Err(CliError::Usage(format!(
-                    "--holdout-missions {spec}: with several --train files say which one, as STEM:{list} (STEM one of {})",
-                    files.iter().map(stem).collect::<Vec<_>>().join(", ")
-                )))
-            }
-        };
-        let i = i.ok_or_else(|| {
-            CliError::Usage(format!(
-                "--holdout-missions {spec}: no --train file is named `{}` (without extension; the files are {})",
-                name.unwrap_or_default(),
-                files.iter().map(stem).collect::<Vec<_>>().join(", ")
-            ))
-        })?;
-        let joined = out[i].take().map_or(list.to_string(), |l: String| format!("{l},{list}"));
-        out[i] = Some(joined);
-    }
-    Ok(out)
-}
-
-/// The honest split of one CSV, with the missions in `held` (1-based list) kept out.
-fn csv_split(
-    a: &TrainArgs,
-    f: &Path,
-    rows: &[Record],
-    test: &[Record],
-    held: Option<&str>,
-    lines: &mut Vec<String>,
-) -> Result<dvl_gapfill_tools::train::Split, CliError> {
-    let (val, calib, min_len) = (a.opts.val_fraction, a.opts.calib_fraction, a.opts.window + 8);
-    let Some(list) = held else {
-        return Ok(split(rows, test, val, calib, min_len));
-    };
-    let missions = data::missions(rows, &MissionRule::default());
-    let chosen = data::mission_numbers(list, missions.len(), f).map_err(|e| CliError::Usage(format!("--holdout-missions: {e}")))?;
-    let numbers: Vec<String> = chosen.iter().map(|i| (i + 1).to_string()).collect();
-    let line = format!("missions of `{}` (found from the data): {}", f.display(), data::describe_missions(&missions).replace('\n', "; "));
-    eprintln!("{line}; held out: {}", numbers.join(","));
-    lines.push(format!("{line}; held out (--holdout-missions): missions {}", numbers.join(",")));
-    Ok(split_missions(rows, test, &missions, &chosen, (val, calib), min_len))
-}
-
-/// Bag mode: the recordings' full pings, split in time blocks.
+/// Bag mode: the `--bag` recordings' full pings, split in time blocks.
 fn prepare_bags(a: &TrainArgs, config: NodeConfig, opts: &mut TrainOptions) -> Result<Prepared, CliError> {
-    let d = load_bags(&a.bags, &a.holdout, &config, a.block_s, opts)?;
-    opts.period = d.period_s;
-    let mut lines = Vec::new();
-    for r in d.train.iter().chain(d.holdout.iter().map(|(r, _)| r)) {
-        let role = if d.holdout.iter().any(|(h, _)| h.name == r.name) { "held out" } else { "training" };
-        let line = format!("recording `{}` ({role}): period {:.4} s; {}", r.path.display(), r.period_s, r.counts);
-        eprintln!("{line}");
-        lines.push(line);
-    }
-    let train = owned(&BlockSplit::rows(&d.train, &d.split.train));
-    let val = owned(&BlockSplit::rows(&d.train, &d.split.val));
-    let calib = owned(&BlockSplit::rows(&d.train, &d.split.calib));
-    let split = format!(
-        "time blocks of {:.1} s: {} training blocks ({} pings), {} validation ({} pings), {} calibration ({} pings)",
-        a.block_s,
-        d.split.train.len(),
-        BlockSplit::count(&d.split.train),
-        d.split.val.len(),
-        BlockSplit::count(&d.split.val),
-        d.split.calib.len(),
-        BlockSplit::count(&d.split.calib)
-    );
-    eprintln!("{split}");
-    lines.push(format!(
-        "geometry: tilt {} deg, azimuths {:?} deg (from the configuration); DVL period {:.4} s (measured)",
-        config.engine.geometry.tilt_deg, config.engine.geometry.azimuths_deg, d.period_s
-    ));
-    lines.push(split);
-    Ok(Prepared {
-        geometry: config.engine.geometry.clone(),
-        train,
-        val,
-        calib,
-        lines,
-        split: format!("validation blocks of {}", d.train.iter().map(|r| r.name.as_str()).collect::<Vec<_>>().join(", ")),
-        sources: d.train.iter().map(|r| r.name.clone()).collect(),
-        bags: Some((d, config)),
-    })
+    let src = BagSources { bags: &a.bags, holdout: &a.holdout, block_s: a.block_s };
+    prepare::prepare_bags(&src, config, opts, &mut |line| eprintln!("{line}")).map_err(CliError::from)
 }
 
 fn patterns(list: &Option<String>) -> Result<Vec<Pattern>, CliError> {

@@ -24,6 +24,7 @@ pub mod blocks;
 pub mod from_bags;
 pub mod init;
 pub mod outage;
+pub mod prepare;
 pub mod report;
 pub mod ridge;
 
