@@ -14,8 +14,12 @@ use dvl_gapfill_core::model::{CandleLstm, LstmWeights, ModelMeta};
 use dvl_gapfill_core::pattern::Pattern;
 use nalgebra::DMatrix;
 
+use super::anchor::ridge_predict;
+use super::example::Example;
+use super::network::{predict_all, to_tensor};
 use super::ridge::Ridge;
-use super::{predict_all, ridge_predict, to_tensor, velocity_rmse, Example, TrainError, TrainOptions};
+use super::validate::velocity_rmse;
+use super::{TrainError, TrainOptions};
 
 /// Ridge weights tried (0 = the LSTM alone, 1 = the ridge alone).
 pub const WEIGHTS: [f64; 11] = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0];
