@@ -7,9 +7,11 @@
 pub mod convert;
 mod core;
 pub mod input;
+mod status;
 
-pub use self::core::{level, twist_covariance, Counters, NodeCore, Outputs};
+pub use self::core::{level, Counters, NodeCore, Outputs};
 pub use self::input::{decode_depth, decode_input, DepthEvent, InputType};
+pub use self::status::twist_covariance;
 
 use dvl_gapfill_core::engine::{Engine, EngineError};
 use std::path::{Path, PathBuf};
