@@ -20,7 +20,7 @@ use std::sync::Arc;
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
-use crate::engine::EngineConfig;
+use crate::config::EngineConfig;
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::features::{build_features, CurrentStep};
 use crate::model::{GapModel, HoldBase, ModelBank, PassCounts, PassMemo, Scratch};

@@ -20,7 +20,7 @@
 //! * [`sim`]: a seeded DVL simulator for tests and demos.
 //!
 //! # Inside (crate-private)
-//! `sample` (validation), `outcome` (result types), `error`, `estimator` (the
+//! `config` (the engine's parameters, re-exported by [`engine`]), `sample` (validation), `outcome` (result types), `error`, `estimator` (the
 //! fill maths: one sample + window + plan → estimate) and the calibrator
 //! (`calibration::Calibrator`: self-scores, roll-outs, mirrors, the outage
 //! guard, κ and ρ). `docs/estimator.md` maps one step through them.
@@ -29,6 +29,7 @@
 pub mod adaptive;
 pub mod beam_fit;
 pub mod calibration;
+mod config;
 pub mod consistency;
 pub mod engine;
 mod error;

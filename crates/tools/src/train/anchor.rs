@@ -4,9 +4,9 @@
 
 use nalgebra::DMatrix;
 
+use super::example::velocity_rmse;
 use super::example::Example;
 use super::ridge::Ridge;
-use super::validate::velocity_rmse;
 use dvl_gapfill_core::model::ModelMeta;
 
 /// The ridge anchor on `train_ex`, λ chosen by velocity RMSE on `val_ex`

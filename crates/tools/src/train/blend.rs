@@ -15,10 +15,10 @@ use dvl_gapfill_core::pattern::Pattern;
 use nalgebra::DMatrix;
 
 use super::anchor::ridge_predict;
+use super::example::velocity_rmse;
 use super::example::Example;
 use super::network::{predict_all, to_tensor};
 use super::ridge::Ridge;
-use super::validate::velocity_rmse;
 use super::{TrainError, TrainOptions};
 
 /// Ridge weights tried (0 = the LSTM alone, 1 = the ridge alone).

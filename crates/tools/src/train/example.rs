@@ -131,6 +131,23 @@ pub(super) fn example(
     Example { seq, target, v_hold: v_now, v_plain, v_adaptive, v_true: cur.velocity }
 }
 
+/// Velocity RMSE (pooled over x/y/z) of predictions `d` (target units) on examples.
+pub(super) fn velocity_rmse(ex: &[Example], pred: &[Vec<f64>], open: &DMatrix<f64>, kind: TargetKind) -> f64 {
+    let mut se = 0.0;
+    for (e, d) in ex.iter().zip(pred) {
+        let mut v = e.v_hold;
+        if kind == TargetKind::OpenVelocity {
+            for j in 0..d.len() {
+                for r in 0..3 {
+                    v[r] += open[(r, j)] * d[j];
+                }
+            }
+        }
+        se += (v - e.v_true).norm_squared();
+    }
+    (se / (3.0 * ex.len().max(1) as f64)).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     //! Training inputs pinned to the engine's: the same rows stepped through a

@@ -9,9 +9,10 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 
 use super::dataset::training_examples;
+use super::example::velocity_rmse;
 use super::example::Example;
 use super::network::{optimizer, predict_all, seeded_varmap, to_tensor, varmap_of, weights_of, OptimizerError};
-use super::validate::{validation_rmse, velocity_rmse};
+use super::validate::validation_rmse;
 use super::{TrainError, TrainEvent, TrainOptions};
 use crate::data::Record;
 use dvl_gapfill_core::geometry::BeamGeometry;

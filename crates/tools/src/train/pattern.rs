@@ -8,6 +8,7 @@ use nalgebra::{DMatrix, Vector3};
 
 use super::anchor::{fit_ridge, fit_ridge_at};
 use super::dataset::{examples, mirror_rows};
+use super::example::velocity_rmse;
 use super::example::Example;
 use super::features::{initial_meta, target_scale};
 use super::fit::{fit, Fitted};
@@ -16,7 +17,6 @@ use super::outage::calibrate_outage;
 #[cfg(doc)]
 use super::ridge;
 use super::ridge::Ridge;
-use super::validate::velocity_rmse;
 use super::{blend, init, TrainContext, TrainError, TrainEvent, TrainOptions};
 use crate::data::Record;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};

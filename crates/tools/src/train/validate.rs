@@ -6,30 +6,13 @@ use nalgebra::{DMatrix, Vector3};
 
 use super::anchor::ridge_predict;
 use super::dataset::examples;
-use super::example::Example;
+use super::example::{velocity_rmse, Example};
 use super::network::{predict_all, to_tensor};
 use super::{TrainError, TrainOptions, Trained};
 use crate::data::Record;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::{CandleLstm, TargetKind};
 use dvl_gapfill_core::pattern::Pattern;
-
-/// Velocity RMSE (pooled over x/y/z) of predictions `d` (target units) on examples.
-pub(super) fn velocity_rmse(ex: &[Example], pred: &[Vec<f64>], open: &DMatrix<f64>, kind: TargetKind) -> f64 {
-    let mut se = 0.0;
-    for (e, d) in ex.iter().zip(pred) {
-        let mut v = e.v_hold;
-        if kind == TargetKind::OpenVelocity {
-            for j in 0..d.len() {
-                for r in 0..3 {
-                    v[r] += open[(r, j)] * d[j];
-                }
-            }
-        }
-        se += (v - e.v_true).norm_squared();
-    }
-    (se / (3.0 * ex.len().max(1) as f64)).sqrt()
-}
 
 /// The validation score of predictions: velocity RMSE for open-velocity
 /// targets, the beam residual's RMSE for one missing beam.

@@ -1,0 +1,62 @@
+//! The engine's parameters ([`EngineConfig`]; units and defaults also in
+//! `config/params.yaml`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::calibration::SelfScoreConfig;
+use crate::geometry::GeometryConfig;
+use crate::outcome::Method;
+use crate::window::WindowConfig;
+
+/// Engine parameters (see `config/params.yaml` for units and defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EngineConfig {
+    /// Beam geometry.
+    pub geometry: GeometryConfig,
+    /// Window time rules.
+    pub window: WindowConfig,
+    /// The DVL's nominal ping period, s (default 1, MissBeamNet). The window
+    /// keeps every ping regardless; this is the time unit of the hold's
+    /// covariance growth, and models must declare the same period within ±50 %
+    /// (checked when they load, and at run time against the period measured
+    /// from the stamps, [`crate::window::Window::median_interval`]).
+    pub sample_period_s: f64,
+    /// Measured-beam noise σ, m/s, when the message does not give one (with
+    /// the default method's self-scoring, its variance in the published
+    /// covariance is scaled by [`crate::engine::Engine::beam_noise_ratio`]).
+    pub beam_sigma_mps: f64,
+    /// A beam with |value| above this, m/s, is rejected as invalid.
+    pub max_beam_mps: f64,
+    /// A completed velocity with norm above this, m/s, is withheld as implausible.
+    pub max_speed_mps: f64,
+    /// After this long (s) without ≥ 3 beams the engine stops claiming a velocity.
+    pub max_outage_s: f64,
+    /// Physics-hold σ per open direction after one sample period, m/s; the variance grows linearly with outage age.
+    pub hold_sigma_mps: f64,
+    /// Fill method.
+    pub method: Method,
+    /// Online self-scoring of the default method ([`crate::calibration`]).
+    pub self_score: SelfScoreConfig,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            geometry: GeometryConfig::missbeamnet(),
+            window: WindowConfig::default(),
+            sample_period_s: 1.0,
+            beam_sigma_mps: 0.01,
+            max_beam_mps: 20.0,
+            max_speed_mps: 20.0,
+            max_outage_s: 30.0,
+            hold_sigma_mps: DEFAULT_HOLD_SIGMA_MPS,
+            method: Method::Model,
+            self_score: SelfScoreConfig::default(),
+        }
+    }
+}
+
+/// Default hold σ (m/s per open direction at age one period), from the hold's
+/// residual on the MissBeamNet validation rows (see `models/REPORT.md`).
+pub const DEFAULT_HOLD_SIGMA_MPS: f64 = 0.06;
