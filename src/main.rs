@@ -9,7 +9,8 @@ mod cmd;
 mod error;
 mod logging;
 
-use cmd::node::{run_demo, run_node, DemoArgs, NodeArgs};
+use cmd::demo::{run_demo, DemoArgs};
+use cmd::node::{run_node, NodeArgs};
 
 const NODE_ENV_HELP: &str = "Environment:
   ROS_DOMAIN_ID                  DDS domain (default 0)

@@ -1,6 +1,7 @@
 //! The traps a new user met in the first hour (issue #14), each pinned:
 //! `monitor` without a terminal, a `--mask` that leaves nothing to score,
-//! replaying a bag that already holds the node's outputs, a missing model folder.
+//! replaying a bag that already holds the node's outputs, a missing model folder; and
+//! the first minute (issue #27): the scripted demo, its README capture, the A50 preset's demo.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -122,18 +123,77 @@ fn missing_model_folder_is_one_warning_naming_it() {
     assert!(err.lines().filter(|l| l.contains("WARN")).count() == 1, "no other warnings:\n{err}");
 }
 
-#[test]
-fn demo_shows_the_legend_and_model_fills_with_the_shipped_models() {
+/// The scripted demo's stdout at ten times its speed (`extra` appended), and its stderr.
+fn demo(extra: &[&str]) -> (String, String) {
     // loopback only: the demo's participants are restricted to 127.0.0.1, and
     // scripts/test.sh runs every test inside a private network namespace
-    let domain = (std::process::id() % 200 + 20).to_string();
-    let out = bin().args(["demo", "--duration", "30", "--seed", "2", "--domain", &domain]).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // its own DDS domain per run: the tests of this file run in parallel
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let domain = ((std::process::id() * 7 + run) % 200 + 20).to_string();
+    let out = bin().args(["demo", "--duration", "2.5", "--speed", "10", "--domain", &domain]).args(extra).output().unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout).to_string(), String::from_utf8_lossy(&out.stderr).to_string());
+    assert!(out.status.success(), "{stderr}");
+    (stdout, stderr)
+}
+
+/// The lines of the README's demo capture (the code block after its marker).
+fn readme_capture() -> Vec<String> {
+    let readme = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md")).unwrap();
+    let after = readme.split("<!-- demo capture:").nth(1).expect("README has the demo capture marker");
+    let block = after.split("```").nth(1).expect("a code block after the marker");
+    block.lines().filter(|l| !l.trim().is_empty()).map(str::to_string).collect()
+}
+
+/// True when `wanted` appear in `text`'s lines in this order (other lines between them).
+fn in_order(text: &str, wanted: &[String]) -> Result<(), String> {
+    let mut lines = text.lines();
+    for w in wanted {
+        if !lines.any(|l| l == w) {
+            return Err(format!("README capture line not in the demo's output (in order):\n{w}"));
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn the_scripted_demo_shows_every_kind_of_sample_the_same_on_every_run_and_matches_the_readme() {
+    let (text, err) = demo(&[]);
+    let rows: Vec<Vec<&str>> = text.lines().map(|l| l.split_whitespace().collect()).filter(|w: &Vec<&str>| w.len() > 3).collect();
+    let kind = |ptn_len: usize, fill: &str| rows.iter().filter(|w| w[1].len() == ptn_len && w[2] == fill).count();
     assert!(text.contains("columns: stamp"), "legend missing:\n{text}");
-    let model_rows = text.lines().filter(|l| l.split_whitespace().nth(2) == Some("model")).count();
-    assert!(model_rows > 0, "no model fill in the demo:\n{text}");
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("no models"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(kind(4, "measured") >= 10, "full pings:\n{text}");
+    assert!(kind(2, "measured") >= 1, "a one-beam exact solve:\n{text}");
+    assert!(kind(3, "model") >= 2 && kind(4, "model") >= 5, "2- and 3-missing model fills, an outage:\n{text}");
+    let first = text.lines().find(|l| l.starts_with("demo:")).and_then(|l| l.split("first twist after ").nth(1)).unwrap_or_default();
+    let first_s: f64 = first.split(' ').next().unwrap_or_default().parse().unwrap_or(f64::INFINITY);
+    assert!(first_s <= 2.0, "first twist after {first}");
+    assert!(!err.contains("no models"), "{err}");
+    // the same lines on every run: the table of the first 20 s cycle (the header and summary
+    // carry wall times and the domain; where --duration cuts the second cycle varies)
+    let cycle = |t: &str| {
+        let rows: Vec<String> = t.lines().skip_while(|l| !l.starts_with("columns:")).map(String::from).collect();
+        let end = rows.iter().position(|l| l.trim_start().starts_with("19.0 ")).expect("the cycle's last ping");
+        rows[..=end].to_vec()
+    };
+    assert_eq!(cycle(&text), cycle(&demo(&[]).0), "a second run printed other lines");
+    in_order(&text, &readme_capture()).unwrap();
+    // the check can fail: an edited capture line is not found
+    let mut edited = readme_capture();
+    edited[2] = edited[2].replace('2', "3");
+    assert!(in_order(&text, &edited).is_err());
+}
+
+#[test]
+fn the_a50_preset_demo_runs_at_10_hz_with_its_own_bank() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let preset = dir.join("config/presets/water_linked_a50.yaml");
+    let (text, err) = demo(&["--preset", preset.to_str().unwrap()]);
+    assert!(text.contains("simulated DVL 10 Hz"), "{text}");
+    let outage_model = text.lines().filter(|l| l.contains(" m123 ") && l.contains(" model ")).count();
+    assert!(outage_model >= 30, "the 4 s outage is filled by the A50 bank's m123 at 10 Hz:\n{text}");
+    assert!(!err.contains("WARN"), "every model of the A50 bank loads:\n{err}");
+    assert!(bin().args(["demo", "--preset", "no_such_preset"]).output().unwrap().status.code() == Some(2));
 }
 
 #[test]
