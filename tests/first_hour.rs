@@ -235,3 +235,69 @@ fn the_a50_preset_loads_the_shipped_a50_bank_and_fills_with_it() {
     assert!(multi > 0, "the simulation hides two or more beams somewhere: {patterns}");
     assert!(err.contains("no_model 0,"), "{err}");
 }
+
+/// A rosbag2 folder `dir/rec` (metadata.yaml + one MCAP file) of 20 simulated pings.
+fn bag_folder(dir: &Path) -> std::path::PathBuf {
+    let folder = dir.join("rec");
+    std::fs::create_dir(&folder).unwrap();
+    let file = input_bag(&folder, 20, 0.1);
+    std::fs::rename(file, folder.join("rec_0.mcap")).unwrap();
+    std::fs::write(
+        folder.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [rec_0.mcap]\n",
+    )
+    .unwrap();
+    folder
+}
+
+/// Every file in `dir` (not its folders) with its bytes.
+fn snapshot(dir: &Path) -> Vec<(std::path::PathBuf, Vec<u8>)> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| {
+            let bytes = std::fs::read(&p).unwrap();
+            (p, bytes)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn replay_and_train_refuse_an_output_that_is_or_lies_inside_their_input_and_leave_it_untouched() {
+    let d = tempfile::tempdir().unwrap();
+    let single = input_bag(d.path(), 20, 0.1);
+    let before = std::fs::read(&single).unwrap();
+    let folder = bag_folder(d.path());
+    let folder_before = snapshot(&folder);
+    let file_in_folder = folder.join("rec_0.mcap");
+    let refused = |args: &[&std::ffi::OsStr], what: &str| {
+        let out = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{what}: {err}");
+        assert!(err.contains("never"), "{what}: the error says why: {err}");
+    };
+    let os = |p: &Path| p.as_os_str().to_owned();
+    let (replay, o) = (std::ffi::OsString::from("replay"), std::ffi::OsString::from("-o"));
+    refused(&[&replay, &os(&single), &o, &os(&single)], "output = input file");
+    refused(&[&replay, &os(&folder), &o, &os(&folder.join("out.mcap"))], "output inside the input's bag folder");
+    refused(&[&replay, &os(&file_in_folder), &o, &os(&folder.join("out.mcap"))], "output beside the given file in its bag folder");
+    refused(&[&replay, &os(&file_in_folder), &o, &os(&file_in_folder)], "output = the bag folder's file");
+    let (json, out_dir) = (std::ffi::OsString::from("--json"), d.path().join("out.mcap"));
+    refused(&[&replay, &os(&folder), &o, &os(&out_dir), &json, &os(&folder.join("scores.json"))], "--json inside an input");
+    assert!(!out_dir.exists(), "a refused run writes nothing");
+    let train: Vec<std::ffi::OsString> = ["train", "--bag"].map(Into::into).to_vec();
+    let mut args = train.clone();
+    args.extend([os(&folder), "--out".into(), os(&folder.join("models"))]);
+    refused(&args.iter().map(|a| a.as_os_str()).collect::<Vec<_>>(), "train --out inside a --bag folder");
+    assert_eq!(std::fs::read(&single).unwrap(), before, "the input file is unchanged");
+    assert_eq!(snapshot(&folder), folder_before, "the bag folder is unchanged (no file added)");
+    // an output beside the input is written, through a temporary renamed into place
+    let ok = bin().args([&replay, &os(&single), &o, &os(&out_dir), &"--quiet".into()]).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(out_dir.is_file());
+    let leftovers: Vec<_> = snapshot(d.path()).into_iter().filter(|(p, _)| p.to_string_lossy().contains(".partial-")).collect();
+    assert!(leftovers.is_empty(), "no temporary left behind");
+}

@@ -2,9 +2,11 @@
 
 use std::path::PathBuf;
 
+use dvl_gapfill_core::model::write_atomic;
 use dvl_gapfill_ros::params::{InputType, NodeConfig, RosEnv};
 use dvl_gapfill_rosargs::RosArgs;
 use dvl_gapfill_tools::bag::{read_bag, McapBagWriter};
+use dvl_gapfill_tools::outputs::{check_apart, StagedFile};
 use dvl_gapfill_tools::replay::{csv_bag, replay, resolve_topic, MaskSpec, ReplayOptions};
 use dvl_gapfill_tools::report::write_report;
 
@@ -117,6 +119,10 @@ impl NodeConfigArgs {
 
 /// Runs `dvl_gapfill replay`.
 pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
+    // the recording is never rewritten: no output may be it or lie inside it
+    for out in [Some(&a.output), a.json.as_ref(), a.report.as_ref()].into_iter().flatten() {
+        check_apart(out, &[&a.bag]).map_err(|e| CliError::Usage(e.to_string()))?;
+    }
     let mut config = a.node.resolve()?;
     let mask = a.mask.as_deref().map(MaskSpec::parse).transpose().map_err(|e| CliError::Usage(e.to_string()))?;
     let is_csv = a.bag.extension().and_then(|e| e.to_str()) == Some("csv");
@@ -135,9 +141,11 @@ pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
         bag_name: a.bag.display().to_string(),
         keep_output_topics: a.keep_output_topics,
     };
-    let mut writer = McapBagWriter::create(&a.output).map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
+    let staged = StagedFile::new(&a.output);
+    let mut writer = McapBagWriter::create(staged.path()).map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
     let out = replay(&bag, Some(&mut writer), &opts)?;
     writer.finish().map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
+    staged.commit().map_err(CliError::io(&a.output))?;
     if !out.summary.dropped_topics.is_empty() {
         eprintln!(
             "note: the input already has the node's output topics {}: not copied (--keep-output-topics copies them)",
@@ -156,7 +164,7 @@ pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
             "rows": out.rows.iter().map(score_row_json).collect::<Vec<_>>(),
         });
         let text = serde_json::to_string_pretty(&doc).map_err(|e| CliError::Runtime(e.to_string()))?;
-        std::fs::write(j, text).map_err(CliError::io(j))?;
+        write_atomic(j, text.as_bytes()).map_err(CliError::io(j))?;
         eprintln!("wrote {}", j.display());
     }
     if let Some(dir) = &a.report {

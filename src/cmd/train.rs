@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use dvl_gapfill_core::geometry::GeometryConfig;
-use dvl_gapfill_core::model::{self, Backend, ModelBank};
+use dvl_gapfill_core::model::{self, write_atomic, Backend, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_tools::data::{self, Record};
+use dvl_gapfill_tools::outputs::check_apart;
 use dvl_gapfill_tools::replay::pooled::{score_recording, Pool};
 use dvl_gapfill_tools::train::from_bags::BagData;
 use dvl_gapfill_tools::train::prepare::{self, BagSources, CsvSources, PrepareError, Prepared};
@@ -205,8 +206,20 @@ fn load_init(dir: &Path) -> Result<ModelBank, CliError> {
 }
 
 /// `dvl_gapfill train`.
+/// Refuses a `--out` folder or `--scores` file that is a data input or lies inside one
+/// (the recordings and CSVs are never written to).
+fn check_outputs(a: &TrainArgs) -> Result<(), CliError> {
+    let mut inputs: Vec<&Path> = a.train.iter().chain(&a.bags).map(PathBuf::as_path).collect();
+    inputs.push(&a.test);
+    for out in [Some(&a.out), a.scores.as_ref()].into_iter().flatten() {
+        check_apart(out, &inputs).map_err(|e| CliError::Usage(e.to_string()))?;
+    }
+    Ok(())
+}
+
 pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     let t0 = Instant::now();
+    check_outputs(a)?;
     if std::env::var_os("RAYON_NUM_THREADS").is_none() {
         // one thread: faster for these sizes and deterministic
         std::env::set_var("RAYON_NUM_THREADS", "1");
@@ -259,7 +272,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
     let text = report_markdown(&report);
     if let Some(f) = &a.scores {
         let json = serde_json::to_string_pretty(&report.scores()).map_err(|e| CliError::Runtime(format!("scores JSON: {e}")))?;
-        std::fs::write(f, json).map_err(CliError::io(f))?;
+        write_atomic(f, json.as_bytes()).map_err(CliError::io(f))?;
     }
     let installed = staged.install(&text).map_err(dvl_gapfill_tools::train::TrainError::from)?;
     eprintln!("wrote {} models and REPORT.md to {} ({:.0} s)", installed.len(), a.out.display(), report.seconds);

@@ -1,7 +1,8 @@
 //! Offline tools on the dvl_gapfill engine and node pipeline: rosbag2 I/O
 //! ([`bag`]), datasets ([`data`]), a vehicle's recordings as training data ([`recording`]), bag replay through the node's own pipeline
 //! ([`replay`]), evaluation ([`eval`]), training ([`train`]), the terminal
-//! dashboard ([`monitor`]) and replay reports ([`report`]). The command line
+//! dashboard ([`monitor`]), replay reports ([`report`]) and outputs that never
+//! touch an input ([`outputs`]). The command line
 //! that drives them is the `dvl_gapfill` binary.
 #![warn(missing_docs)]
 
@@ -9,6 +10,7 @@ pub mod bag;
 pub mod data;
 pub mod eval;
 pub mod monitor;
+pub mod outputs;
 pub mod recording;
 pub mod replay;
 pub mod report;
