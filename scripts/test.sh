@@ -15,15 +15,19 @@
 #    DVL_GAPFILL_SKIP_SETUP=1 skips this step; DVL_GAPFILL_SETUP_ONLY=1 stops after it.
 # 2. Re-runs itself under `unshare -n` (`unshare -rn` when not root; needs root or
 #    unprivileged user namespaces), brings up lo with multicast routed on it,
-#    refuses to go on if any other interface is visible, and runs
-#    `cargo test --locked --workspace --features security` (DVL_GAPFILL_TEST_FEATURES=""
-#    builds without the feature; tests/security.rs is then compiled out).
-# Usage: scripts/test.sh [extra cargo test args]
+#    refuses to go on if any other interface is visible, builds the tests
+#    (`cargo test --locked --workspace --features security --no-run`), runs them,
+#    and prints one timing line: setup, build and test seconds.
+#    DVL_GAPFILL_TEST_FEATURES="" builds without the feature (tests/it/security.rs is
+#    then compiled out); DVL_GAPFILL_TEST_PACKAGES="a b" tests those packages only.
+# Usage: scripts/test.sh [extra cargo test args]   the whole suite
+#        scripts/test.sh --quick [args]             the inner loop: unit tests of every
+#                                                   crate and the core's integration tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # pinned Python peers nobody here wrote: rosbags (wire format, bags; make_bags.py
-# also imports numpy) and Cyclone DDS (live interop, tests/cyclone_peer.rs)
+# also imports numpy) and Cyclone DDS (live interop, tests/it/cyclone_peer.rs)
 PIP_PINS=(rosbags==0.11.9 cyclonedds==11.0.1 numpy==2.4.6)
 
 say() { echo "scripts/test.sh: $*" >&2; }
@@ -99,6 +103,7 @@ setup() {
 }
 
 if [ "${DVL_GAPFILL_NETNS:-}" != "1" ]; then
+  t_setup=$SECONDS
   if [ "${DVL_GAPFILL_SKIP_SETUP:-}" != "1" ]; then
     setup
   fi
@@ -106,7 +111,7 @@ if [ "${DVL_GAPFILL_NETNS:-}" != "1" ]; then
     exit 0
   fi
   if [ "$(id -u)" = "0" ]; then flags="-n"; else flags="-rn"; fi
-  exec unshare "$flags" env DVL_GAPFILL_NETNS=1 bash scripts/test.sh "$@"
+  exec unshare "$flags" env DVL_GAPFILL_NETNS=1 DVL_GAPFILL_SETUP_S=$((SECONDS - t_setup)) bash scripts/test.sh "$@"
 fi
 ip link set lo up
 ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
@@ -118,10 +123,32 @@ fi
 export ROS_LOCALHOST_ONLY=1
 export RAYON_NUM_THREADS=1
 features="${DVL_GAPFILL_TEST_FEATURES-security}"
+if [ -n "$features" ]; then feat=(--features "$features"); else feat=(); fi
 # --workspace: the root package is only the binary; the crates/ hold the libraries
-# and their unit tests (a plain `cargo test` at the root would test the binary only)
-if [ -n "$features" ]; then
-  cargo test --locked --workspace --features "$features" "$@"
-else
-  cargo test --locked --workspace "$@"
+# and their unit tests (a plain `cargo test` at the root would test the binary only);
+# DVL_GAPFILL_TEST_PACKAGES="a b" tests those packages instead (the second pass of .ci/run)
+scope=(--workspace)
+if [ -n "${DVL_GAPFILL_TEST_PACKAGES:-}" ]; then
+  scope=()
+  for p in $DVL_GAPFILL_TEST_PACKAGES; do scope+=(-p "$p"); done
 fi
+if [ "${1:-}" = "--quick" ]; then
+  # the inner loop: every crate's unit tests and the core's integration tests
+  # (no DDS peers, no recordings, no soak)
+  shift
+  run_tests() {
+    cargo test --locked "${scope[@]}" "${feat[@]}" --lib --bins "$@" &&
+      cargo test --locked -p dvl_gapfill_core --test it "$@"
+  }
+else
+  run_tests() { cargo test --locked "${scope[@]}" "${feat[@]}" "$@"; }
+fi
+# build first, then run, so the timing line tells the two apart
+t_build=$SECONDS
+run_tests --no-run "$@"
+build_s=$((SECONDS - t_build))
+t_tests=$SECONDS
+status=0
+run_tests "$@" || status=$?
+say "timing: setup ${DVL_GAPFILL_SETUP_S:-0} s, build ${build_s} s, tests $((SECONDS - t_tests)) s (exit ${status})"
+exit "$status"

@@ -16,7 +16,7 @@ library with its own CDR implementation; nobody on this project wrote it.
 Types: rosbags' built-in ROS 2 Humble store for std types, plus the .msg
 texts of `ROOT/msg/msg/` (dvl_gapfill_msgs) and `ROOT/tests/data/msg_defs/`
 (marine_acoustic_msgs, dvl_msgs). The sample values here are duplicated on
-purpose in `tests/wire_rosbags.rs`; both sides must agree field by field.
+purpose in `tests/it/wire_rosbags.rs`; both sides must agree field by field.
 Exit status 0 = everything matched, 1 = mismatch, 2 = usage/setup error.
 """
 
@@ -37,7 +37,7 @@ NAN = float("nan")
 
 
 def samples(ts):
-    """name -> (typename, message). Keep in sync with tests/wire_rosbags.rs."""
+    """name -> (typename, message). Keep in sync with tests/it/wire_rosbags.rs."""
     T = ts.types
     f64 = lambda xs: np.array(xs, dtype=np.float64)  # noqa: E731
     f32 = lambda xs: np.array(xs, dtype=np.float32)  # noqa: E731

@@ -14,7 +14,7 @@
 //!   the 4-byte encapsulation header, exactly as rosbag2 stores it.
 //!
 //! The wire layout is checked against an independent implementation
-//! (`rosbags`) by `tests/wire_rosbags.rs`.
+//! (`rosbags`) by `tests/it/wire_rosbags.rs`.
 #![warn(missing_docs)]
 
 pub mod builtin_interfaces;

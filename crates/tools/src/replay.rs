@@ -3,7 +3,7 @@
 //! on header stamps, and writes an output MCAP with the input topics copied
 //! and the twist, status and `/diagnostics` (every `diagnostics.period_s` of
 //! bag time) added. Outputs are identical to what the live node publishes for
-//! the same messages (checked by `tests/replay_live.rs`).
+//! the same messages (checked by `tests/it/replay_live.rs`).
 //!
 //! * `--mask SPEC` hides beams of four-beam pings (see [`mask`]) and scores the
 //!   filled velocity against the four-beam solution of the same ping, for the

@@ -12,7 +12,7 @@
 //! Modules by job: [`meta`] (what a file means), [`fused`] (the hot-path
 //! forward pass), [`memo`] (a repeated pass answered from the last one), `candle` (candle-nn's pass, feature `candle`: training and
 //! the reference), [`bank`] (one model per pattern); this module reads,
-//! validates and writes the files. `tests/model_files.rs` pins the passes to
+//! validates and writes the files. `tests/it/model_files.rs` pins the passes to
 //! each other and to golden outputs.
 
 pub mod bank;

@@ -2,7 +2,7 @@
 //! payload → [`input::decode_input`] → [`NodeCore::on_input`] (engine step)
 //! → twist + [`GapFillStatus`](dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus)
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
-//! node publishes at sea (`tests/replay_live.rs`).
+//! node publishes at sea (`tests/it/replay_live.rs`).
 
 pub mod convert;
 mod core;

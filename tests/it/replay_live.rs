@@ -3,7 +3,7 @@
 //! offline `replay` on the same bag. Run inside a private network namespace
 //! (scripts/test.sh).
 
-mod common;
+use crate::common;
 
 use std::path::PathBuf;
 use std::time::Duration;

@@ -5,7 +5,7 @@
 //! is 127.0.0.1-only and Cyclone gets a CYCLONEDDS_URI bound to 127.0.0.1 with
 //! unicast discovery; run inside a private network namespace (see `.ci/run`).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

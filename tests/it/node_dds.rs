@@ -2,7 +2,7 @@
 //! input type, on loopback-only participants with a unique domain per test.
 //! Run inside a private network namespace (see `.ci/run`).
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

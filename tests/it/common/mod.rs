@@ -36,13 +36,17 @@ pub fn pings(n: usize, seed: u64) -> Vec<SimPing> {
 }
 
 static NEXT: AtomicU16 = AtomicU16::new(0);
+static BASE: std::sync::OnceLock<u16> = std::sync::OnceLock::new();
 
-/// A domain id in 1..=232 unique among the tests of this process and random
-/// across processes (so parallel test binaries do not cross-talk).
+/// A domain id in 1..=232 unique among the tests of this process (all
+/// integration tests share it: a stride coprime to 232 from a per-process
+/// start) and random across processes (so two test runs do not cross-talk).
 pub fn unique_domain() -> u16 {
-    let seed = std::process::id() as u64
-        ^ std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
-    let base = (seed % 200) as u16;
+    let base = *BASE.get_or_init(|| {
+        let seed = std::process::id() as u64
+            ^ std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
+        (seed % 232) as u16
+    });
     1 + (base + 7 * NEXT.fetch_add(1, Ordering::SeqCst)) % 232
 }
 

@@ -1,7 +1,7 @@
 //! The node declares every parameter on the ROS graph: a ros2-client peer calls
 //! `<node>/list_parameters` and finds the whole table. Loopback-only, unique domain.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 

@@ -4,7 +4,7 @@
 //! loopback-only DDS on a unique domain (run inside a private network
 //! namespace, `scripts/test.sh`).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

@@ -143,7 +143,7 @@ fn monitor_live_against_demo_in_a_private_network_namespace() {
     let bin = env!("CARGO_BIN_EXE_dvl_gapfill");
     let root = Command::new("id").arg("-u").output().map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0").unwrap_or(false);
     let flags = if root { "-n" } else { "-rn" };
-    let domain = 100 + (std::process::id() % 100);
+    let domain = crate::common::unique_domain();
     let cmd = format!(
         "unshare {flags} sh -c 'ip link set lo up; ip route add 224.0.0.0/4 dev lo 2>/dev/null; {bin} demo --duration 60 --rate-hz 5 --quiet --domain {domain} >/dev/null 2>&1 & ROS_LOCALHOST_ONLY=1 exec {bin} monitor --domain {domain}'"
     );

@@ -12,7 +12,7 @@
 //! (one hour of a 50 Hz DVL). Run inside a private network namespace
 //! (`scripts/test.sh`).
 
-mod common;
+use crate::common;
 
 use std::collections::HashMap;
 use std::path::Path;

@@ -8,7 +8,7 @@
 //! Checks still open in issue #12 are the peer's KNOWN list: they pass here as
 //! expected failures and fail once they start passing, so the list stays true.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

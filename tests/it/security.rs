@@ -10,10 +10,10 @@
 //! see docs/security.md) and two enclaves (the node and a
 //! trusted peer), each with its key, its CA-signed certificate and signed
 //! permissions allowing every topic on domains 0..=232.
-//! Run inside a private network namespace: `scripts/test.sh --features security --test security`.
+//! Run inside a private network namespace: `scripts/test.sh --test it security`.
 #![cfg(feature = "security")]
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -11,6 +11,8 @@ use dvl_gapfill_core::sim::{SimConfig, Simulator};
 use dvl_gapfill_tools::bag::{read_bag, write_mcap};
 use dvl_gapfill_tools::replay::pings_bag;
 
+use crate::common;
+
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_dvl_gapfill"))
 }
@@ -127,10 +129,8 @@ fn missing_model_folder_is_one_warning_naming_it() {
 fn demo(extra: &[&str]) -> (String, String) {
     // loopback only: the demo's participants are restricted to 127.0.0.1, and
     // scripts/test.sh runs every test inside a private network namespace
-    // its own DDS domain per run: the tests of this file run in parallel
-    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-    let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let domain = ((std::process::id() * 7 + run) % 200 + 20).to_string();
+    // its own DDS domain per run: the tests run in parallel
+    let domain = common::unique_domain().to_string();
     let out = bin().args(["demo", "--duration", "2.5", "--speed", "10", "--domain", &domain]).args(extra).output().unwrap();
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout).to_string(), String::from_utf8_lossy(&out.stderr).to_string());
     assert!(out.status.success(), "{stderr}");
