@@ -2,14 +2,15 @@
 //! is one former `tests/*.rs` file and keeps its name, so
 //! `cargo test --test it first_hour` runs what `--test first_hour` ran. DDS
 //! tests take their domain from [`common::unique_domain`], unique within this
-//! process. `tests/data` holds golden files, `tests/peers` the Python peers.
+//! process. Three suites keep a process of their own because they measure it:
+//! `tests/soak.rs` and `tests/faults.rs` (RSS growth) and `tests/cdr_bounds.rs`
+//! (a counting global allocator). `tests/data` holds golden files,
+//! `tests/peers` the Python peers.
 
 mod common;
 
-mod cdr_bounds;
 mod cyclone_peer;
 mod engine_behaviour;
-mod faults;
 mod first_hour;
 mod geometry_check;
 mod learning;
@@ -23,6 +24,5 @@ mod replay_mask;
 mod replay_monitor;
 mod replay_nees;
 mod security;
-mod soak;
 mod train_bags;
 mod wire_rosbags;

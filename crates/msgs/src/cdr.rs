@@ -15,7 +15,7 @@
 //!   type used here consumes at least one input byte, so a sequence declaring
 //!   2³¹ elements fails with `Eof` after the few elements the input really
 //!   holds. No pre-allocation from the declared count happens (checked by
-//!   the `bounded_*` tests and by `tests/it/cdr_bounds.rs` with a counting
+//!   the `bounded_*` tests and by `tests/cdr_bounds.rs` with a counting
 //!   allocator). If a future cdr-encoding adds a `size_hint`, those tests fail.
 
 use byteorder::{BigEndian, LittleEndian};

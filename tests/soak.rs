@@ -12,7 +12,8 @@
 //! (one hour of a 50 Hz DVL). Run inside a private network namespace
 //! (`scripts/test.sh`).
 
-use crate::common;
+#[path = "it/common/mod.rs"]
+mod common;
 
 use std::collections::HashMap;
 use std::path::Path;

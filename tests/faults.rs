@@ -4,7 +4,8 @@
 //! loopback-only DDS on a unique domain (run inside a private network
 //! namespace, `scripts/test.sh`).
 
-use crate::common;
+#[path = "it/common/mod.rs"]
+mod common;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
