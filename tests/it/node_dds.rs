@@ -66,15 +66,19 @@ fn water_linked_dvl_in_twist_out() {
 }
 
 #[test]
-fn demo_runs_for_its_duration_and_stops() {
+fn the_random_demo_runs_for_its_duration_and_stops() {
     let domain = common::unique_domain().to_string();
     let t0 = std::time::Instant::now();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dvl_gapfill"))
-        .args(["demo", "--duration", "3", "--rate-hz", "10", "--seed", "3", "--domain", &domain, "--quiet"])
+        .args(["demo", "--scenario", "random", "--duration", "3", "--rate-hz", "10", "--seed", "3", "--domain", &domain, "--quiet"])
         .env("ROS_LOCALHOST_ONLY", "1")
         .output()
         .expect("demo starts");
     let dt = t0.elapsed().as_secs_f64();
     assert!(out.status.success(), "demo failed: {}", String::from_utf8_lossy(&out.stderr));
     assert!((2.5..20.0).contains(&dt), "demo took {dt} s");
+    // quiet: only the summary, which counts what the node answered
+    let text = String::from_utf8_lossy(&out.stdout);
+    let shown: u64 = text.split(" statuses shown").next().and_then(|h| h.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
+    assert!(shown >= 10, "the node answered the simulated DVL: {text}");
 }
