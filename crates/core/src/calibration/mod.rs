@@ -156,12 +156,13 @@ impl Calibrator {
         let cov = est.geometry().normal_matrix(Pattern::ALL_MEASURED, &c.weights).try_inverse();
         if let (Ok(v), Some(cov)) = (ping.published.velocity, cov) {
             let shadow_age = ping.last_solved_stamp.map_or(f64::INFINITY, |t| c.stamp - t);
-            let rho = self.observe_residual(est, c, &v);
+            // the reference's covariance at the measured beam noise, for both scorings
+            let truth_cov = cov * self.observe_residual(est, c, &v);
             if w.last().is_some() && shadow_age.is_finite() {
-                self.shadow_score(est, w, c, (&v, &(cov * rho)), shadow_age);
+                self.shadow_score(est, w, c, (&v, &truth_cov), shadow_age);
             }
             if ping.is_reference() {
-                self.advance_rollouts(est, c, &v, &(cov * self.score.noise_ratio()));
+                self.advance_rollouts(est, c, &v, &truth_cov);
             }
         }
     }
