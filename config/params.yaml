@@ -96,6 +96,32 @@ dvl_gapfill:
       max_outage_s: 30.0
       # Physics-hold sigma per open direction after one sample period, m/s (variance grows with age). Default 0.06.
       hold_sigma_mps: 0.06
+    fault:
+      # Faulty-beam screening (docs/estimator.md, "Faulty beams"). A measured beam that is
+      # inconsistent with the others (four beams) or far outside the prediction (three beams)
+      # is excluded: filled like a missing beam, GapFillStatus beam_source EXCLUDED, counted
+      # per beam in /diagnostics. Default true; false uses every valid beam as measured.
+      enabled: true
+      # Four-beam gate on the least-squares residual, in beam sigmas (the message's sigma, else
+      # engine.beam_sigma_mps; 0.5..100). Above it the ping is inconsistent and the beam whose
+      # removal lands closest to the previous velocity is excluded. Default 3 (0.27 % false
+      # alarms on Gaussian noise of that sigma).
+      residual_gate_sigma: 3.0
+      # The same gate for a four-beam ping the DVL itself flagged invalid (device_flag evidence
+      # or trust), beam sigmas (0.5..100, at most residual_gate_sigma). Default 2.
+      flagged_residual_gate_sigma: 2.0
+      # Two-/three-beam gate on one beam's innovation against the previous velocity, in the
+      # innovation's sigma (the innovation scale learnt on clean four-beam pings, the hold
+      # sigma until learnt, times the periods since the last ping, plus the beam's; 0..100). 0 = off,
+      # the default: at 6 the MissBeamNet test split's one-missing fills excluded good beams
+      # of real manoeuvres (velocity RMSE 1e-7 -> 0.018 m/s). 5 catches 5-30 cm/s spikes on
+      # three-beam pings of a smooth 10 Hz vehicle (crates/core/tests/it/faults.rs).
+      innovation_gate_sigma: 0.0
+      # The DVL's own ping validity flag (dvl_msgs/DVL velocity_valid; the other inputs have
+      # none): ignore | evidence (default: a flagged four-beam ping is gated at
+      # flagged_residual_gate_sigma) | trust (as evidence, and every flagged four-beam ping
+      # loses its worst beam).
+      device_flag: evidence
     geometry:
       # Beam tilt from the DVL z axis, deg (1..89). Default 30 (Teledyne RDI Workhorse / MissBeamNet).
       tilt_deg: 30.0

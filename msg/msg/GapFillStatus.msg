@@ -4,6 +4,8 @@
 uint8 SOURCE_MEASURED=0
 uint8 SOURCE_FILLED=1
 uint8 SOURCE_LOST=2
+# Measured, but excluded as faulty (inconsistent with the other beams or the prediction) and filled instead.
+uint8 SOURCE_EXCLUDED=3
 
 # Overall state of the published velocity.
 uint8 STATE_MEASURED=0
@@ -37,6 +39,11 @@ uint8 state
 
 # Why the velocity was withheld or a fallback was used [-]; empty if none.
 string reason
+
+# Why beams were excluded as faulty (see beam_source) [-]: empty if none; "residual" (the four-beam solve
+# was inconsistent and this beam disagreed most with the prediction), "innovation" (the beam was far outside
+# the prediction's bound) or "device_flag" (the DVL marked the ping invalid and fault.device_flag is "trust").
+string exclusion
 
 # Live self-scoring of this sample's pattern (default method "model" with self-scoring on; see docs/estimator.md).
 # Method chosen for this pattern and outage age [-]: "model", "adaptive_hold" or "hold"; empty with 0 or 4 measured beams, no velocity, or self-scoring off.

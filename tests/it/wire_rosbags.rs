@@ -160,6 +160,7 @@ fn rosbags_and_rust_agree_on_every_message() {
             error_velocity: NAN,
             state: GapFillStatus::STATE_FILLED_MODEL,
             reason: String::new(),
+            exclusion: "residual".into(),
             method: "adaptive_hold".into(),
             method_is_prior: true,
             outage_guard: false,

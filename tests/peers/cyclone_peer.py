@@ -161,6 +161,7 @@ class GapFillStatus(IdlStruct, typename="dvl_gapfill_msgs::msg::dds_::GapFillSta
     error_velocity: float64
     state: uint8
     reason: str
+    exclusion: str
     method: str
     method_is_prior: bool
     outage_guard: bool

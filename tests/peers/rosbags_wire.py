@@ -117,6 +117,7 @@ def samples(ts):
                 error_velocity=NAN,
                 state=1,
                 reason="",
+                exclusion="residual",
                 method="adaptive_hold",
                 method_is_prior=True,
                 outage_guard=False,

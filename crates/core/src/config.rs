@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::calibration::SelfScoreConfig;
+use crate::faults::FaultConfig;
 use crate::geometry::GeometryConfig;
 use crate::outcome::Method;
 use crate::window::WindowConfig;
@@ -38,6 +39,8 @@ pub struct EngineConfig {
     pub method: Method,
     /// Online self-scoring of the default method ([`crate::calibration`]).
     pub self_score: SelfScoreConfig,
+    /// Faulty-beam screening ([`crate::faults`]).
+    pub fault: FaultConfig,
 }
 
 impl Default for EngineConfig {
@@ -53,6 +56,7 @@ impl Default for EngineConfig {
             hold_sigma_mps: DEFAULT_HOLD_SIGMA_MPS,
             method: Method::Model,
             self_score: SelfScoreConfig::default(),
+            fault: FaultConfig::default(),
         }
     }
 }

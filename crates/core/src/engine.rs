@@ -6,12 +6,15 @@
 //! 1. validate the sample ([`CleanSample::from_sample`]);
 //! 2. apply the time rules to its stamp (duplicate → error; a gap or a
 //!    backwards jump resets the history);
-//! 3. its outage age (time since the last solved, ≥ 3-beam, sample);
-//! 4. plan the fill ([`crate::calibration`]: method, covariance factors, guard);
-//! 5. fill ([`crate::estimator`]);
-//! 6. let the calibrator learn from the ping (before it enters the window);
-//! 7. record it in the window; from a four-beam ping, start roll-outs;
-//! 8. answer ([`StepOutput`]).
+//! 3. screen it for faulty beams ([`crate::faults`]: an excluded beam is
+//!    missing from here on, marked [`BeamSource::Excluded`]);
+//! 4. its outage age (time since the last solved, ≥ 3-beam, sample);
+//! 5. plan the fill ([`crate::calibration`]: method, covariance factors, guard);
+//! 6. fill ([`crate::estimator`]);
+//! 7. let the calibrator learn from the ping (before it enters the window;
+//!    a ping with an excluded beam is no four-beam reference);
+//! 8. record it in the window; from a four-beam ping, start roll-outs;
+//! 9. answer ([`StepOutput`]).
 //!
 //! The types a driver hands in and gets back are re-exported here
 //! (`engine::{Engine, EngineConfig, DvlSample, StepOutput, …}`).
@@ -24,10 +27,11 @@ pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINE
 
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
-use crate::geometry::BeamGeometry;
+use crate::faults::{self, InnovationScale, Prediction, Screened};
+use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
-use crate::window::{TimeEvent, Window};
+use crate::window::{BeamSource, TimeEvent, Window};
 use nalgebra::DMatrix;
 
 /// The gap-filling engine: the fill maths, the window, the outage clock and
@@ -39,6 +43,8 @@ pub struct Engine {
     /// Stamp of the last solved (≥ 3-beam) sample: where outage ages count from.
     last_solved_stamp: Option<f64>,
     calib: Calibrator,
+    /// How far clean beams stray from the prediction (the screening's three-beam gate).
+    innovation: InnovationScale,
 }
 
 impl Engine {
@@ -48,7 +54,9 @@ impl Engine {
         check_config(&config)?;
         let calib =
             Calibrator::new((config.self_score, config.method), (config.sample_period_s, config.max_outage_s), |p| bank.get(p).is_some());
-        Ok(Engine { window: Window::new(config.window), est: Estimator::new(config, geometry, bank), last_solved_stamp: None, calib })
+        let window = Window::new(config.window);
+        let est = Estimator::new(config, geometry, bank);
+        Ok(Engine { window, est, last_solved_stamp: None, calib, innovation: InnovationScale::default() })
     }
 
     /// One step: validate, apply the time rules, plan, fill, learn, record,
@@ -56,15 +64,21 @@ impl Engine {
     pub fn step(&mut self, s: &DvlSample) -> Result<StepOutput, EngineError> {
         let clean = self.est.clean(s)?;
         let ev = self.admit(clean.stamp)?;
-        let age = self.outage_age(&clean, ev);
-        let (est, live) = self.publish(&clean, age);
-        let ping = Ping { clean: &clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp };
+        let error_velocity = self.error_velocity(&clean);
+        let (screened, prediction) = self.screen(clean, s.device_valid);
+        if let Some(p) = &prediction {
+            self.innovation.observe(self.est.geometry(), &screened, p);
+        }
+        let clean = &screened.sample;
+        let age = self.outage_age(clean, ev);
+        let (est, live) = self.publish(&screened, age);
+        let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp };
         self.calib.observe(&mut self.est, &self.window, &ping);
-        self.record(&clean, &est, age);
+        self.record(clean, &est, age);
         if ping.is_reference() {
             self.calib.start_rollouts(clean.stamp, &self.window);
         }
-        Ok(self.answer(&clean, est, (ev, age), live))
+        Ok(self.answer(&screened, est, (ev, age, error_velocity), live))
     }
 
     /// What [`Engine::step`] would publish for `s` now, without recording
@@ -78,9 +92,10 @@ impl Engine {
         if ev == TimeEvent::Duplicate {
             return Err(EngineError::DuplicateStamp(clean.stamp));
         }
-        let age = self.outage_age(&clean, ev);
         if !matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
-            return Ok(self.publish(&clean, age).0);
+            let screened = self.screen(clean, s.device_valid).0;
+            let age = self.outage_age(&screened.sample, ev);
+            return Ok(self.publish(&screened, age).0);
         }
         // the step would start from an empty window (and, going backwards, a fresh calibration)
         let empty = Window::new(*self.window.config());
@@ -90,7 +105,9 @@ impl Engine {
             fresh.reset();
             std::mem::replace(&mut self.calib, fresh)
         });
-        let (est, _) = self.publish(&clean, age);
+        let screened = self.screen(clean, s.device_valid).0;
+        let age = self.outage_age(&screened.sample, ev);
+        let (est, _) = self.publish(&screened, age);
         self.window = saved_window;
         if let Some(calib) = saved_calib {
             self.calib = calib;
@@ -138,6 +155,26 @@ impl Engine {
         Ok(ev)
     }
 
+    /// The four-beam error velocity of `clean` as measured (before screening), m/s.
+    fn error_velocity(&self, clean: &CleanSample) -> Option<f64> {
+        (clean.pattern == Pattern::ALL_MEASURED).then(|| self.est.geometry().error_velocity(&clean.beams))
+    }
+
+    /// Screens `clean` for faulty beams ([`crate::faults`]) against the
+    /// window's last velocity, whose beam variance is the learnt innovation
+    /// scale (the hold's σ until learnt) times the periods since that entry
+    /// (at least one); with the prediction it used.
+    fn screen(&self, clean: CleanSample, device_valid: Option<bool>) -> (Screened, Option<Prediction>) {
+        let cfg = self.est.config();
+        let prediction = self.window.last().map(|last| {
+            let periods = ((clean.stamp - last.stamp) / cfg.sample_period_s).max(1.0);
+            let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
+            Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods }
+        });
+        let noise = (device_valid, self.calib.beam_noise_ratio());
+        (faults::screen(&cfg.fault, self.est.geometry(), clean, noise, prediction.as_ref()), prediction)
+    }
+
     /// The outage age of `clean` (0 with ≥ 3 beams; ∞ with no earlier
     /// solved sample or after a time reset `ev`).
     fn outage_age(&self, clean: &CleanSample, ev: TimeEvent) -> f64 {
@@ -152,9 +189,15 @@ impl Engine {
 
     /// The estimate the engine publishes for `clean` at outage age `age`: the
     /// calibrator's plan, filled against the engine's window.
-    fn publish(&mut self, clean: &CleanSample, age: f64) -> (Estimate, Option<LiveChoice>) {
+    fn publish(&mut self, screened: &Screened, age: f64) -> (Estimate, Option<LiveChoice>) {
+        let clean = &screened.sample;
         let (plan, live) = self.calib.plan(clean.pattern, age);
         let mut est = self.est.fill(clean, age, &self.window, &plan);
+        for i in (0..BEAMS).filter(|&i| screened.excluded[i]) {
+            if est.source[i] == BeamSource::Filled {
+                est.source[i] = BeamSource::Excluded;
+            }
+        }
         // the default method with no model for this pattern: say so, as the model method always did
         let open = (1..=2).contains(&clean.pattern.measured_count());
         if self.est.config().method == Method::Model
@@ -181,15 +224,22 @@ impl Engine {
     }
 
     /// The answer for `clean`, estimated as `est`, with its time event and outage age.
-    fn answer(&self, clean: &CleanSample, est: Estimate, (ev, age): (TimeEvent, f64), live: Option<LiveChoice>) -> StepOutput {
+    fn answer(
+        &self,
+        screened: &Screened,
+        est: Estimate,
+        (ev, age, error_velocity): (TimeEvent, f64, Option<f64>),
+        live: Option<LiveChoice>,
+    ) -> StepOutput {
         let ok = est.velocity.is_ok();
-        let error_velocity = (clean.pattern == Pattern::ALL_MEASURED).then(|| self.est.geometry().error_velocity(&clean.beams));
+        let clean = &screened.sample;
         StepOutput {
             stamp: clean.stamp,
             pattern: clean.pattern,
             beams: est.beams,
             source: est.source,
             rejected: clean.rejected,
+            excluded: screened.why,
             velocity: est.velocity.ok(),
             covariance: if ok { est.covariance } else { None },
             fill: if ok { est.fill } else { None },
@@ -288,6 +338,7 @@ fn check_config(config: &EngineConfig) -> Result<(), EngineError> {
             return Err(EngineError::Config(format!("`{name}` must be a finite positive number, got {v}")));
         }
     }
+    config.fault.check().map_err(EngineError::Config)?;
     if config.window.length == 0 || config.window.length > 64 {
         return Err(EngineError::Config(format!("`window.length` must be 1..=64, got {}", config.window.length)));
     }

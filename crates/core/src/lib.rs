@@ -9,6 +9,9 @@
 //!   [`engine::EngineConfig`], the sample it takes ([`engine::DvlSample`]) and
 //!   the answer it gives ([`engine::StepOutput`], [`engine::Fill`],
 //!   [`engine::Withheld`], [`engine::Fallback`], [`engine::Method`]).
+//! * [`faults`]: the faulty-beam screening's parameters
+//!   ([`faults::FaultConfig`]) and verdicts ([`faults::Exclusion`]), and the
+//!   four-beam consistency test that training and scoring share.
 //! * [`calibration`]: the online calibration's parameters
 //!   ([`calibration::SelfScoreConfig`]) and reports ([`calibration::PatternReport`],
 //!   [`calibration::OutageScaleReport`]); the calibrator itself is internal.
@@ -34,6 +37,7 @@ pub mod consistency;
 pub mod engine;
 mod error;
 mod estimator;
+pub mod faults;
 pub mod geometry;
 pub mod model;
 mod outcome;

@@ -7,6 +7,7 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::faults::Exclusion;
 use crate::geometry::BEAMS;
 use crate::pattern::Pattern;
 use crate::sample::BeamReject;
@@ -130,7 +131,7 @@ pub enum Fallback {
 pub struct StepOutput {
     /// The sample's stamp, s.
     pub stamp: f64,
-    /// Missing-beam pattern after rejecting invalid values.
+    /// Missing-beam pattern after rejecting invalid values and excluding faulty ones.
     #[serde(serialize_with = "ser_pattern")]
     pub pattern: Pattern,
     /// Completed beams, m/s (NaN where lost).
@@ -139,6 +140,11 @@ pub struct StepOutput {
     pub source: [BeamSource; BEAMS],
     /// Beams marked valid but rejected.
     pub rejected: [Option<BeamReject>; BEAMS],
+    /// Why beams were excluded as faulty ([`crate::faults`]; the beams are
+    /// [`BeamSource::Excluded`] in `source`, and `pattern` counts them missing);
+    /// `None` when none was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub excluded: Option<Exclusion>,
     /// Velocity, m/s, DVL frame; `None` when withheld.
     #[serde(serialize_with = "ser_vec")]
     pub velocity: Option<Vector3<f64>>,

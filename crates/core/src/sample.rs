@@ -21,6 +21,10 @@ pub struct DvlSample {
     pub altitude: Option<f64>,
     /// Depth, m (from the depth sensor).
     pub depth: Option<f64>,
+    /// The DVL's own verdict on the ping where the message has one
+    /// (`dvl_msgs/DVL` `velocity_valid`): evidence for the faulty-beam
+    /// screening ([`crate::faults::DeviceFlag`]); `None` = no flag.
+    pub device_valid: Option<bool>,
 }
 
 impl DvlSample {
@@ -45,7 +49,7 @@ impl DvlSample {
 
     /// A sample from four optional beam values.
     pub fn new(stamp: f64, beams: [Option<f64>; BEAMS]) -> Self {
-        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None }
+        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None, device_valid: None }
     }
 
     /// Builds from slices of values and validity flags (any length; not 4 → error).

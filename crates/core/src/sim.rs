@@ -1,7 +1,9 @@
 //! A seeded synthetic DVL: realistic AUV motion (survey legs, turns, depth
 //! changes, 0.5–2.5 m/s) seen through any beam geometry, with per-beam noise and
-//! dropout episodes (single pings and multi-second outages). Tests, the demo and
-//! the benchmarks use it; nothing here needs the shared data.
+//! dropout episodes (single pings and multi-second outages), and optionally
+//! faulty beams ([`SpikeConfig`]: one beam off by centimetres per second for a
+//! ping or a short burst, as real DVLs do). Tests, the demo and the benchmarks
+//! use it; nothing here needs the shared data.
 
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -31,6 +33,33 @@ pub struct SimConfig {
     pub speed_mps: [f64; 2],
     /// Stamp of the first ping, s.
     pub start_stamp: f64,
+    /// Faulty beams (off by default).
+    pub spike: SpikeConfig,
+}
+
+/// The simulator's faulty-beam model: on each ping each beam is spiked with
+/// probability `rate_per_beam`, by an amplitude drawn uniformly from
+/// `amplitude_mps` with a random sign; a spike starts a burst with
+/// probability `burst_prob`, spiking the same beam on the next
+/// `burst_pings` pings too. Drawn from an RNG of its own, so a run with
+/// spikes has the same motion, noise and dropouts as the run without.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpikeConfig {
+    /// Probability that one beam is spiked on one ping (0 = off).
+    pub rate_per_beam: f64,
+    /// Range of the spike's magnitude, m/s.
+    pub amplitude_mps: [f64; 2],
+    /// Probability that a spike starts a burst.
+    pub burst_prob: f64,
+    /// Range of a burst's further pings.
+    pub burst_pings: [u32; 2],
+}
+
+impl Default for SpikeConfig {
+    fn default() -> Self {
+        SpikeConfig { rate_per_beam: 0.0, amplitude_mps: [0.05, 0.30], burst_prob: 0.0, burst_pings: [1, 3] }
+    }
 }
 
 impl Default for SimConfig {
@@ -44,6 +73,7 @@ impl Default for SimConfig {
             outage_s: [2.0, 20.0],
             speed_mps: [0.5, 2.5],
             start_stamp: 1_700_000_000.0,
+            spike: SpikeConfig::default(),
         }
     }
 }
@@ -55,8 +85,10 @@ pub struct SimPing {
     pub stamp: f64,
     /// True velocity in the DVL frame, m/s.
     pub velocity: Vector3<f64>,
-    /// Noisy beams for all four (before dropout), m/s.
+    /// Noisy beams for all four (before dropout; spikes included), m/s.
     pub beams: [f64; BEAMS],
+    /// Beams spiked on this ping ([`SpikeConfig`]).
+    pub spiked: [bool; BEAMS],
     /// Which beams dropped out.
     pub pattern: Pattern,
     /// Altitude above the seafloor, m.
@@ -72,7 +104,14 @@ impl SimPing {
         for i in self.pattern.measured_beams() {
             beams[i] = Some(self.beams[i]);
         }
-        DvlSample { stamp: self.stamp, beams, beam_sigma: [None; BEAMS], altitude: Some(self.altitude), depth: Some(self.depth) }
+        DvlSample {
+            stamp: self.stamp,
+            beams,
+            beam_sigma: [None; BEAMS],
+            altitude: Some(self.altitude),
+            depth: Some(self.depth),
+            device_valid: None,
+        }
     }
 
     /// The same ping with all four beams.
@@ -83,6 +122,7 @@ impl SimPing {
             beam_sigma: [None; BEAMS],
             altitude: Some(self.altitude),
             depth: Some(self.depth),
+            device_valid: None,
         }
     }
 }
@@ -106,6 +146,9 @@ pub struct Simulator {
     seabed: f64,
     leg_left_s: f64,
     outage: Option<(Pattern, f64)>,
+    spike_rng: rand::rngs::StdRng,
+    /// A running burst: (beam, further pings).
+    burst: Option<(usize, u32)>,
 }
 
 impl Simulator {
@@ -127,6 +170,8 @@ impl Simulator {
             seabed: 60.0,
             leg_left_s: rng.gen_range(60.0..240.0),
             outage: None,
+            spike_rng: rand::rngs::StdRng::seed_from_u64(cfg.seed ^ 0x5eed_5b1c_e000_0001),
+            burst: None,
             k: 0,
             cfg,
             geom,
@@ -211,16 +256,53 @@ impl Simulator {
                 missing |= 1 << i;
             }
         }
+        let spiked = self.spike(&mut beams);
         let ping = SimPing {
             stamp: c.start_stamp + t,
             velocity: v,
             beams,
+            spiked,
             pattern: Pattern::from_bits(missing).unwrap_or(Pattern::ALL_MEASURED),
             altitude: (self.seabed - self.depth).max(0.5),
             depth: self.depth,
         };
         self.k += 1;
         ping
+    }
+}
+
+impl Simulator {
+    /// Adds this ping's spikes ([`SpikeConfig`]) to `beams`; which beams.
+    fn spike(&mut self, beams: &mut [f64; BEAMS]) -> [bool; BEAMS] {
+        let c = &self.cfg.spike;
+        let mut spiked = [false; BEAMS];
+        if c.rate_per_beam <= 0.0 && self.burst.is_none() {
+            return spiked;
+        }
+        let rng = &mut self.spike_rng;
+        let amplitude = |rng: &mut rand::rngs::StdRng| {
+            let a = rng.gen_range(c.amplitude_mps[0]..=c.amplitude_mps[1].max(c.amplitude_mps[0]));
+            if rng.gen_bool(0.5) {
+                a
+            } else {
+                -a
+            }
+        };
+        if let Some((j, left)) = self.burst.take() {
+            beams[j] += amplitude(rng);
+            spiked[j] = true;
+            self.burst = (left > 1).then_some((j, left - 1));
+        }
+        for (i, b) in beams.iter_mut().enumerate() {
+            if !spiked[i] && rng.gen_bool(c.rate_per_beam.clamp(0.0, 1.0)) {
+                *b += amplitude(rng);
+                spiked[i] = true;
+                if self.burst.is_none() && rng.gen_bool(c.burst_prob.clamp(0.0, 1.0)) {
+                    self.burst = Some((i, rng.gen_range(c.burst_pings[0]..=c.burst_pings[1].max(c.burst_pings[0]))));
+                }
+            }
+        }
+        spiked
     }
 }
 
@@ -268,6 +350,32 @@ mod tests {
             }
         }
         assert!(best >= 3, "{best}");
+    }
+
+    #[test]
+    fn spikes_come_at_their_rate_and_leave_motion_noise_and_dropouts_alone() {
+        let g = BeamGeometry::new(GeometryConfig::janus(22.5)).unwrap();
+        let cfg = SimConfig { rate_hz: 10.0, beam_noise_mps: 0.005, ..SimConfig::default() };
+        let spike = SpikeConfig { rate_per_beam: 0.01, burst_prob: 0.2, ..SpikeConfig::default() };
+        let clean = Simulator::new(cfg.clone(), g.clone()).take_pings(20_000);
+        let spiky = Simulator::new(SimConfig { spike, ..cfg }, g).take_pings(20_000);
+        let mut n = 0;
+        for (a, b) in clean.iter().zip(&spiky) {
+            assert_eq!((a.velocity, a.pattern, a.stamp), (b.velocity, b.pattern, b.stamp));
+            assert!(!a.spiked.iter().any(|s| *s));
+            for i in 0..BEAMS {
+                let d = (b.beams[i] - a.beams[i]).abs();
+                if b.spiked[i] {
+                    n += 1;
+                    assert!((0.05 - 1e-12..=0.30 + 1e-12).contains(&d), "{d}");
+                } else {
+                    assert_eq!(a.beams[i], b.beams[i]);
+                }
+            }
+        }
+        // 1 % per beam plus bursts of 1–3 after a fifth of them: about 1.4 % of beams
+        let rate = n as f64 / (4.0 * 20_000.0);
+        assert!((0.011..0.018).contains(&rate), "{rate}");
     }
 
     #[test]

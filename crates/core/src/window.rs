@@ -32,6 +32,8 @@ pub enum BeamSource {
     Filled,
     /// Neither measured nor filled (no velocity could be claimed).
     Lost,
+    /// Measured, but excluded as faulty ([`crate::faults`]) and filled instead.
+    Excluded,
 }
 
 impl BeamSource {
@@ -41,6 +43,7 @@ impl BeamSource {
             BeamSource::Measured => 0,
             BeamSource::Filled => 1,
             BeamSource::Lost => 2,
+            BeamSource::Excluded => 3,
         }
     }
 }

@@ -50,6 +50,8 @@ pub struct GapFillStatus {
     pub state: u8,
     /// Why withheld / why a fallback was used; empty if none.
     pub reason: String,
+    /// Why beams were excluded as faulty: empty, `residual`, `innovation` or `device_flag`.
+    pub exclusion: String,
     /// Self-scored method for this pattern and age: `model`, `adaptive_hold`,
     /// `hold`; empty with 0 or 4 beams, no velocity, or self-scoring off.
     pub method: String,
@@ -74,6 +76,8 @@ impl GapFillStatus {
     pub const SOURCE_FILLED: u8 = 1;
     /// Beam source: neither measured nor filled.
     pub const SOURCE_LOST: u8 = 2;
+    /// Beam source: measured, but excluded as faulty and filled instead.
+    pub const SOURCE_EXCLUDED: u8 = 3;
     /// State: velocity from ≥ 3 measured beams.
     pub const STATE_MEASURED: u8 = 0;
     /// State: velocity completed by the learned model.

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 
 use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::engine::{EngineConfig, Method};
+use dvl_gapfill_core::faults::{DeviceFlag, FaultConfig};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::Backend;
 use dvl_gapfill_core::window::WindowConfig;
@@ -319,6 +320,50 @@ pub fn table() -> Vec<ParamSpec> {
             range = 1e-6,
             10.0
         ),
+        p!(
+            "fault.enabled",
+            Bool,
+            ParamValue::Bool(e.fault.enabled),
+            "",
+            "screen every ping for faulty beams: a beam inconsistent with the others (four beams) or far from the prediction (three) is excluded and filled"
+        ),
+        p!(
+            "fault.residual_gate_sigma",
+            Double,
+            d(e.fault.residual_gate_sigma),
+            "sigma",
+            "a four-beam ping whose least-squares residual exceeds this many beam sigmas (the message's, else engine.beam_sigma_mps) is inconsistent: the beam furthest from the prediction is excluded",
+            range = 0.5,
+            100.0
+        ),
+        p!(
+            "fault.flagged_residual_gate_sigma",
+            Double,
+            d(e.fault.flagged_residual_gate_sigma),
+            "sigma",
+            "the residual gate for a four-beam ping the DVL flagged invalid (fault.device_flag evidence or trust); at most fault.residual_gate_sigma",
+            range = 0.5,
+            100.0
+        ),
+        p!(
+            "fault.innovation_gate_sigma",
+            Double,
+            d(e.fault.innovation_gate_sigma),
+            "sigma",
+            "on a two- or three-beam ping, a beam whose innovation against the previous velocity exceeds this many of its sigmas (innovation scale learnt on clean four-beam pings, plus beam noise) is excluded; 0 = off (default: on real 1 Hz motion it excluded good beams of manoeuvres)",
+            range = 0.0,
+            100.0
+        ),
+        ParamSpec {
+            choices: &DeviceFlag::NAMES,
+            ..p!(
+                "fault.device_flag",
+                Str,
+                s("evidence"),
+                "",
+                "the DVL's own ping validity flag (dvl_msgs/DVL velocity_valid): ignore | evidence (a flagged four-beam ping is gated at fault.flagged_residual_gate_sigma) | trust (also exclude a beam on every flagged four-beam ping)"
+            )
+        },
         p!("geometry.tilt_deg", Double, d(g.tilt_deg), "deg", "beam tilt from the DVL z axis", range = 1.0, 89.0),
         ParamSpec {
             len: Some(BEAMS),
@@ -371,6 +416,11 @@ impl Typed<'_> {
     fn f64(&self, k: &str) -> Result<f64, ConfigError> {
         let v = self.value(k)?;
         v.as_f64().ok_or_else(|| self.wrong(k, format!("expected a number, found {v}")))
+    }
+
+    fn bool(&self, k: &str) -> Result<bool, ConfigError> {
+        let v = self.value(k)?;
+        v.as_bool().ok_or_else(|| self.wrong(k, format!("expected true or false, found {v}")))
     }
 
     fn i64(&self, k: &str) -> Result<i64, ConfigError> {
@@ -516,6 +566,13 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
         hold_sigma_mps: t.f64("engine.hold_sigma_mps")?,
         method: t.parse::<Method>("engine.method")?,
         self_score: SelfScoreConfig { tau_s: t.f64("engine.self_score_tau_s")? },
+        fault: FaultConfig {
+            enabled: t.bool("fault.enabled")?,
+            residual_gate_sigma: t.f64("fault.residual_gate_sigma")?,
+            flagged_residual_gate_sigma: t.f64("fault.flagged_residual_gate_sigma")?,
+            innovation_gate_sigma: t.f64("fault.innovation_gate_sigma")?,
+            device_flag: t.parse::<DeviceFlag>("fault.device_flag")?,
+        },
     };
     BeamGeometry::new(engine.geometry.clone()).map_err(|e| t.wrong("geometry.azimuths_deg", e.to_string()))?;
     Ok(engine)

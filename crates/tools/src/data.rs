@@ -76,7 +76,14 @@ pub enum DataError {
 impl Record {
     /// The record as a four-beam DVL sample at `stamp` (altitude known, no σ, no depth).
     pub fn sample(&self, stamp: f64) -> DvlSample {
-        DvlSample { stamp, beams: self.beams.map(Some), beam_sigma: [None; BEAMS], altitude: Some(self.altitude), depth: None }
+        DvlSample {
+            stamp,
+            beams: self.beams.map(Some),
+            beam_sigma: [None; BEAMS],
+            altitude: Some(self.altitude),
+            depth: None,
+            device_valid: None,
+        }
     }
 
     /// The record as a measured window entry at `stamp` (all four beams measured,

@@ -6,13 +6,16 @@
 //! label is the ping's own four-beam least-squares velocity in the configured
 //! geometry, the beams are the measured ones (real noise kept). Pings that are
 //! not usable are counted by reason ([`PingCounts`]), never dropped silently:
-//! partial pings (fewer than four valid beams), non-finite values, speeds above
+//! partial pings (fewer than four valid beams), non-finite values, inconsistent
+//! pings (a faulty beam: the engine's own four-beam test,
+//! [`dvl_gapfill_core::faults::is_inconsistent`]), speeds above
 //! [`MAX_SPEED_MPS`], and time jumps (a stamp that goes back, repeats, or skips
 //! more than [`MAX_GAP_PERIODS`] periods), each of which ends a segment.
 
 use std::path::{Path, PathBuf};
 
-use dvl_gapfill_core::engine::DvlSample;
+use dvl_gapfill_core::engine::{CleanSample, DvlSample};
+use dvl_gapfill_core::faults;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryError};
 use dvl_gapfill_ros::params::NodeConfig;
 use dvl_gapfill_ros::pipeline::decode_input;
@@ -73,6 +76,9 @@ pub struct PingCounts {
     pub partial: usize,
     /// Full pings with a non-finite beam or stamp.
     pub non_finite: usize,
+    /// Full pings whose four beams are inconsistent (a faulty beam, the
+    /// engine's `fault.*` test): no target; they end a segment.
+    pub inconsistent: usize,
     /// Full pings whose four-beam speed exceeds [`MAX_SPEED_MPS`].
     pub too_fast: usize,
     /// Stamps that went back, repeated or skipped more than [`MAX_GAP_PERIODS`] periods.
@@ -85,8 +91,15 @@ impl std::fmt::Display for PingCounts {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} messages: {} full pings kept, {} partial, {} undecodable, {} non-finite, {} faster than {MAX_SPEED_MPS} m/s, {} time jumps",
-            self.messages, self.kept, self.partial, self.undecodable, self.non_finite, self.too_fast, self.time_jumps
+            "{} messages: {} full pings kept, {} partial, {} undecodable, {} non-finite, {} inconsistent (a faulty beam), {} faster than {MAX_SPEED_MPS} m/s, {} time jumps",
+            self.messages,
+            self.kept,
+            self.partial,
+            self.undecodable,
+            self.non_finite,
+            self.inconsistent,
+            self.too_fast,
+            self.time_jumps
         )
     }
 }
@@ -145,7 +158,7 @@ pub fn recording_from_bag(bag: &Bag, path: &Path, config: &NodeConfig) -> Result
         counts,
     })?;
     let g = BeamGeometry::new(config.engine.geometry.clone())?;
-    let segments = segments(&pings, &g, period_s, &mut counts);
+    let segments = segments(&pings, (&g, config), period_s, &mut counts);
     Ok(Recording { name, path: path.to_path_buf(), period_s, segments, counts })
 }
 
@@ -174,7 +187,13 @@ fn measured_period(pings: &[Option<(f64, DvlSample)>]) -> Option<f64> {
 }
 
 /// Cuts the pings into runs of labelled full pings, counting every ping not kept.
-fn segments(pings: &[Option<(f64, DvlSample)>], g: &BeamGeometry, period_s: f64, counts: &mut PingCounts) -> Vec<Vec<Record>> {
+fn segments(
+    pings: &[Option<(f64, DvlSample)>],
+    (g, config): (&BeamGeometry, &NodeConfig),
+    period_s: f64,
+    counts: &mut PingCounts,
+) -> Vec<Vec<Record>> {
+    let e = &config.engine;
     let mut out: Vec<Vec<Record>> = Vec::new();
     let mut run: Vec<Record> = Vec::new();
     let mut last_stamp: Option<f64> = None;
@@ -195,6 +214,12 @@ fn segments(pings: &[Option<(f64, DvlSample)>], g: &BeamGeometry, period_s: f64,
         };
         if !stamp.is_finite() || beams.iter().any(|b| !b.is_finite()) {
             counts.non_finite += 1;
+            close(&mut run, &mut out);
+            continue;
+        }
+        let clean = CleanSample::from_sample(s, e.max_beam_mps, e.beam_sigma_mps);
+        if clean.is_ok_and(|c| faults::is_inconsistent(&e.fault, g, &c, s.device_valid)) {
+            counts.inconsistent += 1;
             close(&mut run, &mut out);
             continue;
         }
@@ -233,7 +258,7 @@ mod tests {
     }
 
     #[test]
-    fn segments_break_at_partial_pings_time_jumps_and_implausible_speeds_and_count_them() {
+    fn segments_break_at_partial_inconsistent_and_implausible_pings_and_time_jumps_and_count_them() {
         let g = BeamGeometry::new(GeometryConfig::janus(22.5)).expect("geometry");
         let full = |v: f64| g.beams_from_velocity(&Vector3::new(v, 0.0, 0.1)).map(Some);
         let mut pings: Vec<_> = (0..10).map(|k| ping(k as f64 * 0.1, full(1.0))).collect();
@@ -244,11 +269,20 @@ mod tests {
         pings.push(ping(5.1, full(1.0))); // repeated stamp
         pings.push(ping(5.2, [Some(f64::NAN), Some(0.0), Some(0.0), Some(0.0)]));
         pings.push(None);
+        let mut spiked = full(1.0);
+        spiked[2] = spiked[2].map(|b| b + 0.2); // one faulty beam: residual 0.1 m/s = 10 σ
+        pings[8] = ping(0.8, spiked);
+        let mut config = NodeConfig::defaults(&dvl_gapfill_ros::params::RosEnv::default()).expect("defaults");
+        config.engine.geometry = GeometryConfig::janus(22.5);
         let mut counts = PingCounts::default();
-        let segs = segments(&pings, &g, 0.1, &mut counts);
+        let segs = segments(&pings, (&g, &config), 0.1, &mut counts);
         let lens: Vec<usize> = segs.iter().map(Vec::len).collect();
-        assert_eq!(lens, vec![3, 2, 3, 2, 1]);
-        assert_eq!((counts.partial, counts.too_fast, counts.time_jumps, counts.non_finite, counts.kept), (1, 1, 2, 1, 11));
+        assert_eq!(lens, vec![3, 2, 1, 1, 2, 1]);
+        assert_eq!((counts.partial, counts.too_fast, counts.time_jumps, counts.non_finite, counts.kept), (1, 1, 2, 1, 10));
+        assert_eq!(counts.inconsistent, 1);
+        config.engine.fault.enabled = false;
+        let mut counts = PingCounts::default();
+        assert_eq!(segments(&pings, (&g, &config), 0.1, &mut counts).iter().map(Vec::len).sum::<usize>(), 11);
         assert!((segs[0][0].velocity - Vector3::new(1.0, 0.0, 0.1)).norm() < 1e-9);
         assert_eq!(measured_period(&pings).map(|p| (p * 1e6).round()), Some(1e5));
     }

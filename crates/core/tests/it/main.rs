@@ -1,6 +1,7 @@
 //! The core crate's integration tests, one binary: each module is one former
 //! `crates/core/tests/*.rs` file (`cargo test -p dvl_gapfill_core --test it pass_reuse`).
 
+mod faults;
 mod native_rate;
 mod pass_reuse;
 mod self_score;

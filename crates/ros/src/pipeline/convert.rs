@@ -63,7 +63,7 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
             beam_sigma[i] = sigma(m.velocity_variance[i]);
         }
     }
-    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None }
+    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None, device_valid: None }
 }
 
 /// `marine_acoustic_msgs/Dvl` → sample.
@@ -81,7 +81,10 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
 /// beam — e.g. ros_gz_bridge writes −1 for every good beam — so it only makes
 /// σ `None`. σ is `sqrt(beam_velocity_covar[i])` when finite and `> 0`.
 /// `beam_quality` is DVL-specific and ignored; `num_good_beams` is not used to
-/// decide which beams are good.
+/// decide which beams are good. The message has no flag for the ping as a
+/// whole (`num_good_beams` is left 0 by some bridges), so
+/// [`DvlSample::device_valid`] is `None`: the faulty-beam screening relies on
+/// the beams alone.
 pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
     let mut beams = [None; BEAMS];
     let mut beam_sigma = [None; BEAMS];
@@ -95,7 +98,7 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
             }
         }
     }
-    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None }
+    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None, device_valid: None }
 }
 
 /// Water Linked `dvl_msgs/DVL` → sample.
@@ -111,8 +114,10 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
 ///   (a real along-beam velocity of exactly 0.0 m/s is dropped — one sample
 ///   of one beam, which the engine tolerates).
 /// * σ is `None` (`nsd` is a noise density in dBm, not a velocity σ; the
-///   message-wide `covariance` and `velocity_valid` are not per beam and are
-///   not used).
+///   message-wide `covariance` is not per beam and is not used).
+/// * `velocity_valid` becomes [`DvlSample::device_valid`]: the A50 marks most
+///   pings with one faulty beam invalid (evidence for the faulty-beam
+///   screening, `fault.device_flag`).
 pub fn from_waterlinked_dvl(m: &dvl_msgs::Dvl) -> Result<DvlSample, ConvertError> {
     if m.beams.len() != BEAMS {
         return Err(EngineError::WrongBeamCount { found: m.beams.len() }.into());
@@ -129,7 +134,14 @@ pub fn from_waterlinked_dvl(m: &dvl_msgs::Dvl) -> Result<DvlSample, ConvertError
             beams[idx] = Some(b.velocity);
         }
     }
-    Ok(DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma: [None; BEAMS], altitude: altitude(m.altitude), depth: None })
+    Ok(DvlSample {
+        stamp: m.header.stamp.to_secs_f64(),
+        beams,
+        beam_sigma: [None; BEAMS],
+        altitude: altitude(m.altitude),
+        depth: None,
+        device_valid: Some(m.velocity_valid),
+    })
 }
 
 /// Depth below the surface, m, from absolute pressure: `(pa − p_atm) / (rho·g)`.

@@ -17,7 +17,7 @@ use super::status::{live_fields, status_of, twist_covariance};
 use crate::params::{DepthSource, NodeConfig};
 use dvl_gapfill_core::model::{ModelProblem, ProblemKind};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::window::TimeEvent;
+use dvl_gapfill_core::window::{BeamSource, TimeEvent};
 
 /// Diagnostic levels (`diagnostic_msgs/DiagnosticStatus`).
 pub mod level {
@@ -79,6 +79,10 @@ pub struct Counters {
     /// Samples a 2-/3-missing model filled from its input clamped into its
     /// training envelope (the input lay outside it).
     pub model_envelope_clamped: u64,
+    /// Beams excluded as faulty, per beam (beam 1 first; [`dvl_gapfill_core::faults`]).
+    pub excluded_beams: [u64; 4],
+    /// Samples with at least one beam excluded as faulty.
+    pub excluded_samples: u64,
     /// Samples where depth was configured but stale or missing.
     pub depth_stale: u64,
     /// Depth messages received.
@@ -353,6 +357,12 @@ impl NodeCore {
         }
         self.last_stamp = Some(out.stamp);
         self.last_pattern = Some(out.pattern);
+        if out.excluded.is_some() {
+            self.counters.excluded_samples += 1;
+        }
+        for (n, s) in self.counters.excluded_beams.iter_mut().zip(out.source) {
+            *n += u64::from(s == BeamSource::Excluded);
+        }
         self.recent_stamps.push_back(out.stamp);
         let horizon = 10.0 * self.config.diagnostics_period_s;
         while self.recent_stamps.front().is_some_and(|t| out.stamp - *t > horizon) {
@@ -494,6 +504,8 @@ impl NodeCore {
             kv("fallbacks rate mismatch", c.fallback_rate_mismatch.to_string()),
             kv("fallbacks model failed", c.fallback_model_failed.to_string()),
             kv("model inputs clamped to the envelope", c.model_envelope_clamped.to_string()),
+            kv("samples with a beam excluded as faulty", c.excluded_samples.to_string()),
+            kv("beams excluded as faulty (beams 1..4)", format!("{:?}", c.excluded_beams)),
             kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| format!("{p:.4}")).unwrap_or_default()),
             kv("median |error velocity| [m/s]", median_ev.map(|m| format!("{m:.4}")).unwrap_or_default()),
             kv("error velocity limit [m/s]", format!("{}", self.config.max_error_velocity_mps)),

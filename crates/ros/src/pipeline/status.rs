@@ -49,6 +49,7 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
         error_velocity: out.error_velocity.unwrap_or(f64::NAN),
         state,
         reason: reasons.join("; "),
+        exclusion: out.excluded.map(|e| e.name().to_string()).unwrap_or_default(),
         ..live_fields(out.live.as_ref())
     }
 }

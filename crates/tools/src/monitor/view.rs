@@ -102,6 +102,7 @@ fn status_lines(d: &Dashboard) -> Vec<Line<'_>> {
                     let (txt, c) = match *b {
                         GapFillStatus::SOURCE_MEASURED => ("measured", Color::Green),
                         GapFillStatus::SOURCE_FILLED => ("FILLED", Color::Yellow),
+                        GapFillStatus::SOURCE_EXCLUDED => ("EXCLUDED", Color::Magenta),
                         _ => ("lost", Color::Red),
                     };
                     Span::styled(format!("beam {}: {txt:<9}", i + 1), Style::default().fg(c))
@@ -128,10 +129,20 @@ fn status_lines(d: &Dashboard) -> Vec<Line<'_>> {
                 )),
                 Line::from(live_text(s)),
                 Line::from(format!("reason: {}", if s.reason.is_empty() { "-" } else { &s.reason })),
+                Line::from(exclusion_text(s)),
             ]
         }
         None => vec![Line::from("no status yet")],
     }
+}
+
+/// The status's faulty-beam line: which beams were excluded and why.
+pub fn exclusion_text(s: &GapFillStatus) -> String {
+    let beams: Vec<String> = (0..4).filter(|&i| s.beam_source[i] == GapFillStatus::SOURCE_EXCLUDED).map(|i| (i + 1).to_string()).collect();
+    if beams.is_empty() {
+        return "faulty beams: none excluded".into();
+    }
+    format!("faulty beams: beam {} excluded ({})", beams.join(", "), if s.exclusion.is_empty() { "-" } else { &s.exclusion })
 }
 
 /// The status's self-scoring line: the method chosen for the pattern, the
@@ -205,6 +216,15 @@ fn diagnostics_lines(d: &Dashboard) -> Vec<Line<'_>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_exclusion_line_names_the_excluded_beams_and_why() {
+        let mut s = GapFillStatus::default();
+        assert_eq!(exclusion_text(&s), "faulty beams: none excluded");
+        s.beam_source = [0, GapFillStatus::SOURCE_EXCLUDED, 0, 0];
+        s.exclusion = "residual".into();
+        assert_eq!(exclusion_text(&s), "faulty beams: beam 2 excluded (residual)");
+    }
 
     #[test]
     fn the_live_line_names_method_guard_scale_and_both_rms_and_says_when_there_is_none() {

@@ -13,7 +13,8 @@ use super::scorer::{FullNees, Scorer};
 use super::summary::Episode;
 use super::topics::{dropped_topics, find_topics};
 use super::ReplayError;
-use dvl_gapfill_core::engine::Engine;
+use dvl_gapfill_core::engine::{CleanSample, Engine, EngineConfig};
+use dvl_gapfill_core::faults;
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_ros::node::NodeError;
@@ -27,22 +28,31 @@ struct MaskedPing {
     input_beams: [Option<f64>; BEAMS],
     full_beams: [f64; BEAMS],
     reference: Option<Vector3<f64>>,
+    inconsistent: bool,
     masked: Pattern,
     decoded: Decoded,
 }
 
-fn mask_ping(decoded: Decoded, geometry: &BeamGeometry, masker: Option<&mut Masker>) -> MaskedPing {
+/// The ping as it arrived, the mask applied; its four-beam solution is the
+/// scoring reference unless its beams are inconsistent (the engine's own
+/// faulty-beam test, [`faults::is_inconsistent`]).
+fn mask_ping(decoded: Decoded, (geometry, engine): (&BeamGeometry, &EngineConfig), masker: Option<&mut Masker>) -> MaskedPing {
     let Decoded { sample, header, device_velocity_mps } = decoded;
     let input_beams = sample.as_ref().map(|x| x.beams).unwrap_or([None; BEAMS]);
     let full = input_beams.iter().all(|b| b.is_some());
     let full_beams = input_beams.map(|b| b.unwrap_or(f64::NAN));
-    let reference = full.then(|| geometry.solve_all(&full_beams));
+    let inconsistent = full
+        && sample.as_ref().is_ok_and(|x| {
+            CleanSample::from_sample(x, engine.max_beam_mps, engine.beam_sigma_mps)
+                .is_ok_and(|c| faults::is_inconsistent(&engine.fault, geometry, &c, x.device_valid))
+        });
+    let reference = (full && !inconsistent).then(|| geometry.solve_all(&full_beams));
     let masked = match (masker, full) {
         (Some(m), true) => m.pattern_at(header.stamp.to_secs_f64()),
         _ => Pattern::ALL_MEASURED,
     };
     let sample = sample.map(|x| x.masked(masked));
-    MaskedPing { input_beams, full_beams, reference, masked, decoded: Decoded { sample, header, device_velocity_mps } }
+    MaskedPing { input_beams, full_beams, reference, inconsistent, masked, decoded: Decoded { sample, header, device_velocity_mps } }
 }
 
 /// Replays `bag` through [`NodeCore`], writing inputs and outputs to `out` when given.
@@ -87,7 +97,8 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
             }
         };
         res.summary.samples += 1;
-        let ping = mask_ping(decoded, &geometry, masker.as_mut());
+        let ping = mask_ping(decoded, (&geometry, &cfg.engine), masker.as_mut());
+        res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
         let outputs = core.on_decoded(ping.decoded.clone());
         if let Some(sc) = scorer.as_mut() {
             sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);

@@ -41,6 +41,13 @@ pub struct Summary {
     pub fallbacks: [u64; 5],
     /// Fills whose model input was clamped into the training envelope.
     pub envelope_clamped: u64,
+    /// Samples with a beam excluded as faulty ([`dvl_gapfill_core::faults`]).
+    pub excluded_samples: u64,
+    /// Beams excluded as faulty, per beam (beam 1 first).
+    pub excluded_beams: [u64; 4],
+    /// With `--mask`: four-beam pings not used as a scoring reference because
+    /// their beams are inconsistent (a faulty beam; the engine's own test).
+    pub references_skipped_inconsistent: u64,
     /// Partial pings per self-scored method (the status message's `method`;
     /// empty when self-scoring is off).
     pub live_methods: BTreeMap<String, u64>,
@@ -98,6 +105,7 @@ impl Summary {
             "fallbacks to hold: no_model {}, warmup {}, out_of_envelope {}, rate_mismatch {}, model_failed {}; model inputs clamped to the envelope: {}\n",
             self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3], self.fallbacks[4], self.envelope_clamped
         ));
+        s.push_str(&format!("faulty beams excluded: {} samples, per beam {:?}\n", self.excluded_samples, self.excluded_beams));
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
             None => s.push_str("time span: (no samples)\n"),
@@ -123,8 +131,9 @@ impl Summary {
         }
         if !self.full_nees.is_empty() {
             s.push_str(&format!(
-                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815):\n",
-                self.reference_beam_sigma_mps.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into())
+                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815; {} inconsistent four-beam pings skipped as references):\n",
+                self.reference_beam_sigma_mps.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into()),
+                self.references_skipped_inconsistent
             ));
             for f in &self.full_nees {
                 s.push_str(&format!(
@@ -180,6 +189,8 @@ impl Summary {
         self.fallbacks =
             [c.fallback_no_model, c.fallback_warmup, c.fallback_out_of_envelope, c.fallback_rate_mismatch, c.fallback_model_failed];
         self.envelope_clamped = c.model_envelope_clamped;
+        self.excluded_samples = c.excluded_samples;
+        self.excluded_beams = c.excluded_beams;
         self.wall_s = wall_s;
     }
 }

@@ -1,0 +1,430 @@
+//! Faulty-beam screening: a measured beam that disagrees with the others or
+//! with the prediction is excluded (treated as missing and filled), before the
+//! estimator sees the sample.
+//!
+//! Real DVL pings are not Gaussian: on a few percent of four-beam pings one
+//! beam is off by centimetres per second for one ping (issue #26). The rules,
+//! in order ([`screen`]):
+//! 1. **Four beams.** The least-squares residual χ² (one degree of freedom,
+//!    with the sample's beam weights) above `residual_gate_sigma²` says the
+//!    ping is inconsistent. The beam to exclude is the one whose removal gives
+//!    the three-beam solve closest to the prediction (the window's last
+//!    velocity): a Janus residual has the same size on every beam, so only a
+//!    prediction can say which beam is off. Without a prediction (start-up,
+//!    after a reset) nothing is excluded.
+//! 2. **Three or two beams** (as measured; not after rule 1): no redundancy, so each
+//!    beam's innovation against the prediction is gated with its variance
+//!    (the learnt [`InnovationScale`] plus the beam's own); the worst beam
+//!    beyond `innovation_gate_sigma` is excluded, and the fill runs on the
+//!    others (a lone beam is never excluded: nothing would be left to fill from).
+//! 3. **The DVL's own flag** ([`DeviceFlag`]): `evidence` (default) gates a
+//!    four-beam ping the DVL marked invalid at `flagged_residual_gate_sigma`
+//!    instead; `trust` also excludes a beam on a flagged four-beam ping whose
+//!    residual passed; `ignore` does neither.
+//!
+//! What cannot be seen: a slow drift on one beam of a three-beam ping (it
+//! moves the prediction with it), and a fault smaller than the gate.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{BeamGeometry, BEAMS};
+use crate::pattern::Pattern;
+use crate::sample::CleanSample;
+
+/// How the DVL's own validity flag for a ping counts ([`FaultConfig::device_flag`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DeviceFlag {
+    /// Not used.
+    Ignore,
+    /// A flagged four-beam ping is gated at `flagged_residual_gate_sigma` (default).
+    #[default]
+    Evidence,
+    /// As `evidence`, and a flagged four-beam ping is treated as inconsistent
+    /// whatever its residual.
+    Trust,
+}
+
+impl DeviceFlag {
+    /// Every choice, in the order of the `fault.device_flag` parameter's choices.
+    pub const NAMES: [&'static str; 3] = ["ignore", "evidence", "trust"];
+}
+
+/// An unknown `fault.device_flag` name.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown device flag rule `{0}`: expected one of ignore, evidence, trust")]
+pub struct UnknownDeviceFlag(pub String);
+
+impl std::str::FromStr for DeviceFlag {
+    type Err = UnknownDeviceFlag;
+    fn from_str(s: &str) -> Result<Self, UnknownDeviceFlag> {
+        match s {
+            "ignore" => Ok(DeviceFlag::Ignore),
+            "evidence" => Ok(DeviceFlag::Evidence),
+            "trust" => Ok(DeviceFlag::Trust),
+            _ => Err(UnknownDeviceFlag(s.to_string())),
+        }
+    }
+}
+
+/// The screening's parameters (units and defaults also in `config/params.yaml`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FaultConfig {
+    /// Screening on (default) or off (every valid beam is used as measured).
+    pub enabled: bool,
+    /// Four-beam gate on the residual, in beam σ (the message's σ, else
+    /// `beam_sigma_mps`): χ² above its square is inconsistent. Default 3
+    /// (0.27 % false alarms on Gaussian noise of that σ).
+    pub residual_gate_sigma: f64,
+    /// The residual gate for a four-beam ping the DVL flagged invalid (with
+    /// `device_flag` `evidence` or `trust`), in beam σ; at most
+    /// `residual_gate_sigma`. Default 2.
+    pub flagged_residual_gate_sigma: f64,
+    /// Two- and three-beam gate on a beam's innovation against the
+    /// prediction, in the innovation's σ; 0 = off (the default: on real
+    /// motion at 1 Hz a 6σ gate excluded good beams of manoeuvres, see
+    /// `docs/estimator.md`). 5 catches 5–30 cm/s spikes at 10 Hz in the simulator.
+    pub innovation_gate_sigma: f64,
+    /// How the DVL's own validity flag counts.
+    pub device_flag: DeviceFlag,
+}
+
+impl Default for FaultConfig {
+    fn default() -> Self {
+        FaultConfig {
+            enabled: true,
+            residual_gate_sigma: 3.0,
+            flagged_residual_gate_sigma: 2.0,
+            innovation_gate_sigma: 0.0,
+            device_flag: DeviceFlag::Evidence,
+        }
+    }
+}
+
+impl FaultConfig {
+    /// The four-beam residual gate, in beam σ, for a ping with the DVL's flag `device_valid`.
+    fn residual_gate(&self, device_valid: Option<bool>) -> f64 {
+        match (self.device_flag, device_valid) {
+            (DeviceFlag::Evidence | DeviceFlag::Trust, Some(false)) => self.flagged_residual_gate_sigma,
+            _ => self.residual_gate_sigma,
+        }
+    }
+
+    /// Checks the numbers: gates finite and positive, the flagged gate at
+    /// most the plain one.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in
+            [("residual_gate_sigma", self.residual_gate_sigma), ("flagged_residual_gate_sigma", self.flagged_residual_gate_sigma)]
+        {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("`fault.{name}` must be a finite positive number, got {v}"));
+            }
+        }
+        let g = self.innovation_gate_sigma;
+        if !(g.is_finite() && g >= 0.0) {
+            return Err(format!("`fault.innovation_gate_sigma` must be 0 (off) or a finite positive number, got {g}"));
+        }
+        if self.flagged_residual_gate_sigma > self.residual_gate_sigma {
+            return Err(format!(
+                "`fault.flagged_residual_gate_sigma` ({}) must not exceed `fault.residual_gate_sigma` ({}): the DVL's flag is evidence for a fault, not against one",
+                self.flagged_residual_gate_sigma, self.residual_gate_sigma
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Why a beam was excluded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Exclusion {
+    /// The four-beam solve was inconsistent; this beam disagreed most with the prediction.
+    Residual,
+    /// The beam was outside the prediction's bound on a three-beam ping.
+    Innovation,
+    /// The DVL flagged the ping invalid and `device_flag` is `trust`.
+    DeviceFlag,
+}
+
+impl Exclusion {
+    /// Name on the wire (`GapFillStatus.exclusion`) and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Exclusion::Residual => "residual",
+            Exclusion::Innovation => "innovation",
+            Exclusion::DeviceFlag => "device_flag",
+        }
+    }
+}
+
+/// What the screening predicts for a ping: the velocity, and the variance of
+/// a beam predicted from it, m²/s² ([`InnovationScale`] × the periods since
+/// the last entry).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prediction {
+    /// Predicted velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Variance of `bᵢ · velocity` as a prediction of beam i, m²/s².
+    pub beam_var_mps2: f64,
+    /// DVL periods since the entry the prediction comes from (at least 1).
+    pub periods: f64,
+}
+
+/// The running scale of beam innovations against the prediction (`bᵢ −
+/// bᵢ·v_last`, per period), learnt on consistent four-beam pings: how far a
+/// clean beam strays from the prediction on this vehicle at this rate. Until
+/// [`InnovationScale::MIN_PINGS`] pings the hold's σ stands in. Each ping's
+/// mean squared innovation is clipped at 9× the current variance (3σ), so the
+/// heavy tail of real motion does not inflate it; the memory is
+/// [`InnovationScale::MEMORY_PINGS`] pings.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InnovationScale {
+    var_mps2: f64,
+    n: f64,
+}
+
+impl InnovationScale {
+    /// Pings before the learnt variance replaces the stand-in.
+    pub const MIN_PINGS: f64 = 30.0;
+    /// Memory of the running mean, pings.
+    pub const MEMORY_PINGS: f64 = 600.0;
+
+    /// The beam prediction variance per period, m²/s²: learnt, or `stand_in` before [`Self::MIN_PINGS`].
+    pub fn var_per_period(&self, stand_in_mps2: f64) -> f64 {
+        if self.n >= Self::MIN_PINGS {
+            self.var_mps2
+        } else {
+            stand_in_mps2
+        }
+    }
+
+    /// Learns from a screened ping: only a four-beam ping nothing was excluded from.
+    pub fn observe(&mut self, geometry: &BeamGeometry, screened: &Screened, pred: &Prediction) {
+        let c = &screened.sample;
+        if c.pattern != Pattern::ALL_MEASURED || screened.why.is_some() {
+            return;
+        }
+        let z2 = (0..BEAMS).map(|i| (c.beams[i] - geometry.row(i).dot(&pred.velocity)).powi(2)).sum::<f64>() / BEAMS as f64;
+        let per_period = z2 / pred.periods.max(1.0);
+        if !per_period.is_finite() {
+            return;
+        }
+        let clipped = if self.n >= Self::MIN_PINGS { per_period.min(9.0 * self.var_mps2) } else { per_period };
+        self.n += 1.0;
+        self.var_mps2 += (clipped - self.var_mps2) / self.n.min(Self::MEMORY_PINGS);
+    }
+}
+
+/// A screened sample: the sample the estimator gets (excluded beams removed)
+/// and what was excluded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Screened {
+    /// The sample with excluded beams removed (value and weight 0, pattern updated).
+    pub sample: CleanSample,
+    /// Beams excluded as faulty.
+    pub excluded: [bool; BEAMS],
+    /// Why the first beam was excluded; `None` when none was.
+    pub why: Option<Exclusion>,
+}
+
+/// χ² of the four-beam least-squares residual with the sample's weights (one
+/// degree of freedom); `None` unless all four beams are measured.
+pub fn four_beam_chi2(geometry: &BeamGeometry, c: &CleanSample) -> Option<f64> {
+    if c.pattern != Pattern::ALL_MEASURED {
+        return None;
+    }
+    let v = geometry.solve(c.pattern, &c.beams, &c.weights)?;
+    Some((0..BEAMS).map(|i| c.weights[i] * (c.beams[i] - geometry.row(i).dot(&v)).powi(2)).sum())
+}
+
+/// True when a four-beam sample fails the residual gate (with the DVL's flag
+/// counted as `cfg` says): an inconsistent ping, which training does not learn
+/// from and scoring does not use as a reference. Always false with screening off.
+pub fn is_inconsistent(cfg: &FaultConfig, geometry: &BeamGeometry, c: &CleanSample, device_valid: Option<bool>) -> bool {
+    if !cfg.enabled {
+        return false;
+    }
+    let gate = cfg.residual_gate(device_valid);
+    let trusted_flag = cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false);
+    four_beam_chi2(geometry, c).is_some_and(|chi2| chi2 > gate * gate || trusted_flag)
+}
+
+/// Screens `c` (the rules in the module docs) against `prediction`; the
+/// residual χ² is divided by `noise_ratio` (the engine's learnt beam-noise
+/// ratio ρ, at least 1: a DVL noisier than configured widens the gate, a
+/// quieter one does not tighten it).
+pub fn screen(
+    cfg: &FaultConfig,
+    geometry: &BeamGeometry,
+    c: CleanSample,
+    (device_valid, noise_ratio): (Option<bool>, f64),
+    prediction: Option<&Prediction>,
+) -> Screened {
+    let mut out = Screened { sample: c, excluded: [false; BEAMS], why: None };
+    let Some(pred) = prediction.filter(|_| cfg.enabled) else {
+        return out;
+    };
+    let gate = cfg.residual_gate(device_valid);
+    let chi2 = four_beam_chi2(geometry, &out.sample).map(|x| x / noise_ratio.max(1.0));
+    let by_residual = chi2.is_some_and(|x| x > gate * gate);
+    let trusted_flag = cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false) && chi2.is_some();
+    if by_residual || trusted_flag {
+        let j = closest_three_beam_solve(geometry, &out.sample, &pred.velocity);
+        exclude(&mut out, j, if by_residual { Exclusion::Residual } else { Exclusion::DeviceFlag });
+    }
+    // a ping that arrived with two or three beams (after a residual exclusion the three left agree exactly)
+    if cfg.innovation_gate_sigma > 0.0 && out.why.is_none() && (2..=3).contains(&out.sample.pattern.measured_count()) {
+        if let Some(j) = worst_innovation(geometry, &out.sample, pred, cfg.innovation_gate_sigma) {
+            exclude(&mut out, j, Exclusion::Innovation);
+        }
+    }
+    out
+}
+
+/// Removes beam `j` from the screened sample, recording why.
+fn exclude(out: &mut Screened, j: usize, why: Exclusion) {
+    out.sample = out.sample.masked(Pattern::from_missing(&[j]));
+    out.excluded[j] = true;
+    out.why.get_or_insert(why);
+}
+
+/// The beam of a four-beam sample whose removal gives the three-beam solve
+/// closest to `predicted` (ties: the lower beam index).
+fn closest_three_beam_solve(geometry: &BeamGeometry, c: &CleanSample, predicted: &Vector3<f64>) -> usize {
+    let mut best = (0, f64::INFINITY);
+    for j in 0..BEAMS {
+        let p = Pattern::from_missing(&[j]);
+        if let Some(v) = geometry.solve(p, &c.beams, &c.weights) {
+            let d = (v - predicted).norm_squared();
+            if d < best.1 {
+                best = (j, d);
+            }
+        }
+    }
+    best.0
+}
+
+/// The measured beam with the largest normalized innovation against the
+/// prediction, if that exceeds `gate` (in σ of the innovation).
+fn worst_innovation(geometry: &BeamGeometry, c: &CleanSample, pred: &Prediction, gate: f64) -> Option<usize> {
+    let mut worst: Option<(usize, f64)> = None;
+    for i in c.pattern.measured_beams() {
+        let innovation = c.beams[i] - geometry.row(i).dot(&pred.velocity);
+        let var = pred.beam_var_mps2 + 1.0 / c.weights[i];
+        let z2 = innovation * innovation / var;
+        if z2 > gate * gate && worst.is_none_or(|(_, w)| z2 > w) {
+            worst = Some((i, z2));
+        }
+    }
+    worst.map(|(i, _)| i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::GeometryConfig;
+    use crate::sample::DvlSample;
+
+    fn geometry() -> BeamGeometry {
+        BeamGeometry::new(GeometryConfig::janus(22.5)).unwrap()
+    }
+
+    fn clean(beams: [f64; BEAMS]) -> CleanSample {
+        CleanSample::from_sample(&DvlSample::new(1.0, beams.map(Some)), 20.0, 0.01).unwrap()
+    }
+
+    fn pred(v: Vector3<f64>) -> Prediction {
+        Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0 }
+    }
+
+    #[test]
+    fn a_spike_on_one_beam_of_a_four_beam_ping_excludes_that_beam() {
+        let g = geometry();
+        let v = Vector3::new(0.8, -0.1, 0.05);
+        for j in 0..BEAMS {
+            let mut b = g.beams_from_velocity(&v);
+            b[j] += 0.12;
+            let s = screen(&FaultConfig::default(), &g, clean(b), (Some(true), 1.0), Some(&pred(v + Vector3::new(0.01, 0.0, 0.0))));
+            assert_eq!(s.why, Some(Exclusion::Residual), "beam {j}");
+            assert_eq!(s.excluded.iter().filter(|e| **e).count(), 1);
+            assert!(s.excluded[j], "beam {j}: {:?}", s.excluded);
+            assert_eq!(s.sample.pattern, Pattern::from_missing(&[j]));
+        }
+    }
+
+    #[test]
+    fn a_consistent_ping_and_a_ping_without_prediction_are_untouched() {
+        let g = geometry();
+        let v = Vector3::new(0.8, -0.1, 0.05);
+        let b = g.beams_from_velocity(&v);
+        let s = screen(&FaultConfig::default(), &g, clean(b), (Some(false), 1.0), Some(&pred(v)));
+        assert_eq!(s.why, None);
+        assert_eq!(s.sample, clean(b));
+        let mut spiked = b;
+        spiked[1] += 0.2;
+        let s = screen(&FaultConfig::default(), &g, clean(spiked), (None, 1.0), None);
+        assert_eq!(s.why, None);
+        let off = FaultConfig { enabled: false, ..FaultConfig::default() };
+        assert_eq!(screen(&off, &g, clean(spiked), (None, 1.0), Some(&pred(v))).why, None);
+        assert!(!is_inconsistent(&off, &g, &clean(spiked), None));
+    }
+
+    #[test]
+    fn the_device_flag_lowers_the_gate_or_is_trusted_as_configured() {
+        let g = geometry();
+        let v = Vector3::new(0.5, 0.2, 0.0);
+        let mut b = g.beams_from_velocity(&v);
+        // residual χ² of a spike d on a Janus ping: (d/2)² / σ² → d = 0.039 gives 1.95σ
+        b[2] += 0.039;
+        let c = clean(b);
+        let chi2 = four_beam_chi2(&g, &c).unwrap();
+        assert!((chi2 - 1.95f64.powi(2)).abs() < 1e-6, "{chi2}");
+        let cfg = FaultConfig::default();
+        assert!(!is_inconsistent(&cfg, &g, &c, Some(true)));
+        assert!(!is_inconsistent(&cfg, &g, &c, Some(false)), "1.95σ is within the flagged gate 2σ");
+        b[2] += 0.002;
+        let c = clean(b);
+        assert!(!is_inconsistent(&cfg, &g, &c, Some(true)));
+        assert!(is_inconsistent(&cfg, &g, &c, Some(false)), "above 2σ, flagged");
+        let ignore = FaultConfig { device_flag: DeviceFlag::Ignore, ..cfg };
+        assert!(!is_inconsistent(&ignore, &g, &c, Some(false)));
+        let trust = FaultConfig { device_flag: DeviceFlag::Trust, ..cfg };
+        let consistent = clean(g.beams_from_velocity(&v));
+        assert!(is_inconsistent(&trust, &g, &consistent, Some(false)));
+        let s = screen(&trust, &g, consistent, (Some(false), 1.0), Some(&pred(v)));
+        assert_eq!(s.why, Some(Exclusion::DeviceFlag));
+    }
+
+    #[test]
+    fn a_three_beam_ping_loses_a_beam_far_outside_the_prediction_only() {
+        let g = geometry();
+        let gated = FaultConfig { innovation_gate_sigma: 5.0, ..FaultConfig::default() };
+        assert_eq!(FaultConfig::default().innovation_gate_sigma, 0.0, "off by default");
+        let v = Vector3::new(0.5, 0.2, 0.0);
+        let mut b = g.beams_from_velocity(&v);
+        let mut c = clean(b).masked(Pattern::from_missing(&[3]));
+        let s = screen(&gated, &g, c.clone(), (None, 1.0), Some(&pred(v)));
+        assert_eq!(s.why, None, "consistent with the prediction");
+        b[0] += 0.5; // 0.5 / √(0.06² + 0.01²) ≈ 8 σ
+        c = clean(b).masked(Pattern::from_missing(&[3]));
+        let s = screen(&gated, &g, c, (None, 1.0), Some(&pred(v)));
+        assert_eq!(s.why, Some(Exclusion::Innovation));
+        assert_eq!(s.excluded, [true, false, false, false]);
+        assert_eq!(s.sample.pattern, Pattern::from_missing(&[0, 3]));
+        let c = clean(b).masked(Pattern::from_missing(&[3]));
+        assert_eq!(screen(&FaultConfig::default(), &g, c, (None, 1.0), Some(&pred(v))).why, None, "gate off");
+    }
+
+    #[test]
+    fn bad_numbers_are_refused_by_name() {
+        let bad = FaultConfig { flagged_residual_gate_sigma: 4.0, ..FaultConfig::default() };
+        assert!(bad.check().unwrap_err().contains("must not exceed"));
+        let bad = FaultConfig { residual_gate_sigma: f64::NAN, ..FaultConfig::default() };
+        assert!(bad.check().unwrap_err().contains("residual_gate_sigma"));
+        assert!(FaultConfig::default().check().is_ok());
+        assert_eq!("trust".parse::<DeviceFlag>(), Ok(DeviceFlag::Trust));
+        assert!("blind".parse::<DeviceFlag>().is_err());
+    }
+}
