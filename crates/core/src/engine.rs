@@ -27,7 +27,7 @@ pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINE
 
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
-use crate::faults::{self, InnovationScale, Prediction, Screened};
+use crate::faults::{self, InnovationScale, Prediction, ResidualScale, Screened};
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
@@ -45,6 +45,8 @@ pub struct Engine {
     calib: Calibrator,
     /// How far clean beams stray from the prediction (the screening's three-beam gate).
     innovation: InnovationScale,
+    /// How much noisier the beams are than configured (the screening's four-beam gate).
+    residual: ResidualScale,
 }
 
 impl Engine {
@@ -56,7 +58,14 @@ impl Engine {
             Calibrator::new((config.self_score, config.method), (config.sample_period_s, config.max_outage_s), |p| bank.get(p).is_some());
         let window = Window::new(config.window);
         let est = Estimator::new(config, geometry, bank);
-        Ok(Engine { window, est, last_solved_stamp: None, calib, innovation: InnovationScale::default() })
+        Ok(Engine {
+            window,
+            est,
+            last_solved_stamp: None,
+            calib,
+            innovation: InnovationScale::default(),
+            residual: ResidualScale::default(),
+        })
     }
 
     /// One step: validate, apply the time rules, plan, fill, learn, record,
@@ -65,7 +74,11 @@ impl Engine {
         let clean = self.est.clean(s)?;
         let ev = self.admit(clean.stamp)?;
         let error_velocity = self.error_velocity(&clean);
+        let chi2 = faults::four_beam_chi2(self.est.geometry(), &clean);
         let (screened, prediction) = self.screen(clean, s.device_valid);
+        if let Some(x) = chi2 {
+            self.residual.observe(x);
+        }
         if let Some(p) = &prediction {
             self.innovation.observe(self.est.geometry(), &screened, p);
         }
@@ -171,7 +184,7 @@ impl Engine {
             let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
             Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods }
         });
-        let noise = (device_valid, self.calib.beam_noise_ratio());
+        let noise = (device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()));
         (faults::screen(&cfg.fault, self.est.geometry(), clean, noise, prediction.as_ref()), prediction)
     }
 

@@ -172,6 +172,48 @@ pub struct Prediction {
     pub periods: f64,
 }
 
+/// A running median of the four-beam residual χ² (a multiplicative
+/// stochastic-approximation quantile, step [`ResidualScale::STEP`]), as a
+/// ratio to the Gaussian median of χ²(1), [`ResidualScale::CHI2_1_MEDIAN`]:
+/// how much noisier the beams are than the σ the node uses. The median does
+/// not see the few percent of faulty pings; the screening widens its gate by
+/// this ratio when it is above 1, so a σ configured too small does not turn
+/// every ping into a fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResidualScale {
+    median_chi2: f64,
+}
+
+impl Default for ResidualScale {
+    fn default() -> Self {
+        ResidualScale { median_chi2: Self::CHI2_1_MEDIAN }
+    }
+}
+
+impl ResidualScale {
+    /// Median of χ² with one degree of freedom.
+    pub const CHI2_1_MEDIAN: f64 = 0.454_936_423_119_572_7;
+    /// Relative step of the running median per four-beam ping.
+    pub const STEP: f64 = 0.05;
+
+    /// Learns from one four-beam ping's residual χ².
+    pub fn observe(&mut self, chi2: f64) {
+        if !chi2.is_finite() {
+            return;
+        }
+        if chi2 > self.median_chi2 {
+            self.median_chi2 *= 1.0 + Self::STEP;
+        } else {
+            self.median_chi2 /= 1.0 + Self::STEP;
+        }
+    }
+
+    /// The running median over the Gaussian one (1 = the configured σ is right).
+    pub fn ratio(&self) -> f64 {
+        self.median_chi2 / Self::CHI2_1_MEDIAN
+    }
+}
+
 /// The running scale of beam innovations against the prediction (`bᵢ −
 /// bᵢ·v_last`, per period), learnt on consistent four-beam pings: how far a
 /// clean beam strays from the prediction on this vehicle at this rate. Until
@@ -239,22 +281,29 @@ pub fn four_beam_chi2(geometry: &BeamGeometry, c: &CleanSample) -> Option<f64> {
     Some((0..BEAMS).map(|i| c.weights[i] * (c.beams[i] - geometry.row(i).dot(&v)).powi(2)).sum())
 }
 
-/// True when a four-beam sample fails the residual gate (with the DVL's flag
-/// counted as `cfg` says): an inconsistent ping, which training does not learn
-/// from and scoring does not use as a reference. Always false with screening off.
-pub fn is_inconsistent(cfg: &FaultConfig, geometry: &BeamGeometry, c: &CleanSample, device_valid: Option<bool>) -> bool {
+/// True when a four-beam sample fails the residual gate (its χ² divided by
+/// `noise_ratio`, at least 1; the DVL's flag counted as `cfg` says): an
+/// inconsistent ping, which training does not learn from and scoring does not
+/// use as a reference. Always false with screening off. Drivers that see a
+/// stream pass a [`ResidualScale::ratio`] kept over it.
+pub fn is_inconsistent(
+    cfg: &FaultConfig,
+    geometry: &BeamGeometry,
+    c: &CleanSample,
+    (device_valid, noise_ratio): (Option<bool>, f64),
+) -> bool {
     if !cfg.enabled {
         return false;
     }
     let gate = cfg.residual_gate(device_valid);
     let trusted_flag = cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false);
-    four_beam_chi2(geometry, c).is_some_and(|chi2| chi2 > gate * gate || trusted_flag)
+    four_beam_chi2(geometry, c).is_some_and(|chi2| chi2 / noise_ratio.max(1.0) > gate * gate || trusted_flag)
 }
 
 /// Screens `c` (the rules in the module docs) against `prediction`; the
-/// residual χ² is divided by `noise_ratio` (the engine's learnt beam-noise
-/// ratio ρ, at least 1: a DVL noisier than configured widens the gate, a
-/// quieter one does not tighten it).
+/// residual χ² is divided by `noise_ratio` (the larger of the engine's
+/// beam-noise ratio ρ and [`ResidualScale::ratio`], at least 1: a DVL noisier
+/// than configured widens the gate, a quieter one does not tighten it).
 pub fn screen(
     cfg: &FaultConfig,
     geometry: &BeamGeometry,
@@ -325,6 +374,52 @@ fn worst_innovation(geometry: &BeamGeometry, c: &CleanSample, pred: &Prediction,
 mod tests {
     use super::*;
     use crate::geometry::GeometryConfig;
+
+    #[test]
+    fn the_residual_median_finds_a_noise_nine_times_the_configured_variance_and_ignores_rare_spikes() {
+        let mut r = ResidualScale::default();
+        // χ²(1) × 9 draws by inverse CDF on a grid, shuffled by a stride; every 30th a huge spike
+        let xs: Vec<f64> = (1..1000).map(|k| k as f64 / 1000.0).collect();
+        for round in 0..20 {
+            for k in 0..xs.len() {
+                let u = xs[(k * 617 + round) % xs.len()];
+                let z = statrs_like_probit((1.0 + u) / 2.0);
+                r.observe(if k % 30 == 0 { 1e6 } else { 9.0 * z * z });
+            }
+        }
+        assert!((r.ratio() / 9.0 - 1.0).abs() < 0.25, "{}", r.ratio());
+    }
+
+    /// The standard normal quantile (Acklam's rational approximation, |error| < 1.2e-9).
+    fn statrs_like_probit(p: f64) -> f64 {
+        let a = [
+            -39.696_830_286_653_76,
+            220.946_098_424_520_5,
+            -275.928_510_446_968_7,
+            138.357_751_867_269,
+            -30.664_798_066_147_16,
+            2.506_628_277_459_239,
+        ];
+        let b = [-54.476_098_798_224_06, 161.585_836_858_040_9, -155.698_979_859_886_6, 66.801_311_887_719_72, -13.280_681_552_885_72];
+        let c = [
+            -0.007_784_894_002_430_293,
+            -0.322_396_458_041_136_5,
+            -2.400_758_277_161_838,
+            -2.549_732_539_343_734,
+            4.374_664_141_464_968,
+            2.938_163_982_698_783,
+        ];
+        let d = [0.007_784_695_709_041_462, 0.322_467_129_070_039_8, 2.445_134_137_142_996, 3.754_408_661_907_416];
+        if p > 0.97575 {
+            let q = (-2.0 * (1.0 - p).ln()).sqrt();
+            return -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5])
+                / ((((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0);
+        }
+        let q = p - 0.5;
+        let r = q * q;
+        (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q
+            / (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+    }
     use crate::sample::DvlSample;
 
     fn geometry() -> BeamGeometry {
@@ -368,7 +463,7 @@ mod tests {
         assert_eq!(s.why, None);
         let off = FaultConfig { enabled: false, ..FaultConfig::default() };
         assert_eq!(screen(&off, &g, clean(spiked), (None, 1.0), Some(&pred(v))).why, None);
-        assert!(!is_inconsistent(&off, &g, &clean(spiked), None));
+        assert!(!is_inconsistent(&off, &g, &clean(spiked), (None, 1.0)));
     }
 
     #[test]
@@ -382,17 +477,17 @@ mod tests {
         let chi2 = four_beam_chi2(&g, &c).unwrap();
         assert!((chi2 - 1.95f64.powi(2)).abs() < 1e-6, "{chi2}");
         let cfg = FaultConfig::default();
-        assert!(!is_inconsistent(&cfg, &g, &c, Some(true)));
-        assert!(!is_inconsistent(&cfg, &g, &c, Some(false)), "1.95σ is within the flagged gate 2σ");
+        assert!(!is_inconsistent(&cfg, &g, &c, (Some(true), 1.0)));
+        assert!(!is_inconsistent(&cfg, &g, &c, (Some(false), 1.0)), "1.95σ is within the flagged gate 2σ");
         b[2] += 0.002;
         let c = clean(b);
-        assert!(!is_inconsistent(&cfg, &g, &c, Some(true)));
-        assert!(is_inconsistent(&cfg, &g, &c, Some(false)), "above 2σ, flagged");
+        assert!(!is_inconsistent(&cfg, &g, &c, (Some(true), 1.0)));
+        assert!(is_inconsistent(&cfg, &g, &c, (Some(false), 1.0)), "above 2σ, flagged");
         let ignore = FaultConfig { device_flag: DeviceFlag::Ignore, ..cfg };
-        assert!(!is_inconsistent(&ignore, &g, &c, Some(false)));
+        assert!(!is_inconsistent(&ignore, &g, &c, (Some(false), 1.0)));
         let trust = FaultConfig { device_flag: DeviceFlag::Trust, ..cfg };
         let consistent = clean(g.beams_from_velocity(&v));
-        assert!(is_inconsistent(&trust, &g, &consistent, Some(false)));
+        assert!(is_inconsistent(&trust, &g, &consistent, (Some(false), 1.0)));
         let s = screen(&trust, &g, consistent, (Some(false), 1.0), Some(&pred(v)));
         assert_eq!(s.why, Some(Exclusion::DeviceFlag));
     }

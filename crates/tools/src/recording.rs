@@ -61,7 +61,7 @@ pub enum RecordingError {
         /// Intervals needed.
         needed: usize,
         /// What the pings were.
-        counts: PingCounts,
+        counts: Box<PingCounts>,
     },
 }
 
@@ -155,7 +155,7 @@ pub fn recording_from_bag(bag: &Bag, path: &Path, config: &NodeConfig) -> Result
         topic: topic.clone(),
         found: full_intervals(&pings).len(),
         needed: MIN_INTERVALS,
-        counts,
+        counts: Box::new(counts),
     })?;
     let g = BeamGeometry::new(config.engine.geometry.clone())?;
     let segments = segments(&pings, (&g, config), period_s, &mut counts);
@@ -194,6 +194,7 @@ fn segments(
     counts: &mut PingCounts,
 ) -> Vec<Vec<Record>> {
     let e = &config.engine;
+    let mut residual = faults::ResidualScale::default();
     let mut out: Vec<Vec<Record>> = Vec::new();
     let mut run: Vec<Record> = Vec::new();
     let mut last_stamp: Option<f64> = None;
@@ -218,7 +219,11 @@ fn segments(
             continue;
         }
         let clean = CleanSample::from_sample(s, e.max_beam_mps, e.beam_sigma_mps);
-        if clean.is_ok_and(|c| faults::is_inconsistent(&e.fault, g, &c, s.device_valid)) {
+        let chi2 = clean.as_ref().ok().and_then(|c| faults::four_beam_chi2(g, c));
+        if let Some(x) = chi2 {
+            residual.observe(x);
+        }
+        if clean.is_ok_and(|c| faults::is_inconsistent(&e.fault, g, &c, (s.device_valid, residual.ratio()))) {
             counts.inconsistent += 1;
             close(&mut run, &mut out);
             continue;

@@ -36,16 +36,21 @@ struct MaskedPing {
 /// The ping as it arrived, the mask applied; its four-beam solution is the
 /// scoring reference unless its beams are inconsistent (the engine's own
 /// faulty-beam test, [`faults::is_inconsistent`]).
-fn mask_ping(decoded: Decoded, (geometry, engine): (&BeamGeometry, &EngineConfig), masker: Option<&mut Masker>) -> MaskedPing {
+fn mask_ping(
+    decoded: Decoded,
+    (geometry, engine, residual): (&BeamGeometry, &EngineConfig, &mut faults::ResidualScale),
+    masker: Option<&mut Masker>,
+) -> MaskedPing {
     let Decoded { sample, header, device_velocity_mps } = decoded;
     let input_beams = sample.as_ref().map(|x| x.beams).unwrap_or([None; BEAMS]);
     let full = input_beams.iter().all(|b| b.is_some());
     let full_beams = input_beams.map(|b| b.unwrap_or(f64::NAN));
-    let inconsistent = full
-        && sample.as_ref().is_ok_and(|x| {
-            CleanSample::from_sample(x, engine.max_beam_mps, engine.beam_sigma_mps)
-                .is_ok_and(|c| faults::is_inconsistent(&engine.fault, geometry, &c, x.device_valid))
-        });
+    let clean = sample.as_ref().ok().and_then(|x| CleanSample::from_sample(x, engine.max_beam_mps, engine.beam_sigma_mps).ok());
+    if let Some(chi2) = clean.as_ref().and_then(|c| faults::four_beam_chi2(geometry, c)) {
+        residual.observe(chi2);
+    }
+    let flag = sample.as_ref().ok().and_then(|x| x.device_valid);
+    let inconsistent = full && clean.is_some_and(|c| faults::is_inconsistent(&engine.fault, geometry, &c, (flag, residual.ratio())));
     let reference = (full && !inconsistent).then(|| geometry.solve_all(&full_beams));
     let masked = match (masker, full) {
         (Some(m), true) => m.pattern_at(header.stamp.to_secs_f64()),
@@ -64,6 +69,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     let mut core = NodeCore::new(Engine::new(cfg.engine.clone(), bank.clone()).map_err(NodeError::from)?, cfg.clone());
     let geometry = BeamGeometry::new(cfg.engine.geometry.clone()).map_err(|e| NodeError::Engine(e.into()))?;
     let mut masker = o.mask.clone().map(|m| Masker::new(m, o.seed));
+    let mut residual = faults::ResidualScale::default();
     let mut scorer = o.mask.as_ref().map(|_| Scorer::new(cfg, &bank, geometry.clone())).transpose()?;
     let channels = out.as_deref_mut().map(|w| open_channels(w, bag, &topics, o)).transpose()?;
     let mut res = ReplayOutput::default();
@@ -97,7 +103,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
             }
         };
         res.summary.samples += 1;
-        let ping = mask_ping(decoded, (&geometry, &cfg.engine), masker.as_mut());
+        let ping = mask_ping(decoded, (&geometry, &cfg.engine, &mut residual), masker.as_mut());
         res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
         let outputs = core.on_decoded(ping.decoded.clone());
         if let Some(sc) = scorer.as_mut() {
