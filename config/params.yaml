@@ -96,6 +96,10 @@ dvl_gapfill:
       max_outage_s: 30.0
       # Physics-hold sigma per open direction after one sample period, m/s (variance grows with age). Default 0.06.
       hold_sigma_mps: 0.06
+      # Floor on the published sigma in every direction, m/s (0..10; 0 = none, the default). No
+      # calibration factor can then make the node claim to know the velocity better than the
+      # DVL measures it. Set per DVL: the A50 preset's cites its source.
+      min_sigma_mps: 0.0
     fault:
       # Faulty-beam screening (docs/estimator.md, "Faulty beams"). A measured beam that is
       # inconsistent with the others (four beams) or far outside the prediction (three beams)

@@ -16,7 +16,8 @@ under a minute)
 and each recording it runs `replay REC --config config/presets/water_linked_a50.yaml --mask M
 --seed S --json J` and pools the rows per method and missing count: velocity RMSE
 (weighted by scored samples), full-state NEES mean and share inside the 95 % ellipsoid
-(weighted by the samples behind them). Prints one markdown table. No DDS is started.
+(weighted by the samples behind them), the largest NEES of one fill and the smallest published
+σ in any direction. Prints one markdown table. No DDS is started.
 """
 import json
 import math
@@ -59,8 +60,8 @@ def main():
     binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/dvl_gapfill"
     data = sys.argv[2] if len(sys.argv) > 2 else "../shared/data/waterlinked_a50"
     model_dir = sys.argv[3] if len(sys.argv) > 3 else ""
-    print("| mask | method | missing | samples | velocity RMSE (m/s) | × hold | full NEES mean (dim 3) | inside 95 % |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| mask | method | missing | samples | velocity RMSE (m/s) | × hold | full NEES mean (dim 3) | inside 95 % | largest NEES | smallest σ (m/s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for mask, runs in MASKS:
             rows = [r for rec in RECS for m, s in runs for r in run(rec, m, s, tmp, binary, data, model_dir)]
@@ -69,7 +70,7 @@ def main():
                 if r["method"] not in METHODS or not r["samples"]:
                     continue
                 k = (r["method"], len(r["pattern"].split(",")))
-                p = pooled.setdefault(k, [0, 0.0, 0, 0.0, 0.0])
+                p = pooled.setdefault(k, [0, 0.0, 0, 0.0, 0.0, float("nan"), float("nan")])
                 p[0] += r["samples"]
                 p[1] += r["velocity_rmse"] ** 2 * r["samples"]
                 n = r.get("full_nees_samples") or 0
@@ -77,6 +78,9 @@ def main():
                     p[2] += n
                     p[3] += r["full_nees"] * n
                     p[4] += r["full_inside95"] * n
+                    if "full_nees_max" in r:
+                        p[5] = max(r["full_nees_max"], p[5]) if p[5] == p[5] else r["full_nees_max"]
+                        p[6] = min(r["min_sigma_mps"], p[6]) if p[6] == p[6] else r["min_sigma_mps"]
             for missing in (1, 2, 3):
                 hold = pooled.get(("hold", missing))
                 hold_rmse = math.sqrt(hold[1] / hold[0]) if hold else float("nan")
@@ -87,7 +91,9 @@ def main():
                     rmse = math.sqrt(p[1] / p[0])
                     nees = f"{p[3] / p[2]:.2f}" if p[2] else "–"
                     inside = f"{100 * p[4] / p[2]:.1f} %" if p[2] else "–"
-                    print(f"| `{mask}` | {m} | {missing} | {p[0]} | {rmse:.4f} | {rmse / hold_rmse:.3f} | {nees} | {inside} |")
+                    big = f"{p[5]:.1f}" if p[5] == p[5] else "–"
+                    small = f"{p[6]:.4f}" if p[6] == p[6] else "–"
+                    print(f"| `{mask}` | {m} | {missing} | {p[0]} | {rmse:.4f} | {rmse / hold_rmse:.3f} | {nees} | {inside} | {big} | {small} |")
 
 
 if __name__ == "__main__":

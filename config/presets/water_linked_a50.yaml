@@ -25,6 +25,12 @@
 # in this geometry at 0.1 s (models/water_linked_a50/REPORT.md; leave-one-recording-out
 # scores in docs/training.md). Three recordings of one vehicle are little data: train a
 # bank on your own recordings (docs/training.md) and point model_dir at it.
+# engine.min_sigma_mps (the floor on every published sigma): 0.001 m/s. Source: the A50's own
+# four-beam noise on the three shared recordings (2026-12-22): per-beam sigma 0.0025..0.0049 m/s
+# (1.4826 x median |four-beam residual| / 0.6745), which puts the four-beam velocity's
+# best-known (vertical) direction at 0.54 x that = 0.0013..0.0026 m/s on this 22.5 deg head;
+# a fill cannot know a direction better than a measurement, and 0.001 stays under every
+# measured ping so only overconfident fills are raised.
 /**:
   ros__parameters:
     input:
@@ -36,4 +42,5 @@
       signs: [1.0, 1.0, 1.0, 1.0]
     engine:
       sample_period_s: 0.1
+      min_sigma_mps: 0.001
     model_dir: shipped/water_linked_a50

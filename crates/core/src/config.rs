@@ -35,6 +35,10 @@ pub struct EngineConfig {
     pub max_outage_s: f64,
     /// Physics-hold σ per open direction after one sample period, m/s; the variance grows linearly with outage age.
     pub hold_sigma_mps: f64,
+    /// Floor on the published σ in every direction, m/s (0 = none): no
+    /// calibration factor can make the node claim to know a velocity better
+    /// than the DVL measures it. Per preset (the A50's cites its source).
+    pub min_sigma_mps: f64,
     /// Fill method.
     pub method: Method,
     /// Online self-scoring of the default method ([`crate::calibration`]).
@@ -54,6 +58,7 @@ impl Default for EngineConfig {
             max_speed_mps: 20.0,
             max_outage_s: 30.0,
             hold_sigma_mps: DEFAULT_HOLD_SIGMA_MPS,
+            min_sigma_mps: 0.0,
             method: Method::Model,
             self_score: SelfScoreConfig::default(),
             fault: FaultConfig::default(),

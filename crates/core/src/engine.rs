@@ -32,7 +32,7 @@ use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, Matrix3};
 
 /// The gap-filling engine: the fill maths, the window, the outage clock and
 /// the online calibration.
@@ -206,6 +206,9 @@ impl Engine {
         let clean = &screened.sample;
         let (plan, live) = self.calib.plan(clean.pattern, age);
         let mut est = self.est.fill(clean, age, &self.window, &plan);
+        if let Some(c) = est.covariance.as_mut() {
+            *c = floor_covariance(c, self.est.config().min_sigma_mps);
+        }
         for i in (0..BEAMS).filter(|&i| screened.excluded[i]) {
             if est.source[i] == BeamSource::Filled {
                 est.source[i] = BeamSource::Excluded;
@@ -335,6 +338,21 @@ impl Engine {
     }
 }
 
+/// `c` with every eigenvalue raised to at least `floor_mps²` (the published
+/// σ floor); `c` itself, bit for bit, when it is already above (or the floor is 0).
+fn floor_covariance(c: &Matrix3<f64>, floor_mps: f64) -> Matrix3<f64> {
+    let floor = floor_mps * floor_mps;
+    if floor <= 0.0 {
+        return *c;
+    }
+    let eig = c.symmetric_eigen();
+    if eig.eigenvalues.iter().all(|&l| l >= floor) {
+        return *c;
+    }
+    let raised = eig.eigenvalues.map(|l| l.max(floor));
+    eig.eigenvectors * Matrix3::from_diagonal(&raised) * eig.eigenvectors.transpose()
+}
+
 /// Checks the numbers of `config` that the geometry does not.
 fn check_config(config: &EngineConfig) -> Result<(), EngineError> {
     let positive = |x: f64| x.is_finite() && x > 0.0;
@@ -352,8 +370,30 @@ fn check_config(config: &EngineConfig) -> Result<(), EngineError> {
         }
     }
     config.fault.check().map_err(EngineError::Config)?;
+    if !(config.min_sigma_mps.is_finite() && config.min_sigma_mps >= 0.0) {
+        return Err(EngineError::Config(format!(
+            "`min_sigma_mps` must be 0 (none) or a finite positive number, got {}",
+            config.min_sigma_mps
+        )));
+    }
     if config.window.length == 0 || config.window.length > 64 {
         return Err(EngineError::Config(format!("`window.length` must be 1..=64, got {}", config.window.length)));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_sigma_floor_raises_only_the_directions_below_it() {
+        let c = Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-8, 4e-4, 1e-2));
+        assert_eq!(floor_covariance(&c, 0.0), c);
+        assert_eq!(floor_covariance(&c, 1e-4), c, "already above: the same bits");
+        let f = floor_covariance(&c, 0.002);
+        let e = f.symmetric_eigenvalues();
+        assert!(e.iter().all(|&l| l >= 0.002f64.powi(2) * (1.0 - 1e-9)), "{e:?}");
+        assert!((f[(1, 1)] - 4e-4).abs() < 1e-15 && (f[(2, 2)] - 1e-2).abs() < 1e-15, "{f}");
+    }
 }

@@ -93,6 +93,13 @@ pub struct Row {
     /// Samples behind [`Row::full_nees`] (for pooling rows).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub full_nees_samples: Option<usize>,
+    /// Largest full-state NEES of one fill behind [`Row::full_nees`].
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub full_nees_max: Option<f64>,
+    /// Smallest published σ in any direction (√ of the covariance's smallest
+    /// eigenvalue) of the fills behind [`Row::full_nees`], m/s.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub min_sigma_mps: Option<f64>,
 }
 
 /// Evaluation options.
@@ -137,6 +144,8 @@ pub(crate) struct Acc {
     full_nees: f64,
     full_n: usize,
     full_inside: usize,
+    full_max: f64,
+    min_sigma: f64,
 }
 
 impl Acc {
@@ -173,9 +182,15 @@ impl Acc {
         }
     }
 
-    /// Adds one full-state NEES value (dimension 3; not finite values are skipped).
-    pub(crate) fn add_full_nees(&mut self, x: f64) {
+    /// Adds one full-state NEES value (dimension 3; not finite values are
+    /// skipped) and the smallest σ of the fill's covariance, m/s.
+    pub(crate) fn add_full_nees(&mut self, x: f64, min_sigma_mps: f64) {
         if x.is_finite() {
+            if self.full_n == 0 {
+                (self.full_max, self.min_sigma) = (x, min_sigma_mps);
+            }
+            self.full_max = self.full_max.max(x);
+            self.min_sigma = self.min_sigma.min(min_sigma_mps);
             self.full_nees += x;
             self.full_n += 1;
             if x <= chi2_95(3) {
@@ -200,6 +215,8 @@ impl Acc {
             full_nees: (self.full_n > 0).then(|| self.full_nees / self.full_n as f64),
             full_inside95: (self.full_n > 0).then(|| self.full_inside as f64 / self.full_n as f64),
             full_nees_samples: (self.full_n > 0).then_some(self.full_n),
+            full_nees_max: (self.full_n > 0).then_some(self.full_max),
+            min_sigma_mps: (self.full_n > 0).then_some(self.min_sigma),
         }
     }
 }

@@ -650,7 +650,8 @@ mod tests {
         assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0, "20 roll-outs are too few (one value each per bucket)");
         fed(&mut r, 0.4, &[3.0], 200);
         let g = r.scale(m12(), Method::Model, 3.0);
-        assert!((g - 0.4).abs() < 1e-9, "{g}");
+        // identical values: the shrink's confidence limit is their mean (up to rounding in the spread)
+        assert!((g - 0.4).abs() < 1e-6, "{g}");
         assert_eq!(r.scale(m12(), Method::Model, 1.0), 1.0, "one period old: the one-ping calibration's range");
         assert_eq!(r.scale(m12(), Method::Hold, 3.0), 1.0, "another method has no evidence");
     }

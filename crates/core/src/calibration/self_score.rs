@@ -39,7 +39,9 @@
 //!   that solution's own noise taken out (its mean is `k` for a consistent
 //!   covariance even when the reference is noisy); applied when `|κ − 1| > z·√(2/(k·n_eff))`
 //!   (the standard deviation of a mean of `n_eff` χ²_k/k values under a
-//!   consistent covariance), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]].
+//!   consistent covariance), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; a
+//!   shrink applies the upper confidence limit `mean + z·se` (z = [`SHRINK_Z`], the values' own
+//!   spread), never the point estimate ([`scale_from`]).
 //!   Two memories: the τ mean and a [`KAPPA_LONG_MEMORY`]·τ mean each give a
 //!   scale, the larger applies: the scale widens within τ when fills turn
 //!   overconfident but shrinks only as fast as the long memory (a calm
@@ -72,6 +74,8 @@ pub const SWITCH_Z: f64 = 3.0;
 /// The covariance scale's second memory, in units of τ: the scale shrinks
 /// only as fast as this longer mean allows (widening follows τ).
 pub const KAPPA_LONG_MEMORY: f64 = 10.0;
+/// z of the upper confidence limit a covariance shrink stops at ([`scale_from`]).
+pub const SHRINK_Z: f64 = 1.0;
 /// Smallest covariance scale applied.
 pub const KAPPA_MIN: f64 = 0.01;
 /// Largest covariance scale applied.
@@ -266,18 +270,24 @@ impl PatternScore {
     }
 }
 
-/// The scale `mean(NEES/k)` of `nees` when it rejects 1 (`|κ − 1| > z·√(2/(k·n_eff))`,
-/// at least [`MIN_EVIDENCE`] effective pings), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; else 1.
+/// The scale of `nees` (NEES/k values) when their mean rejects 1 (`|κ − 1| >
+/// z·√(2/(k·n_eff))`, at least [`MIN_EVIDENCE`] effective pings), else 1,
+/// clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]. A widening applies the mean; a
+/// shrink applies the upper confidence limit `mean + z·se` ([`SHRINK_Z`]) with the values'
+/// own spread (`se` = their standard error over `n_eff`): a shrink moves only
+/// as far as its evidence allows, and heavy-tailed NEES (calm pings and a
+/// few manoeuvres) cannot collapse the covariance.
 pub(crate) fn scale_from(nees: &Ew, k: usize) -> f64 {
     let n = nees.n_eff();
     if k == 0 || n < MIN_EVIDENCE {
         return 1.0;
     }
-    let kappa = nees.mean();
+    let (kappa, se) = nees.mean_and_se();
     if !kappa.is_finite() || (kappa - 1.0).abs() <= SWITCH_Z * (2.0 / (k as f64 * n)).sqrt() {
         return 1.0;
     }
-    kappa.clamp(KAPPA_MIN, KAPPA_MAX)
+    let applied = if kappa < 1.0 { (kappa + SHRINK_Z * se).min(1.0) } else { kappa };
+    applied.clamp(KAPPA_MIN, KAPPA_MAX)
 }
 
 /// One pattern's live scores, for diagnostics.

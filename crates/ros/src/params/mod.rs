@@ -348,6 +348,7 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
         max_speed_mps: t.f64("engine.max_speed_mps")?,
         max_outage_s: t.f64("engine.max_outage_s")?,
         hold_sigma_mps: t.f64("engine.hold_sigma_mps")?,
+        min_sigma_mps: t.f64("engine.min_sigma_mps")?,
         method: t.parse::<Method>("engine.method")?,
         self_score: SelfScoreConfig { tau_s: t.f64("engine.self_score_tau_s")? },
         fault: FaultConfig {

@@ -149,6 +149,15 @@ pub fn table() -> Vec<ParamSpec> {
             10.0
         ),
         p!(
+            "engine.min_sigma_mps",
+            Double,
+            d(e.min_sigma_mps),
+            "m/s",
+            "floor on the published sigma in every direction (0 = none): no calibration factor makes the node claim a velocity better than the DVL measures it; per preset",
+            range = 0.0,
+            10.0
+        ),
+        p!(
             "fault.enabled",
             Bool,
             ParamValue::Bool(e.fault.enabled),

@@ -165,7 +165,8 @@ impl Scorer {
             let c_ref = ata * s2;
             for (m, p, e, c_out) in std::mem::take(&mut self.pending) {
                 let x = (c_out + c_ref).try_inverse().map_or(f64::INFINITY, |si| (e.transpose() * si * e)[(0, 0)]);
-                self.acc.entry((m, p)).or_default().add_full_nees(x);
+                let min_sigma = c_out.symmetric_eigenvalues().min().max(0.0).sqrt();
+                self.acc.entry((m, p)).or_default().add_full_nees(x, min_sigma);
             }
         }
         self.acc.into_iter().map(|((m, p), a)| a.row(m, p, outage_s)).collect()
