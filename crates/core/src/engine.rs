@@ -85,7 +85,8 @@ impl Engine {
         let clean = &screened.sample;
         let age = self.outage_age(clean, ev);
         let (est, live) = self.publish(&screened, age);
-        let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp };
+        let flagged = faults::flag_distrusts(&self.est.config().fault, s.device_valid);
+        let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp, flagged };
         self.calib.observe(&mut self.est, &self.window, &ping);
         self.record(clean, &est, age);
         if ping.is_reference() {

@@ -300,6 +300,15 @@ pub fn is_inconsistent(
     four_beam_chi2(geometry, c).is_some_and(|chi2| chi2 / noise_ratio.max(1.0) > gate * gate || trusted_flag)
 }
 
+/// True when the DVL flagged the ping invalid and `cfg` counts the flag
+/// (screening on, `device_flag` not `ignore`): such a ping is still used live
+/// (unless inconsistent), but it is no reference for scoring and no training
+/// target; a reference must be one the DVL itself stands behind (on the A50 a
+/// flagged ping can carry two beams off together, which the residual cannot see).
+pub fn flag_distrusts(cfg: &FaultConfig, device_valid: Option<bool>) -> bool {
+    cfg.enabled && cfg.device_flag != DeviceFlag::Ignore && device_valid == Some(false)
+}
+
 /// Screens `c` (the rules in the module docs) against `prediction`; the
 /// residual χ² is divided by `noise_ratio` (the larger of the engine's
 /// beam-noise ratio ρ and [`ResidualScale::ratio`], at least 1: a DVL noisier
@@ -485,6 +494,8 @@ mod tests {
         assert!(is_inconsistent(&cfg, &g, &c, (Some(false), 1.0)), "above 2σ, flagged");
         let ignore = FaultConfig { device_flag: DeviceFlag::Ignore, ..cfg };
         assert!(!is_inconsistent(&ignore, &g, &c, (Some(false), 1.0)));
+        assert!(flag_distrusts(&cfg, Some(false)) && !flag_distrusts(&cfg, Some(true)) && !flag_distrusts(&cfg, None));
+        assert!(!flag_distrusts(&ignore, Some(false)));
         let trust = FaultConfig { device_flag: DeviceFlag::Trust, ..cfg };
         let consistent = clean(g.beams_from_velocity(&v));
         assert!(is_inconsistent(&trust, &g, &consistent, (Some(false), 1.0)));

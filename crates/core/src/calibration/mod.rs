@@ -48,13 +48,16 @@ pub(crate) struct Ping<'a> {
     pub(crate) time_ok: bool,
     /// Stamp of the last solved (≥ 3-beam) sample before it, s.
     pub(crate) last_solved_stamp: Option<f64>,
+    /// The DVL flagged the ping invalid and the screening counts the flag
+    /// ([`crate::faults::flag_distrusts`]): no reference.
+    pub(crate) flagged: bool,
 }
 
 impl Ping<'_> {
-    /// A four-beam ping with a velocity and an unbroken history: a truth for
-    /// every partial pattern.
+    /// A four-beam ping (nothing excluded) with a velocity, an unbroken
+    /// history and no invalid flag from the DVL: a truth for every partial pattern.
     pub(crate) fn is_reference(&self) -> bool {
-        self.clean.pattern == Pattern::ALL_MEASURED && self.published.velocity.is_ok() && self.time_ok
+        self.clean.pattern == Pattern::ALL_MEASURED && self.published.velocity.is_ok() && self.time_ok && !self.flagged
     }
 }
 

@@ -29,13 +29,15 @@ struct MaskedPing {
     full_beams: [f64; BEAMS],
     reference: Option<Vector3<f64>>,
     inconsistent: bool,
+    flagged: bool,
     masked: Pattern,
     decoded: Decoded,
 }
 
 /// The ping as it arrived, the mask applied; its four-beam solution is the
 /// scoring reference unless its beams are inconsistent (the engine's own
-/// faulty-beam test, [`faults::is_inconsistent`]).
+/// faulty-beam test, [`faults::is_inconsistent`]) or the DVL flagged it
+/// invalid ([`faults::flag_distrusts`]).
 fn mask_ping(
     decoded: Decoded,
     (geometry, engine, residual): (&BeamGeometry, &EngineConfig, &mut faults::ResidualScale),
@@ -51,13 +53,22 @@ fn mask_ping(
     }
     let flag = sample.as_ref().ok().and_then(|x| x.device_valid);
     let inconsistent = full && clean.is_some_and(|c| faults::is_inconsistent(&engine.fault, geometry, &c, (flag, residual.ratio())));
-    let reference = (full && !inconsistent).then(|| geometry.solve_all(&full_beams));
+    let flagged = full && !inconsistent && faults::flag_distrusts(&engine.fault, flag);
+    let reference = (full && !inconsistent && !flagged).then(|| geometry.solve_all(&full_beams));
     let masked = match (masker, full) {
         (Some(m), true) => m.pattern_at(header.stamp.to_secs_f64()),
         _ => Pattern::ALL_MEASURED,
     };
     let sample = sample.map(|x| x.masked(masked));
-    MaskedPing { input_beams, full_beams, reference, inconsistent, masked, decoded: Decoded { sample, header, device_velocity_mps } }
+    MaskedPing {
+        input_beams,
+        full_beams,
+        reference,
+        inconsistent,
+        flagged,
+        masked,
+        decoded: Decoded { sample, header, device_velocity_mps },
+    }
 }
 
 /// Replays `bag` through [`NodeCore`], writing inputs and outputs to `out` when given.
@@ -105,6 +116,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         res.summary.samples += 1;
         let ping = mask_ping(decoded, (&geometry, &cfg.engine, &mut residual), masker.as_mut());
         res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
+        res.summary.references_skipped_flagged += u64::from(ping.flagged && masker.is_some());
         let outputs = core.on_decoded(ping.decoded.clone());
         if let Some(sc) = scorer.as_mut() {
             sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);

@@ -48,6 +48,9 @@ pub struct Summary {
     /// With `--mask`: four-beam pings not used as a scoring reference because
     /// their beams are inconsistent (a faulty beam; the engine's own test).
     pub references_skipped_inconsistent: u64,
+    /// With `--mask`: consistent four-beam pings not used as a reference
+    /// because the DVL flagged them invalid (`fault.device_flag` not `ignore`).
+    pub references_skipped_flagged: u64,
     /// Partial pings per self-scored method (the status message's `method`;
     /// empty when self-scoring is off).
     pub live_methods: BTreeMap<String, u64>,
@@ -131,9 +134,10 @@ impl Summary {
         }
         if !self.full_nees.is_empty() {
             s.push_str(&format!(
-                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815; {} inconsistent four-beam pings skipped as references):\n",
+                "full-state NEES vs the four-beam solution (dim 3, reference noise included, beam sigma {} m/s from the four-beam residual; 95 % ellipsoid: 7.815; skipped as references: {} inconsistent four-beam pings, {} flagged invalid by the DVL):\n",
                 self.reference_beam_sigma_mps.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into()),
-                self.references_skipped_inconsistent
+                self.references_skipped_inconsistent,
+                self.references_skipped_flagged
             ));
             for f in &self.full_nees {
                 s.push_str(&format!(
