@@ -8,8 +8,10 @@
 //! not usable are counted by reason ([`PingCounts`]), never dropped silently:
 //! partial pings (fewer than four valid beams), non-finite values, inconsistent
 //! pings (a faulty beam: the engine's own four-beam test,
-//! [`dvl_gapfill_core::faults::is_inconsistent`]), pings the DVL flagged
-//! invalid ([`dvl_gapfill_core::faults::flag_distrusts`]), speeds above
+//! [`dvl_gapfill_core::faults::is_inconsistent`]; a consistent ping the DVL
+//! flagged invalid stays a target: skipping those too broke the A50's segments
+//! so often that the outage calibration went overconfident, docs/journal.md
+//! 2026-12-22), speeds above
 //! [`MAX_SPEED_MPS`], and time jumps (a stamp that goes back, repeats, or skips
 //! more than [`MAX_GAP_PERIODS`] periods), each of which ends a segment.
 
@@ -80,9 +82,6 @@ pub struct PingCounts {
     /// Full pings whose four beams are inconsistent (a faulty beam, the
     /// engine's `fault.*` test): no target; they end a segment.
     pub inconsistent: usize,
-    /// Consistent full pings the DVL flagged invalid (counted with
-    /// `fault.device_flag` not `ignore`): no target; they end a segment.
-    pub flagged: usize,
     /// Full pings whose four-beam speed exceeds [`MAX_SPEED_MPS`].
     pub too_fast: usize,
     /// Stamps that went back, repeated or skipped more than [`MAX_GAP_PERIODS`] periods.
@@ -95,14 +94,13 @@ impl std::fmt::Display for PingCounts {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} messages: {} full pings kept, {} partial, {} undecodable, {} non-finite, {} inconsistent (a faulty beam), {} flagged invalid by the DVL, {} faster than {MAX_SPEED_MPS} m/s, {} time jumps",
+            "{} messages: {} full pings kept, {} partial, {} undecodable, {} non-finite, {} inconsistent (a faulty beam), {} faster than {MAX_SPEED_MPS} m/s, {} time jumps",
             self.messages,
             self.kept,
             self.partial,
             self.undecodable,
             self.non_finite,
             self.inconsistent,
-            self.flagged,
             self.too_fast,
             self.time_jumps
         )
@@ -230,11 +228,6 @@ fn segments(
         }
         if clean.is_ok_and(|c| faults::is_inconsistent(&e.fault, g, &c, (s.device_valid, residual.ratio()))) {
             counts.inconsistent += 1;
-            close(&mut run, &mut out);
-            continue;
-        }
-        if faults::flag_distrusts(&e.fault, s.device_valid) {
-            counts.flagged += 1;
             close(&mut run, &mut out);
             continue;
         }
