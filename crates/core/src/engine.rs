@@ -74,12 +74,12 @@ impl Engine {
         let clean = self.est.clean(s)?;
         let ev = self.admit(clean.stamp)?;
         let error_velocity = self.error_velocity(&clean);
-        let chi2 = faults::four_beam_chi2(self.est.geometry(), &clean);
         let (screened, prediction) = self.screen(clean, s.device_valid);
-        if let Some(x) = chi2 {
+        if let Some(x) = screened.chi2 {
             self.residual.observe(x);
         }
-        if let Some(p) = &prediction {
+        // the innovation scale feeds only the (optional) two-/three-beam gate
+        if let Some(p) = prediction.as_ref().filter(|_| self.est.config().fault.innovation_gate_sigma > 0.0) {
             self.innovation.observe(self.est.geometry(), &screened, p);
         }
         let clean = &screened.sample;

@@ -212,6 +212,18 @@ impl ResidualScale {
     pub fn ratio(&self) -> f64 {
         self.median_chi2 / Self::CHI2_1_MEDIAN
     }
+
+    /// One sample of a recording as replay scoring and training judge it:
+    /// learns its four-beam χ² (when it has four beams), then says whether it
+    /// is inconsistent ([`is_inconsistent`]) at the updated ratio; the χ² is
+    /// computed once.
+    pub fn observe_and_judge(&mut self, cfg: &FaultConfig, geometry: &BeamGeometry, c: &CleanSample, device_valid: Option<bool>) -> bool {
+        let chi2 = four_beam_chi2(geometry, c);
+        if let Some(x) = chi2 {
+            self.observe(x);
+        }
+        cfg.enabled && four_beam_verdict(cfg, chi2, (device_valid, self.ratio())).is_some()
+    }
 }
 
 /// The running scale of beam innovations against the prediction (`bᵢ −
@@ -269,6 +281,9 @@ pub struct Screened {
     pub excluded: [bool; BEAMS],
     /// Why the first beam was excluded; `None` when none was.
     pub why: Option<Exclusion>,
+    /// The four-beam residual χ² of the sample as it came (before any
+    /// exclusion); `None` without four beams.
+    pub chi2: Option<f64>,
 }
 
 /// χ² of the four-beam least-squares residual with the sample's weights (one
@@ -292,12 +307,23 @@ pub fn is_inconsistent(
     c: &CleanSample,
     (device_valid, noise_ratio): (Option<bool>, f64),
 ) -> bool {
-    if !cfg.enabled {
-        return false;
-    }
+    cfg.enabled && four_beam_verdict(cfg, four_beam_chi2(geometry, c), (device_valid, noise_ratio)).is_some()
+}
+
+/// The four-beam rule on a sample's residual `chi2` (`None`: not four beams):
+/// `Residual` when `chi2 / max(noise_ratio, 1)` is over the gate for the
+/// DVL's flag, else `DeviceFlag` when the flag is trusted and says invalid,
+/// else nothing.
+fn four_beam_verdict(cfg: &FaultConfig, chi2: Option<f64>, (device_valid, noise_ratio): (Option<bool>, f64)) -> Option<Exclusion> {
+    let chi2 = chi2?;
     let gate = cfg.residual_gate(device_valid);
-    let trusted_flag = cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false);
-    four_beam_chi2(geometry, c).is_some_and(|chi2| chi2 / noise_ratio.max(1.0) > gate * gate || trusted_flag)
+    if chi2 / noise_ratio.max(1.0) > gate * gate {
+        Some(Exclusion::Residual)
+    } else if cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false) {
+        Some(Exclusion::DeviceFlag)
+    } else {
+        None
+    }
 }
 
 /// True when the DVL flagged the ping invalid and `cfg` counts the flag
@@ -320,17 +346,14 @@ pub fn screen(
     (device_valid, noise_ratio): (Option<bool>, f64),
     prediction: Option<&Prediction>,
 ) -> Screened {
-    let mut out = Screened { sample: c, excluded: [false; BEAMS], why: None };
+    let chi2 = four_beam_chi2(geometry, &c);
+    let mut out = Screened { sample: c, excluded: [false; BEAMS], why: None, chi2 };
     let Some(pred) = prediction.filter(|_| cfg.enabled) else {
         return out;
     };
-    let gate = cfg.residual_gate(device_valid);
-    let chi2 = four_beam_chi2(geometry, &out.sample).map(|x| x / noise_ratio.max(1.0));
-    let by_residual = chi2.is_some_and(|x| x > gate * gate);
-    let trusted_flag = cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false) && chi2.is_some();
-    if by_residual || trusted_flag {
+    if let Some(why) = four_beam_verdict(cfg, chi2, (device_valid, noise_ratio)) {
         let j = closest_three_beam_solve(geometry, &out.sample, &pred.velocity);
-        exclude(&mut out, j, if by_residual { Exclusion::Residual } else { Exclusion::DeviceFlag });
+        exclude(&mut out, j, why);
     }
     // a ping that arrived with two or three beams (after a residual exclusion the three left agree exactly)
     if cfg.innovation_gate_sigma > 0.0 && out.why.is_none() && (2..=3).contains(&out.sample.pattern.measured_count()) {

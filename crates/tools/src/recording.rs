@@ -222,11 +222,7 @@ fn segments(
             continue;
         }
         let clean = CleanSample::from_sample(s, e.max_beam_mps, e.beam_sigma_mps);
-        let chi2 = clean.as_ref().ok().and_then(|c| faults::four_beam_chi2(g, c));
-        if let Some(x) = chi2 {
-            residual.observe(x);
-        }
-        if clean.is_ok_and(|c| faults::is_inconsistent(&e.fault, g, &c, (s.device_valid, residual.ratio()))) {
+        if clean.is_ok_and(|c| residual.observe_and_judge(&e.fault, g, &c, s.device_valid)) {
             counts.inconsistent += 1;
             close(&mut run, &mut out);
             continue;

@@ -48,11 +48,9 @@ fn mask_ping(
     let full = input_beams.iter().all(|b| b.is_some());
     let full_beams = input_beams.map(|b| b.unwrap_or(f64::NAN));
     let clean = sample.as_ref().ok().and_then(|x| CleanSample::from_sample(x, engine.max_beam_mps, engine.beam_sigma_mps).ok());
-    if let Some(chi2) = clean.as_ref().and_then(|c| faults::four_beam_chi2(geometry, c)) {
-        residual.observe(chi2);
-    }
     let flag = sample.as_ref().ok().and_then(|x| x.device_valid);
-    let inconsistent = full && clean.is_some_and(|c| faults::is_inconsistent(&engine.fault, geometry, &c, (flag, residual.ratio())));
+    let judged_inconsistent = clean.is_some_and(|c| residual.observe_and_judge(&engine.fault, geometry, &c, flag));
+    let inconsistent = full && judged_inconsistent;
     let flagged = full && !inconsistent && faults::flag_distrusts(&engine.fault, flag);
     let reference = (full && !inconsistent && !flagged).then(|| geometry.solve_all(&full_beams));
     let masked = match (masker, full) {
