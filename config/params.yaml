@@ -34,6 +34,10 @@ dvl_gapfill:
       twist_topic: dvl/twist
       # dvl_gapfill_msgs/GapFillStatus output topic, one message per input sample. Default dvl/gapfill_status.
       status_topic: dvl/gapfill_status
+      # marine_acoustic_msgs/Dvl completed-beams output topic, one message per input sample (measured beams as
+      # measured, filled and excluded ones the velocity's projection, per-beam variance; docs/node.md). Empty
+      # switches it off. Default dvl/beams_completed.
+      beams_topic: dvl/beams_completed
       # diagnostic_msgs/DiagnosticArray topic. Default /diagnostics.
       diagnostics_topic: /diagnostics
       # frame_id of the outputs; empty copies the input header's frame_id. Default "".

@@ -66,3 +66,10 @@ float64 score_rms
 
 # Running RMS error of the plain hold's shadow fills on the same pings [m/s]; NaN until scored.
 float64 hold_rms
+
+# Covariance of the completed beams [m^2/s^2], row-major 4 x 4, beam 1 first: the beams of
+# output.beams_topic (measured beams as measured, filled and excluded ones the velocity's projection).
+# Measured x measured is diagonal; every other entry is b_i' S b_j from the velocity covariance S, so the
+# correlation between filled beams, and between filled and measured ones, is here (docs/node.md).
+# All NaN when no velocity or no covariance is published.
+float64[16] beam_covariance

@@ -57,6 +57,7 @@ rclpy_checks!(
     parameters_describe,
     fluid_pressure_depth,
     dvl_beams_filled_twist,
+    completed_beams,
     type_hashes,
     rosout_startup_line,
     no_stray_endpoints,

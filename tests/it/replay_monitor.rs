@@ -98,6 +98,10 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
     let r = replay(&bag, Some(&mut w), &ReplayOptions::new(cfg)).unwrap();
     w.finish().unwrap();
     assert!(read_bag(&out).unwrap().topic_index("/dvl/twist").is_some());
+    assert!(read_bag(&out).unwrap().topic_index("/dvl/beams_completed").is_some());
+    let last_status = &r.records.last().unwrap().outputs.status;
+    let beam_sigma = dvl_gapfill_tools::monitor::beam_sigma_text(last_status);
+    assert!(!beam_sigma.contains('-'), "m12 with a velocity gives every beam a sigma: {beam_sigma}");
     let last = r.records.iter().rev().find_map(|x| x.outputs.twist.clone()).unwrap();
     let (speed, sigma) = state_speed_sigma(&last);
     let l = &last.twist.twist.linear;
@@ -112,6 +116,7 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
         "pattern m12".to_string(),
         "beam 1: FILLED".to_string(),
         "beam 3: measured".to_string(),
+        beam_sigma,
         "statuses 200".to_string(),
         "input rate 5.00 Hz".to_string(),
         "DVL gap fill".to_string(),

@@ -168,6 +168,7 @@ fn rosbags_and_rust_agree_on_every_message() {
             score_evidence: 42.5,
             score_rms: 0.0125,
             hold_rms: NAN,
+            beam_covariance: std::array::from_fn(|k| k as f64 * 1e-6),
         },
     );
     c.check(

@@ -169,6 +169,7 @@ class GapFillStatus(IdlStruct, typename="dvl_gapfill_msgs::msg::dds_::GapFillSta
     score_evidence: float64
     score_rms: float64
     hold_rms: float64
+    beam_covariance: array[float64, 16]
 
 
 def header(m):

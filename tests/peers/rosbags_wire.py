@@ -125,6 +125,7 @@ def samples(ts):
                 score_evidence=42.5,
                 score_rms=0.0125,
                 hold_rms=NAN,
+                beam_covariance=f64([k * 1e-6 for k in range(16)]),
             ),
         ),
         "marine_dvl": (

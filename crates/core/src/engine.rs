@@ -25,6 +25,7 @@ pub use crate::estimator::PERIOD_TOLERANCE;
 pub use crate::outcome::{Estimate, Fallback, Fill, LiveChoice, Method, StepOutput, UnknownMethod, Withheld};
 pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINEL_MPS};
 
+use crate::beam_covariance::completed_beam_covariance;
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
 use crate::faults::{self, InnovationScale, Prediction, ResidualScale, Screened};
@@ -32,7 +33,7 @@ use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
-use nalgebra::{DMatrix, Matrix3};
+use nalgebra::{DMatrix, Matrix3, Matrix4};
 
 /// The gap-filling engine: the fill maths, the window, the outage clock and
 /// the online calibration.
@@ -84,7 +85,7 @@ impl Engine {
         }
         let clean = &screened.sample;
         let age = self.outage_age(clean, ev);
-        let (est, live) = self.publish(&screened, age);
+        let (est, live, beam_cov) = self.publish(&screened, age);
         let flagged = faults::flag_distrusts(&self.est.config().fault, s.device_valid);
         let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp, flagged };
         self.calib.observe(&mut self.est, &self.window, &ping);
@@ -92,7 +93,7 @@ impl Engine {
         if ping.is_reference() {
             self.calib.start_rollouts(clean.stamp, &self.window);
         }
-        Ok(self.answer(&screened, est, (ev, age, error_velocity), live))
+        Ok(self.answer(&screened, (est, beam_cov), (ev, age, error_velocity), live))
     }
 
     /// What [`Engine::step`] would publish for `s` now, without recording
@@ -121,7 +122,7 @@ impl Engine {
         });
         let screened = self.screen(clean, s.device_valid).0;
         let age = self.outage_age(&screened.sample, ev);
-        let (est, _) = self.publish(&screened, age);
+        let (est, _, _) = self.publish(&screened, age);
         self.window = saved_window;
         if let Some(calib) = saved_calib {
             self.calib = calib;
@@ -203,12 +204,17 @@ impl Engine {
 
     /// The estimate the engine publishes for `clean` at outage age `age`: the
     /// calibrator's plan, filled against the engine's window.
-    fn publish(&mut self, screened: &Screened, age: f64) -> (Estimate, Option<LiveChoice>) {
+    fn publish(&mut self, screened: &Screened, age: f64) -> (Estimate, Option<LiveChoice>, Option<Matrix4<f64>>) {
         let clean = &screened.sample;
         let (plan, live) = self.calib.plan(clean.pattern, age);
         let mut est = self.est.fill(clean, age, &self.window, &plan);
+        let mut beam_cov = None;
         if let Some(c) = est.covariance.as_mut() {
-            *c = floor_covariance(c, self.est.config().min_sigma_mps);
+            let floor_mps = self.est.config().min_sigma_mps;
+            let unfloored = *c;
+            *c = floor_covariance(c, floor_mps);
+            let var = clean.weights.map(|w| if w > 0.0 { (plan.beam_var_scale / w).max(floor_mps * floor_mps) } else { f64::NAN });
+            beam_cov = Some(completed_beam_covariance(self.est.geometry(), clean.pattern, &var, &unfloored, c));
         }
         for i in (0..BEAMS).filter(|&i| screened.excluded[i]) {
             if est.source[i] == BeamSource::Filled {
@@ -225,7 +231,7 @@ impl Engine {
         {
             est.fallback = Some(Fallback::NoModel);
         }
-        (est, live)
+        (est, live, beam_cov)
     }
 
     /// Records `clean` (estimated as `est` at outage age `age`): the outage
@@ -244,7 +250,7 @@ impl Engine {
     fn answer(
         &self,
         screened: &Screened,
-        est: Estimate,
+        (est, beam_cov): (Estimate, Option<Matrix4<f64>>),
         (ev, age, error_velocity): (TimeEvent, f64, Option<f64>),
         live: Option<LiveChoice>,
     ) -> StepOutput {
@@ -259,6 +265,7 @@ impl Engine {
             excluded: screened.why,
             velocity: est.velocity.ok(),
             covariance: if ok { est.covariance } else { None },
+            beam_covariance: beam_cov.filter(|_| ok),
             fill: if ok { est.fill } else { None },
             withheld: est.velocity.err(),
             fallback: est.fallback,

@@ -17,6 +17,8 @@
 //!   [`calibration::OutageScaleReport`]); the calibrator itself is internal.
 //! * [`model`]: model files, the fused forward pass, the per-pattern bank, and
 //!   the model input ([`model::features`]) that training shares.
+//! * [`beam_covariance`]: the 4 × 4 covariance of the completed beams
+//!   ([`engine::StepOutput::beam_covariance`]), for beam-level consumers.
 //! * [`geometry`], [`beam_fit`], [`pattern`], [`window`], [`adaptive`],
 //!   [`consistency`]: the Janus beam maths, the geometry check, missing-beam
 //!   patterns, the history ring buffer, the adaptive hold, NEES and χ².
@@ -30,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod adaptive;
+pub mod beam_covariance;
 pub mod beam_fit;
 pub mod calibration;
 mod config;

@@ -4,7 +4,7 @@
 //! sample ([`Estimate`]) and the engine's answer ([`StepOutput`], with the
 //! self-scoring's [`LiveChoice`]). Plain data, no logic beyond names.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Matrix4, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::faults::Exclusion;
@@ -151,6 +151,12 @@ pub struct StepOutput {
     /// Velocity covariance, m²/s², when known (baselines have none).
     #[serde(serialize_with = "ser_mat")]
     pub covariance: Option<Matrix3<f64>>,
+    /// Covariance of the completed beams (measured as measured, the others
+    /// the velocity's projection `b_i·v`), m²/s², beam 1 first; `None` when
+    /// the velocity is withheld or has no covariance ([`crate::beam_covariance`]).
+    /// Not in the JSON form (the status message carries it).
+    #[serde(skip)]
+    pub beam_covariance: Option<Matrix4<f64>>,
     /// What produced the velocity.
     pub fill: Option<Fill>,
     /// Why no velocity was claimed.

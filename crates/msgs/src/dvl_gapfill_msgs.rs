@@ -67,6 +67,9 @@ pub struct GapFillStatus {
     pub score_rms: f64,
     /// Running RMS error of the plain hold's shadow fills, m/s; NaN until scored.
     pub hold_rms: f64,
+    /// Covariance of the completed beams, m²/s², row-major 4 × 4 (beam 1
+    /// first); all NaN when no velocity or no covariance is published.
+    pub beam_covariance: [f64; 16],
 }
 
 impl GapFillStatus {

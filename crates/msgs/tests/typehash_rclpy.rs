@@ -3,7 +3,9 @@
 //! reported at run time (tests/data/typehash_expected.json, from the
 //! standalone typehash crate's fixtures).
 
-use dvl_gapfill_msgs::{diagnostic_msgs, dvl_gapfill_msgs as g, geometry_msgs, sensor_msgs, std_msgs, typehash, RosMessage};
+use dvl_gapfill_msgs::{
+    diagnostic_msgs, dvl_gapfill_msgs as g, geometry_msgs, marine_acoustic_msgs, sensor_msgs, std_msgs, typehash, RosMessage,
+};
 
 fn expected(name: &str) -> String {
     let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/typehash_expected.json")).unwrap();
@@ -23,6 +25,8 @@ fn message_hashes_are_rclpys() {
     check::<std_msgs::Float64>();
     check::<g::DvlBeams>();
     check::<g::GapFillStatus>();
+    // the completed-beams output's type (rosidl-built from the verbatim Dvl.msg by scripts/ros2_setup.sh)
+    check::<marine_acoustic_msgs::Dvl>();
 }
 
 #[test]

@@ -20,7 +20,7 @@ pub use state::{speed_sigma as state_speed_sigma, Dashboard, Event};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-pub use view::draw;
+pub use view::{beam_sigma_text, draw};
 
 use crate::replay::resolve_topic;
 use dvl_gapfill_msgs::decode;

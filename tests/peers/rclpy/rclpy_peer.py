@@ -44,6 +44,7 @@ V = (1.0, 0.2, 0.05)  # body velocity the simulated DVL measures, m/s
 TILT = math.radians(30.0)  # node defaults: geometry.tilt_deg 30, azimuths 45/135/225/315, signs +1
 AZIMUTHS = [math.radians(a) for a in (45.0, 135.0, 225.0, 315.0)]
 ANGULAR_VARIANCE = 1e6  # output.angular_variance default
+RANGE_M = 11.5  # along-beam range the simulated DVL reports for beam 1 (beam i: + i), m
 P_ATM, RHO, G = 101325.0, 1025.0, 9.80665  # depth.* defaults
 REPO = Path(__file__).resolve().parents[3]
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
@@ -88,6 +89,7 @@ class Peer:
         from diagnostic_msgs.msg import DiagnosticArray
         from dvl_gapfill_msgs.msg import DvlBeams, GapFillStatus
         from geometry_msgs.msg import TwistWithCovarianceStamped
+        from marine_acoustic_msgs.msg import Dvl
         from rcl_interfaces.msg import Log
         from sensor_msgs.msg import FluidPressure
 
@@ -106,12 +108,14 @@ class Peer:
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.twists_sensor, self.twists_reliable, self.statuses, self.diagnostics, self.rosout = [], [], [], [], []
+        self.completed_beams = []
         n = self.node
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
         n.create_subscription(TwistWithCovarianceStamped, f"{NAMESPACE}/dvl/twist", self.twists_sensor.append,
                               qos_profile_sensor_data)
         n.create_subscription(TwistWithCovarianceStamped, f"{NAMESPACE}/dvl/twist", self.twists_reliable.append, reliable)
         n.create_subscription(GapFillStatus, f"{NAMESPACE}/dvl/gapfill_status", self.statuses.append, reliable)
+        n.create_subscription(Dvl, f"{NAMESPACE}/dvl/beams_completed", self.completed_beams.append, reliable)
         n.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, reliable)
         n.create_subscription(Log, "/rosout", self.rosout.append,
                               QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -184,7 +188,7 @@ class Peer:
             b = beams_for(V)
             m.velocity = [b[i] if valid[i] else 0.0 for i in range(4)]
             m.valid = list(valid)
-            m.range = [float("nan")] * 4
+            m.range = [RANGE_M + i if valid[i] else float("nan") for i in range(4)]
             m.velocity_variance = [0.0] * 4
             m.altitude = 10.0
             self.beams_pub.publish(m)
@@ -251,6 +255,7 @@ def check_discovery_remapped(p):
     subs = dict(p.node.get_subscriber_names_and_types_by_node(NODE_NAME, NAMESPACE))
     for topic, ty in [(f"{NAMESPACE}/dvl/twist", "geometry_msgs/msg/TwistWithCovarianceStamped"),
                       (f"{NAMESPACE}/dvl/gapfill_status", "dvl_gapfill_msgs/msg/GapFillStatus"),
+                      (f"{NAMESPACE}/dvl/beams_completed", "marine_acoustic_msgs/msg/Dvl"),
                       ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray")]:
         assert pubs.get(topic) == [ty], f"publishers of {FQN}: {pubs}"
     for topic, ty in [(f"{NAMESPACE}/dvl/beams", "dvl_gapfill_msgs/msg/DvlBeams"),
@@ -452,6 +457,56 @@ def check_dvl_beams_filled_twist(p):
             assert abs(a - b) <= 3 * cov[7 * k] ** 0.5 + 1e-9, f"twist at {stamp}: axis {k} off by {a - b} > 3 sigma"
     # the hold's covariance grows with the outage
     assert tw[stamps[-1]].twist.covariance[0] > tw[stamps[0]].twist.covariance[0]
+
+
+def unit_vectors():
+    """The default geometry's beam unit vectors (the node's beam_unit_vec)."""
+    return [(math.sin(TILT) * math.cos(a), math.sin(TILT) * math.sin(a), math.cos(TILT)) for a in AZIMUTHS]
+
+
+def assert_completed_beams(m, valid, tw, st):
+    """One completed-beams message against the input's beams and the twist and status of its stamp."""
+    import numpy as np
+    stamp = m.header.stamp.sec
+    f32 = lambda x: float(np.float32(x))  # noqa: E731
+    assert m.header.frame_id == "dvl_link" and m.beam_velocities_valid, f"beams at {stamp}: header/valid"
+    lin = tw.twist.twist.linear
+    assert (m.velocity.x, m.velocity.y, m.velocity.z) == (lin.x, lin.y, lin.z), f"beams at {stamp}: velocity != twist's"
+    assert list(m.velocity_covar) == [tw.twist.covariance[6 * r + c] for r in range(3) for c in range(3)], \
+        f"beams at {stamp}: velocity_covar != the twist's linear block"
+    assert m.num_good_beams == sum(valid), f"beams at {stamp}: num_good_beams {m.num_good_beams}"
+    units, measured = unit_vectors(), beams_for(V)
+    for i in range(4):
+        u = m.beam_unit_vec[i]
+        assert max(abs(a - b) for a, b in zip((u.x, u.y, u.z), units[i])) < 1e-12, f"beam {i + 1} unit vector {u}"
+        if valid[i]:
+            assert m.beam_velocity[i] == f32(measured[i]), f"beam {i + 1} at {stamp}: {m.beam_velocity[i]} != input"
+            assert m.beam_quality[i] == 1.0 and m.range[i] == RANGE_M + i, f"beam {i + 1} at {stamp}: quality/range"
+        else:
+            projected = u.x * lin.x + u.y * lin.y + u.z * lin.z
+            assert abs(m.beam_velocity[i] - projected) <= 1e-6, f"beam {i + 1} at {stamp}: not b.v"
+            assert m.beam_quality[i] == 0.5 and math.isnan(m.range[i]), f"beam {i + 1} at {stamp}: quality/range"
+        assert m.beam_velocity_covar[i] == f32(st.beam_covariance[5 * i]) and m.beam_velocity_covar[i] > 0, \
+            f"beam {i + 1} at {stamp}: variance {m.beam_velocity_covar[i]} vs status {st.beam_covariance[5 * i]}"
+
+
+# (f2)
+@check
+def check_completed_beams(p):
+    """marine_acoustic_msgs/Dvl (rosidl-built) on dvl/beams_completed: one per sample, the beams as
+    measured or as the twist's projection, the twist's velocity and covariance, the status's beam variances."""
+    patterns = [FULL] * 4 + [[True, False, True, True]] * 2 + [[True, False, False, True]] * 2
+    p.jump_stamps()
+    stamps = p.publish_beams(patterns)
+    st = p.wait_statuses(stamps)
+    p.spin_until(lambda: set(stamps) <= {m.header.stamp.sec for m in p.completed_beams}
+                 and set(stamps) <= {t.header.stamp.sec for t in p.twists_reliable}, 10)
+    got = {m.header.stamp.sec: m for m in p.completed_beams if m.header.stamp.sec in stamps}
+    tw = {t.header.stamp.sec: t for t in p.twists_reliable if t.header.stamp.sec in stamps}
+    assert set(got) == set(stamps) == set(tw) == set(st), \
+        f"beams for {len(got)}, twists for {len(tw)}, statuses for {len(st)} of {len(stamps)} samples{p.node_log_tail()}"
+    for stamp, valid in zip(stamps, patterns):
+        assert_completed_beams(got[stamp], valid, tw[stamp], st[stamp])
 
 
 def own_type_hashes(p, types):

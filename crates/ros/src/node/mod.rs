@@ -66,6 +66,7 @@ use dvl_gapfill_core::engine::EngineError;
 use dvl_gapfill_msgs::diagnostic_msgs::DiagnosticArray;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
+use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_rosargs::ParamValue as PV;
 
 use crate::params::{DepthConfig, NodeConfig, QosConfig, Reliability};
@@ -138,6 +139,8 @@ pub struct NodeReport {
     pub statuses_published: u64,
     /// Twists published.
     pub twists_published: u64,
+    /// Completed-beams messages published.
+    pub beams_published: u64,
     /// Diagnostics arrays published.
     pub diagnostics_published: u64,
     /// Publish calls that failed.
@@ -192,12 +195,13 @@ pub async fn run(config: NodeConfig, shutdown: impl Future<Output = ()>) -> Resu
 pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: impl Future<Output = ()>) -> Result<NodeReport, NodeError> {
     let core = NodeCore::new(build_engine(&config)?, config.clone());
     log::info!(
-        "dvl_gapfill: {} on {} ({}), twist {}, status {}, domain {}, localhost_only {}, {} models",
+        "dvl_gapfill: {} on {} ({}), twist {}, status {}, completed beams {}, domain {}, localhost_only {}, {} models",
         config.node_name,
         config.input_topic,
         config.input_type.ros_name(),
         config.twist_topic,
         config.status_topic,
+        config.beams_topic.as_deref().unwrap_or("off"),
         config.domain_id,
         config.localhost_only,
         core.engine().bank().len()
@@ -211,6 +215,11 @@ pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: i
     let pubs = Pubs {
         twist: advertise::<TwistWithCovarianceStamped>(&mut node, &config.twist_topic, &qos_out, "twist")?,
         status: advertise::<GapFillStatus>(&mut node, &config.status_topic, &qos_out, "status")?,
+        beams: config
+            .beams_topic
+            .as_ref()
+            .map(|t| advertise::<marine_acoustic_msgs::Dvl>(&mut node, t, &qos_out, "completed beams"))
+            .transpose()?,
         diag: advertise::<DiagnosticArray>(&mut node, &config.diagnostics_topic, &diag_qos, "diagnostics")?,
     };
     let rosout = rosout::Rosout::new(&mut node, context)?;
@@ -325,6 +334,8 @@ fn incompatible_qos_events<T: 'static>(probe: &QosProbe<T>, topic: String) -> im
 struct Pubs {
     twist: ros2_client::Publisher<TwistWithCovarianceStamped>,
     status: ros2_client::Publisher<GapFillStatus>,
+    /// The completed beams, when `output.beams_topic` is set.
+    beams: Option<ros2_client::Publisher<marine_acoustic_msgs::Dvl>>,
     diag: ros2_client::Publisher<DiagnosticArray>,
 }
 
@@ -393,6 +404,12 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                             match pubs.status.async_publish(out.status).await {
                                 Ok(()) => report.statuses_published += 1,
                                 Err(e) => { report.publish_errors += 1; log::warn!("status publish failed: {e:?}"); }
+                            }
+                            if let (Some(p), Some(m)) = (pubs.beams.as_ref(), out.beams) {
+                                match p.async_publish(m).await {
+                                    Ok(()) => report.beams_published += 1,
+                                    Err(e) => { report.publish_errors += 1; log::warn!("completed beams publish failed: {e:?}"); }
+                                }
                             }
                         }
                     }

@@ -122,6 +122,8 @@ pub struct NodeConfig {
     pub twist_topic: String,
     /// Status output topic (resolved).
     pub status_topic: String,
+    /// Completed-beams topic (resolved); `None` = off (`output.beams_topic` empty).
+    pub beams_topic: Option<String>,
     /// Diagnostics topic (resolved).
     pub diagnostics_topic: String,
     /// Diagnostics period, s.
@@ -392,7 +394,11 @@ impl NodeConfig {
             })
         };
         let model_dir = t.str("model_dir")?;
-        Ok(NodeConfig {
+        let beams_topic = match t.str("output.beams_topic")?.as_str() {
+            "" => None,
+            _ => Some(topic("output.beams_topic")?),
+        };
+        let config = NodeConfig {
             node_name: node.to_string(),
             namespace: ns.to_string(),
             input_topic: topic("input.topic")?,
@@ -407,6 +413,7 @@ impl NodeConfig {
             },
             twist_topic: topic("output.twist_topic")?,
             status_topic: topic("output.status_topic")?,
+            beams_topic,
             diagnostics_topic: topic("output.diagnostics_topic")?,
             diagnostics_period_s: t.f64("diagnostics.period_s")?,
             max_error_velocity_mps: t.f64("diagnostics.max_error_velocity_mps")?,
@@ -422,7 +429,49 @@ impl NodeConfig {
             log_level: args.default_log_level().map(str::to_string),
             parameters: p.values.iter().map(|(k, a)| (k.clone(), a.value.clone())).collect(),
             security: env.security(args.enclave.as_deref(), &fqn(node, ns))?,
-        })
+        };
+        config.check_topics(&t)?;
+        config.check_beam_vectors(&t)?;
+        Ok(config)
+    }
+
+    /// Every topic the node reads or writes, with the parameter that names it
+    /// (depth only when a depth source is set, the completed beams only when on).
+    pub fn topics(&self) -> Vec<(&'static str, &str)> {
+        let mut topics = vec![("input.topic", self.input_topic.as_str())];
+        if self.depth.source != DepthSource::None {
+            topics.push(("depth.topic", self.depth.topic.as_str()));
+        }
+        topics.extend([("output.twist_topic", self.twist_topic.as_str()), ("output.status_topic", self.status_topic.as_str())]);
+        if let Some(b) = &self.beams_topic {
+            topics.push(("output.beams_topic", b.as_str()));
+        }
+        topics.push(("output.diagnostics_topic", self.diagnostics_topic.as_str()));
+        topics
+    }
+
+    /// Two parameters naming one topic (after remapping) is an error: the
+    /// node would read its own output, or publish two types on one topic,
+    /// which DDS does not report.
+    fn check_topics(&self, t: &Typed) -> Result<(), ConfigError> {
+        let topics = self.topics();
+        for (k, (key, name)) in topics.iter().enumerate() {
+            if let Some((other, _)) = topics[..k].iter().find(|(_, n)| n == name) {
+                return Err(t.wrong(key, format!("topic `{name}` is also `{other}`: give each input and output its own topic")));
+            }
+        }
+        Ok(())
+    }
+
+    /// With the completed-beams output on, the geometry's beam vectors must
+    /// go into its `beam_unit_vec` ([`crate::pipeline::beams_out::unit_vectors`]).
+    fn check_beam_vectors(&self, t: &Typed) -> Result<(), ConfigError> {
+        if self.beams_topic.is_none() {
+            return Ok(());
+        }
+        let geometry = BeamGeometry::new(self.engine.geometry.clone()).map_err(|e| t.wrong("geometry.azimuths_deg", e.to_string()))?;
+        crate::pipeline::beams_out::geometry_unit_vectors(&geometry).map_err(|e| t.wrong("output.beams_topic", e.to_string()))?;
+        Ok(())
     }
 }
 
@@ -506,6 +555,27 @@ mod tests {
             let key = rule.split(":=").next().unwrap();
             assert!(e.to_string().contains(key), "{e}");
         }
+    }
+
+    #[test]
+    fn the_completed_beams_topic_is_on_by_default_off_when_empty_and_may_not_clash() {
+        let with = |rules: &[&str]| {
+            let mut argv = vec!["--ros-args"];
+            for r in rules {
+                argv.extend(["-p", r]);
+            }
+            NodeConfig::from_args(&RosArgs::parse(argv).unwrap(), &RosEnv::default())
+        };
+        assert_eq!(with(&[]).unwrap().beams_topic.as_deref(), Some("/dvl/beams_completed"));
+        assert_eq!(with(&["output.beams_topic:=\"\""]).unwrap().beams_topic, None);
+        let clash = with(&["output.beams_topic:=dvl/beams"]).unwrap_err().to_string();
+        assert!(clash.contains("output.beams_topic") && clash.contains("input.topic") && clash.contains("/dvl/beams"), "{clash}");
+        let e = with(&["output.beams_topic:=/diagnostics"]).unwrap_err().to_string();
+        assert!(e.contains("output.diagnostics_topic") && e.contains("output.beams_topic"), "{e}");
+        // depth only counts when a depth source is set
+        assert!(with(&["depth.topic:=dvl/twist"]).is_ok());
+        let e = with(&["depth.topic:=dvl/twist", "depth.source:=depth"]).unwrap_err().to_string();
+        assert!(e.contains("depth.topic") && e.contains("output.twist_topic"), "{e}");
     }
 
     #[test]

@@ -77,6 +77,13 @@ pub fn table() -> Vec<ParamSpec> {
         ),
         p!("output.twist_topic", Str, s("dvl/twist"), "", "geometry_msgs/TwistWithCovarianceStamped output topic"),
         p!("output.status_topic", Str, s("dvl/gapfill_status"), "", "dvl_gapfill_msgs/GapFillStatus output topic (one per input sample)"),
+        p!(
+            "output.beams_topic",
+            Str,
+            s("dvl/beams_completed"),
+            "",
+            "marine_acoustic_msgs/Dvl completed-beams output topic (one per input sample); empty switches it off"
+        ),
         p!("output.diagnostics_topic", Str, s("/diagnostics"), "", "diagnostic_msgs/DiagnosticArray topic"),
         p!("output.frame_id", Str, s(""), "", "frame_id of the outputs; empty copies the input header's frame_id"),
         p!(

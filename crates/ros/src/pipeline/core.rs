@@ -10,8 +10,10 @@ use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill_msgs::geometry_msgs::{Twist, TwistWithCovariance, TwistWithCovarianceStamped, Vector3};
+use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_msgs::std_msgs::Header;
 
+use super::beams_out::{completed_beams, geometry_unit_vectors, BeamExtras};
 use super::input::{Decoded, DepthEvent};
 use super::status::{live_fields, status_of, twist_covariance};
 use crate::params::{DepthSource, NodeConfig};
@@ -40,6 +42,9 @@ pub struct Outputs {
     pub status: GapFillStatus,
     /// The engine's output (`None` when the engine rejected the sample).
     pub step: Option<StepOutput>,
+    /// The completed beams (`output.beams_topic`; always, when that topic is
+    /// on: [`super::beams_out`]).
+    pub beams: Option<marine_acoustic_msgs::Dvl>,
 }
 
 /// The latest depth, with the stamp it is valid at.
@@ -119,6 +124,8 @@ pub struct NodeCore {
     geometry_check: Option<GeometryCheck>,
     /// Full pings that came with a device velocity.
     device_velocity_pings: u64,
+    /// The beam vectors of the completed-beams output; `None` when it is off.
+    beam_unit_vec: Option<[Vector3; 4]>,
 }
 
 fn header(stamp: f64, frame: &str) -> Header {
@@ -131,6 +138,8 @@ impl NodeCore {
         let models_loaded = engine.bank().len();
         let model_problems = engine.bank().problems.len();
         let config_geometry = config.engine.geometry.clone();
+        // NodeConfig refuses a geometry whose vectors cannot go into the message
+        let beam_unit_vec = config.beams_topic.as_ref().and_then(|_| geometry_unit_vectors(engine.geometry()).ok());
         NodeCore {
             engine,
             config,
@@ -148,6 +157,7 @@ impl NodeCore {
             last_incompatible_qos: None,
             geometry_check: GeometryCheck::new(config_geometry).ok(),
             device_velocity_pings: 0,
+            beam_unit_vec,
         }
     }
 
@@ -220,7 +230,7 @@ impl NodeCore {
                 check.push(beams, v);
             }
         }
-        self.on_input(decoded.sample, &decoded.header)
+        self.step_input(decoded.sample, &decoded.header, &decoded.extras)
     }
 
     /// The live geometry check's verdict (`None` when the input carries no
@@ -271,8 +281,23 @@ impl NodeCore {
         }
     }
 
-    /// One converted input sample (or the conversion error) with its header.
+    /// One converted input sample (or the conversion error) with its header
+    /// (nothing passed through into the completed beams: [`NodeCore::on_decoded`] does).
     pub fn on_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header) -> Outputs {
+        self.step_input(sample, in_header, &BeamExtras::default())
+    }
+
+    /// [`NodeCore::on_input`] with the input's `extras` for the completed beams.
+    fn step_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header, extras: &BeamExtras) -> Outputs {
+        let mut outputs = self.engine_input(sample, in_header);
+        if let Some(unit) = &self.beam_unit_vec {
+            outputs.beams = Some(completed_beams(outputs.step.as_ref(), outputs.status.header.clone(), unit, extras));
+        }
+        outputs
+    }
+
+    /// The engine step of one input sample and the twist and status it gives.
+    fn engine_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header) -> Outputs {
         self.counters.inputs += 1;
         let frame = if self.config.frame_id.is_empty() { in_header.frame_id.clone() } else { self.config.frame_id.clone() };
         let hstamp = in_header.stamp.to_secs_f64();
@@ -317,7 +342,7 @@ impl NodeCore {
             reason: format!("rejected: {why}"),
             ..live_fields(None)
         };
-        Outputs { twist: None, status, step: None }
+        Outputs { twist: None, status, step: None, beams: None }
     }
 
     fn accepted(&mut self, out: StepOutput, stamp_time: Time, frame: &str) -> Outputs {
@@ -336,7 +361,7 @@ impl NodeCore {
         if twist.is_none() {
             self.counters.withheld += 1;
         }
-        Outputs { twist, status, step: Some(out) }
+        Outputs { twist, status, step: Some(out), beams: None }
     }
 
     /// The bookkeeping behind `/diagnostics` for one engine step: resets,

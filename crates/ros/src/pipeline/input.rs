@@ -14,6 +14,7 @@ use dvl_gapfill_msgs::std_msgs::{Float64, Header};
 use dvl_gapfill_msgs::{decode, dvl_msgs, marine_acoustic_msgs, MsgError, RosMessage};
 use nalgebra::Vector3;
 
+use super::beams_out::BeamExtras;
 use super::convert;
 
 /// Input message types the node can subscribe to.
@@ -116,6 +117,8 @@ pub struct Decoded {
     /// when the message type carries one and marks it valid: the reference
     /// of the live geometry check.
     pub device_velocity_mps: Option<Vector3<f64>>,
+    /// Ranges, altitude and the like, for the completed-beams output.
+    pub extras: BeamExtras,
 }
 
 /// An input message type: a ROS message that converts into an engine sample.
@@ -127,7 +130,13 @@ pub trait InputMessage: RosMessage + Clone + Send + Sync + 'static {
 
 impl InputMessage for DvlBeams {
     fn decoded(&self) -> Decoded {
-        Decoded { sample: Ok(convert::from_dvl_beams(self)), header: self.header.clone(), device_velocity_mps: None }
+        let ranges_valid = self.range.iter().any(|r| r.is_finite() && *r > 0.0);
+        Decoded {
+            sample: Ok(convert::from_dvl_beams(self)),
+            header: self.header.clone(),
+            device_velocity_mps: None,
+            extras: BeamExtras { range_m: self.range, ranges_valid, altitude_m: self.altitude, ..BeamExtras::default() },
+        }
     }
 }
 
@@ -143,6 +152,15 @@ impl InputMessage for marine_acoustic_msgs::Dvl {
             sample: Ok(convert::from_marine_dvl(self)),
             header: self.header.clone(),
             device_velocity_mps: finite_vector(&self.velocity).filter(|_| valid),
+            extras: BeamExtras {
+                range_m: self.range,
+                range_var_m2: self.range_covar,
+                ranges_valid: self.beam_ranges_valid,
+                altitude_m: self.altitude,
+                sound_speed_mps: self.sound_speed,
+                velocity_mode: self.velocity_mode,
+                dvl_type: self.dvl_type,
+            },
         }
     }
 }
@@ -153,8 +171,22 @@ impl InputMessage for dvl_msgs::Dvl {
             sample: convert::from_waterlinked_dvl(self).map_err(|e| e.to_string()),
             header: self.header.clone(),
             device_velocity_mps: finite_vector(&self.velocity).filter(|_| self.velocity_valid),
+            extras: waterlinked_extras(self),
         }
     }
+}
+
+/// The Water Linked beams' `distance` by beam id (0-based, as the conversion
+/// places them), the altitude; NaN where a beam is absent or invalid.
+fn waterlinked_extras(m: &dvl_msgs::Dvl) -> BeamExtras {
+    let mut range_m = [f64::NAN; 4];
+    for b in m.beams.iter().filter(|b| b.valid && b.distance.is_finite() && b.distance > 0.0) {
+        if let Some(r) = usize::try_from(b.id).ok().and_then(|i| range_m.get_mut(i)) {
+            *r = b.distance;
+        }
+    }
+    let ranges_valid = range_m.iter().any(|r| r.is_finite());
+    BeamExtras { range_m, ranges_valid, altitude_m: m.altitude, ..BeamExtras::default() }
 }
 
 /// Decodes a serialized payload (as DDS delivers it or a bag stores it) of

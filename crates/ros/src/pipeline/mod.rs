@@ -4,6 +4,7 @@
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
 //! node publishes at sea (`tests/it/replay_live.rs`).
 
+pub mod beams_out;
 pub mod convert;
 mod core;
 pub mod input;
@@ -11,7 +12,7 @@ mod status;
 
 pub use self::core::{level, Counters, NodeCore, Outputs};
 pub use self::input::{decode_depth, decode_input, DepthEvent, InputType};
-pub use self::status::twist_covariance;
+pub use self::status::{beam_covariance_row_major, twist_covariance};
 
 use dvl_gapfill_core::engine::{Engine, EngineError};
 use std::path::{Path, PathBuf};

@@ -50,6 +50,7 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
         state,
         reason: reasons.join("; "),
         exclusion: out.excluded.map(|e| e.name().to_string()).unwrap_or_default(),
+        beam_covariance: beam_covariance_row_major(out.beam_covariance.as_ref()),
         ..live_fields(out.live.as_ref())
     }
 }
@@ -67,10 +68,28 @@ pub(super) fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
             score_evidence: l.evidence,
             score_rms: nan_if_none(l.rms_mps),
             hold_rms: nan_if_none(l.hold_rms_mps),
+            beam_covariance: [f64::NAN; 16],
             ..GapFillStatus::default()
         },
-        None => GapFillStatus { covariance_scale: f64::NAN, score_rms: f64::NAN, hold_rms: f64::NAN, ..GapFillStatus::default() },
+        None => GapFillStatus {
+            covariance_scale: f64::NAN,
+            score_rms: f64::NAN,
+            hold_rms: f64::NAN,
+            beam_covariance: [f64::NAN; 16],
+            ..GapFillStatus::default()
+        },
     }
+}
+
+/// The status field `beam_covariance`: `cov` row-major, all NaN when `None`.
+pub fn beam_covariance_row_major(cov: Option<&nalgebra::Matrix4<f64>>) -> [f64; 16] {
+    let mut out = [f64::NAN; 16];
+    if let Some(c) = cov {
+        for (k, x) in out.iter_mut().enumerate() {
+            *x = c[(k / 4, k % 4)];
+        }
+    }
+    out
 }
 
 fn withheld_name(w: Withheld) -> &'static str {

@@ -25,7 +25,7 @@ pub fn draw(f: &mut Frame, d: &Dashboard, now: f64) {
         .constraints([
             Constraint::Length(1),
             Constraint::Length(6),
-            Constraint::Length(8),
+            Constraint::Length(9),
             Constraint::Length(7),
             Constraint::Min(4),
             Constraint::Length(1),
@@ -110,6 +110,7 @@ fn status_lines(d: &Dashboard) -> Vec<Line<'_>> {
                 .collect();
             vec![
                 Line::from(beams),
+                Line::from(beam_sigma_text(s)),
                 Line::from(format!(
                     "pattern {}   fill {}   model {}",
                     s.pattern,
@@ -134,6 +135,21 @@ fn status_lines(d: &Dashboard) -> Vec<Line<'_>> {
         }
         None => vec![Line::from("no status yet")],
     }
+}
+
+/// The status's beam-σ line: each completed beam's σ (the diagonal of
+/// `beam_covariance`), mm/s, or `-` where there is none.
+pub fn beam_sigma_text(s: &GapFillStatus) -> String {
+    let sigma = |i: usize| {
+        let var = s.beam_covariance[i * 5];
+        if var.is_finite() && var >= 0.0 {
+            format!("{:.1}", var.sqrt() * 1000.0)
+        } else {
+            "-".into()
+        }
+    };
+    let beams: Vec<String> = (0..4).map(|i| format!("{}: {:>5}", i + 1, sigma(i))).collect();
+    format!("beam sigma  {}  mm/s", beams.join("   "))
 }
 
 /// The status's faulty-beam line: which beams were excluded and why.
@@ -216,6 +232,16 @@ fn diagnostics_lines(d: &Dashboard) -> Vec<Line<'_>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_beam_sigma_line_shows_each_beams_sigma_in_mm_per_s_and_a_dash_without_one() {
+        let mut s = GapFillStatus { beam_covariance: [f64::NAN; 16], ..GapFillStatus::default() };
+        assert_eq!(beam_sigma_text(&s), "beam sigma  1:     -   2:     -   3:     -   4:     -  mm/s");
+        for (i, var) in [1.6e-5, 4e-6, 1e-4, 2.5e-5].into_iter().enumerate() {
+            s.beam_covariance[i * 5] = var;
+        }
+        assert_eq!(beam_sigma_text(&s), "beam sigma  1:   4.0   2:   2.0   3:  10.0   4:   5.0  mm/s");
+    }
 
     #[test]
     fn the_exclusion_line_names_the_excluded_beams_and_why() {

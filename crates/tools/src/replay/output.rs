@@ -1,5 +1,5 @@
-//! The output MCAP: its channels (the copied input topics, then twist, status
-//! and diagnostics) and the writing of one sample's outputs.
+//! The output MCAP: its channels (the copied input topics, then twist, status,
+//! completed beams when on, and diagnostics) and the writing of one sample's outputs.
 
 use std::io::{Seek, Write};
 
@@ -10,15 +10,18 @@ use dvl_gapfill_msgs::diagnostic_msgs::DiagnosticArray;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill_msgs::encode;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
+use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_ros::pipeline::Outputs;
 
 use crate::bag::{Bag, McapBagWriter};
 
-/// Channels of the output MCAP: the copied input topics, then twist, status, diagnostics.
+/// Channels of the output MCAP: the copied input topics, then twist, status,
+/// completed beams (when on), diagnostics.
 pub(super) struct OutChannels {
     pub(super) copy: Vec<Option<u16>>,
     twist: u16,
     status: u16,
+    beams: Option<u16>,
     diagnostics: u16,
 }
 
@@ -41,12 +44,13 @@ pub(super) fn open_channels<W: Write + Seek>(
         };
         copy[i] = Some(w.add_topic(&t.name, &ty, &schema, &t.offered_qos_profiles)?);
     }
-    let [twist, status, diagnostics] = output_topics(&o.config);
+    let names = output_topics(&o.config);
     Ok(OutChannels {
         copy,
-        twist: w.add_typed_topic::<TwistWithCovarianceStamped>(&twist)?,
-        status: w.add_typed_topic::<GapFillStatus>(&status)?,
-        diagnostics: w.add_typed_topic::<DiagnosticArray>(&diagnostics)?,
+        twist: w.add_typed_topic::<TwistWithCovarianceStamped>(&names.twist)?,
+        status: w.add_typed_topic::<GapFillStatus>(&names.status)?,
+        beams: names.beams.as_deref().map(|b| w.add_typed_topic::<marine_acoustic_msgs::Dvl>(b)).transpose()?,
+        diagnostics: w.add_typed_topic::<DiagnosticArray>(&names.diagnostics)?,
     })
 }
 
@@ -63,6 +67,9 @@ pub(super) fn write_outputs<W: Write + Seek>(
         w.write(ch.twist, log_time_ns, &encode(t).map_err(enc("twist"))?)?;
     }
     w.write(ch.status, log_time_ns, &encode(&outputs.status).map_err(enc("status"))?)?;
+    if let (Some(c), Some(b)) = (ch.beams, &outputs.beams) {
+        w.write(c, log_time_ns, &encode(b).map_err(enc("completed beams"))?)?;
+    }
     if let Some(d) = diagnostics {
         w.write(ch.diagnostics, log_time_ns, &encode(d).map_err(enc("diagnostics"))?)?;
     }

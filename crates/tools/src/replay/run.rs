@@ -43,7 +43,7 @@ fn mask_ping(
     (geometry, engine, residual): (&BeamGeometry, &EngineConfig, &mut faults::ResidualScale),
     masker: Option<&mut Masker>,
 ) -> MaskedPing {
-    let Decoded { sample, header, device_velocity_mps } = decoded;
+    let Decoded { sample, header, device_velocity_mps, mut extras } = decoded;
     let input_beams = sample.as_ref().map(|x| x.beams).unwrap_or([None; BEAMS]);
     let full = input_beams.iter().all(|b| b.is_some());
     let full_beams = input_beams.map(|b| b.unwrap_or(f64::NAN));
@@ -58,6 +58,10 @@ fn mask_ping(
         _ => Pattern::ALL_MEASURED,
     };
     let sample = sample.map(|x| x.masked(masked));
+    // a beam that lost bottom lock has no range either
+    for i in masked.missing_beams() {
+        extras.range_m[i] = f64::NAN;
+    }
     MaskedPing {
         input_beams,
         full_beams,
@@ -65,7 +69,7 @@ fn mask_ping(
         inconsistent,
         flagged,
         masked,
-        decoded: Decoded { sample, header, device_velocity_mps },
+        decoded: Decoded { sample, header, device_velocity_mps, extras },
     }
 }
 

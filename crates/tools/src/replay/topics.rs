@@ -27,7 +27,7 @@ pub(super) struct Topics {
     pub(super) input: usize,
     pub(super) depth: Option<usize>,
     pub(super) input_name: String,
-    /// Topics of the bag that are the node's own outputs (twist, status, diagnostics).
+    /// Topics of the bag that are the node's own outputs (twist, status, completed beams, diagnostics).
     pub(super) outputs: Vec<usize>,
 }
 
@@ -52,14 +52,42 @@ pub(super) fn find_topics(bag: &Bag, o: &ReplayOptions) -> Result<Topics, Replay
         DepthSource::None => None,
         _ => bag.topic_index(&resolve_topic(&cfg.depth.topic, ns)),
     };
-    let outputs = output_topics(cfg).iter().filter_map(|t| bag.topic_index(t)).collect();
+    let outputs = output_topics(cfg).all().iter().filter_map(|t| bag.topic_index(t)).collect();
     Ok(Topics { input, depth, input_name, outputs })
 }
 
-/// The node's output topics (twist, status, diagnostics), resolved.
-pub fn output_topics(cfg: &NodeConfig) -> [String; 3] {
+/// The node's output topics, resolved.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OutputTopics {
+    /// The twist.
+    pub twist: String,
+    /// The status.
+    pub status: String,
+    /// The completed beams, when on.
+    pub beams: Option<String>,
+    /// `/diagnostics`.
+    pub diagnostics: String,
+}
+
+impl OutputTopics {
+    /// Every output topic.
+    pub fn all(&self) -> Vec<&str> {
+        let mut all = vec![self.twist.as_str(), self.status.as_str()];
+        all.extend(self.beams.as_deref());
+        all.push(self.diagnostics.as_str());
+        all
+    }
+}
+
+/// The node's output topics of `cfg`, resolved.
+pub fn output_topics(cfg: &NodeConfig) -> OutputTopics {
     let ns = &cfg.namespace;
-    [resolve_topic(&cfg.twist_topic, ns), resolve_topic(&cfg.status_topic, ns), resolve_topic(&cfg.diagnostics_topic, ns)]
+    OutputTopics {
+        twist: resolve_topic(&cfg.twist_topic, ns),
+        status: resolve_topic(&cfg.status_topic, ns),
+        beams: cfg.beams_topic.as_ref().map(|b| resolve_topic(b, ns)),
+        diagnostics: resolve_topic(&cfg.diagnostics_topic, ns),
+    }
 }
 
 /// The node's output topics found in the input bag and not copied (unless kept).
