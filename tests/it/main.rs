@@ -9,6 +9,7 @@
 
 mod common;
 
+mod completed_beams;
 mod cyclone_peer;
 mod engine_behaviour;
 mod first_hour;
