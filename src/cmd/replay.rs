@@ -66,7 +66,7 @@ pub struct ReplayArgs {
     /// No progress line.
     #[arg(long)]
     pub quiet: bool,
-    /// Copy the node's own output topics (twist, status, diagnostics) when the
+    /// Copy the node's own output topics (twist, status, completed beams, diagnostics) when the
     /// input bag already has them; by default they are dropped from the copy
     /// (and named on stderr), so the output holds one stream on each.
     #[arg(long)]
