@@ -50,12 +50,7 @@ fn replay_to_bag(bag_dir: &Path, ty: InputType, mask: &str, out: &Path) -> (Vec<
     let written = read_bag(out).unwrap();
     let topic = written.topic_index("/dvl/beams_completed").expect("the output bag has /dvl/beams_completed");
     assert_eq!(written.topics[topic].type_name, "marine_acoustic_msgs/msg/Dvl");
-    let msgs = written
-        .messages
-        .iter()
-        .filter(|m| m.topic == topic)
-        .map(|m| dvl_gapfill_msgs::decode::<Dvl>(&m.data).unwrap())
-        .collect();
+    let msgs = written.messages.iter().filter(|m| m.topic == topic).map(|m| dvl_gapfill_msgs::decode::<Dvl>(&m.data).unwrap()).collect();
     (r.records, msgs)
 }
 
@@ -87,7 +82,7 @@ fn check_message(what: &str, rec: &SampleRecord, m: &Dvl) {
             assert_eq!(m.beam_velocity_covar[i], var as f32, "{what}: beam {i}'s variance is the status diagonal");
         }
     }
-    assert_eq!(usize::from(m.num_good_beams), if m.beam_velocities_valid { measured } else { 0 }, "{what}");
+    assert_eq!(usize::from(m.num_good_beams), measured, "{what}");
     match &rec.outputs.twist {
         Some(t) => {
             assert!(m.beam_velocities_valid, "{what}: a twist went out, so the beams are valid");

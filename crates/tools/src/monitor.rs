@@ -69,7 +69,7 @@ pub fn bag_events(path: &std::path::Path, config: &NodeConfig) -> Result<Vec<(f6
         let ev = if Some(m.topic) == ti {
             decode::<TwistWithCovarianceStamped>(&m.data).ok().map(|t| Event::Twist(Box::new(t)))
         } else if Some(m.topic) == si {
-            decode::<GapFillStatus>(&m.data).ok().map(Event::Status)
+            decode::<GapFillStatus>(&m.data).ok().map(|s| Event::Status(Box::new(s)))
         } else if Some(m.topic) == di {
             decode::<DiagnosticArray>(&m.data).ok().map(Event::Diagnostics)
         } else {
@@ -132,7 +132,7 @@ pub fn spawn_live(config: NodeConfig, tx: mpsc::Sender<Event>) -> Result<(), Mon
                 let ev = tokio::select! {
                     _ = &mut spin => return,
                     Some(Ok((m, _))) = a.next() => Event::Twist(Box::new(m)),
-                    Some(Ok((m, _))) = b.next() => Event::Status(m),
+                    Some(Ok((m, _))) = b.next() => Event::Status(Box::new(m)),
                     Some(Ok((m, _))) = c.next() => Event::Diagnostics(m),
                 };
                 if tx.send(ev).is_err() {

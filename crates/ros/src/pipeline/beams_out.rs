@@ -131,38 +131,33 @@ pub fn completed_beams(step: Option<&StepOutput>, header: Header, unit: &[Vector
     m
 }
 
-/// The beams, velocity and variances of `out` into `m`.
+/// The beams, velocity and variances of `out` into `m`. When the engine
+/// withheld the velocity, only the measured beams go in (variance unknown)
+/// and `beam_velocities_valid` stays false.
 fn fill_beams(m: &mut Dvl, out: &StepOutput, unit: &[Vector3; BEAMS]) {
     let velocity = out.velocity.filter(|_| out.pattern.measured_count() >= 1);
     let var = |i: usize| out.beam_covariance.map_or(-1.0, |c| c[(i, i)] as f32);
-    for i in 0..BEAMS {
-        match out.source[i] {
-            BeamSource::Measured => {
-                m.beam_velocity[i] = out.beams[i] as f32;
-                m.beam_quality[i] = QUALITY_MEASURED;
-                m.beam_velocity_covar[i] = var(i);
+    for (i, u) in unit.iter().enumerate() {
+        let (value, quality) = match (out.source[i], velocity) {
+            (BeamSource::Measured, _) => {
                 m.num_good_beams += 1;
+                (out.beams[i], QUALITY_MEASURED)
             }
-            BeamSource::Filled | BeamSource::Excluded => {
-                if let Some(v) = velocity {
-                    let u = unit[i];
-                    m.beam_velocity[i] = (u.x * v.x + u.y * v.y + u.z * v.z) as f32;
-                    m.beam_quality[i] = QUALITY_FILLED;
-                    m.beam_velocity_covar[i] = var(i);
-                }
-            }
-            BeamSource::Lost => {}
-        }
+            (BeamSource::Filled | BeamSource::Excluded, Some(v)) => (u.x * v.x + u.y * v.y + u.z * v.z, QUALITY_FILLED),
+            _ => continue,
+        };
+        m.beam_velocity[i] = value as f32;
+        m.beam_quality[i] = quality;
+        m.beam_velocity_covar[i] = var(i);
     }
-    if let Some(v) = velocity {
-        m.beam_velocities_valid = true;
-        m.velocity = Vector3::new(v.x, v.y, v.z);
-        m.course_gnd = v.y.atan2(v.x);
-        m.speed_gnd = v.x.hypot(v.y);
-        if let Some(c) = out.covariance {
-            for (k, x) in m.velocity_covar.iter_mut().enumerate() {
-                *x = c[(k / 3, k % 3)];
-            }
+    let Some(v) = velocity else { return };
+    m.beam_velocities_valid = true;
+    m.velocity = Vector3::new(v.x, v.y, v.z);
+    m.course_gnd = v.y.atan2(v.x);
+    m.speed_gnd = v.x.hypot(v.y);
+    if let Some(c) = out.covariance {
+        for (k, x) in m.velocity_covar.iter_mut().enumerate() {
+            *x = c[(k / 3, k % 3)];
         }
     }
 }
@@ -193,8 +188,7 @@ mod tests {
         assert_eq!((m.beam_velocity[0], m.beam_velocity[3]), (0.1f32, -0.2f32));
         assert_eq!(m.beam_quality, [QUALITY_MEASURED, QUALITY_FILLED, QUALITY_FILLED, QUALITY_MEASURED]);
         let v = out.velocity.unwrap();
-        for i in 0..BEAMS {
-            let u = unit[i];
+        for (i, u) in unit.iter().enumerate() {
             let projected = u.x * m.velocity.x + u.y * m.velocity.y + u.z * m.velocity.z;
             assert!((projected - f64::from(m.beam_velocity[i])).abs() < 1e-6, "beam {i}");
         }

@@ -12,8 +12,8 @@ use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 pub enum Event {
     /// A twist (boxed: it is the largest message).
     Twist(Box<TwistWithCovarianceStamped>),
-    /// A status.
-    Status(GapFillStatus),
+    /// A status (boxed: it carries the 4 × 4 beam covariance).
+    Status(Box<GapFillStatus>),
     /// A diagnostics array.
     Diagnostics(DiagnosticArray),
     /// The bag has been played to its end.
@@ -96,7 +96,7 @@ impl Dashboard {
                     self.stamps.pop_front();
                 }
                 self.statuses += 1;
-                self.status = Some(s);
+                self.status = Some(*s);
             }
             Event::Diagnostics(d) => self.diagnostics = Some(d),
             Event::EndOfBag => self.ended = true,
