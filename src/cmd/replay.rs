@@ -7,7 +7,7 @@ use dvl_gapfill_ros::params::{InputType, NodeConfig, RosEnv};
 use dvl_gapfill_rosargs::RosArgs;
 use dvl_gapfill_tools::bag::{read_bag, McapBagWriter};
 use dvl_gapfill_tools::outputs::{check_apart, StagedFile};
-use dvl_gapfill_tools::replay::{csv_bag, replay, resolve_topic, MaskSpec, ReplayOptions};
+use dvl_gapfill_tools::replay::{csv_bag, replay, resolve_topic, MaskSpec, ReplayOptions, ReplayOutput};
 use dvl_gapfill_tools::report::write_report;
 
 use crate::error::CliError;
@@ -43,11 +43,19 @@ pub struct NodeConfigArgs {
 /// `dvl_gapfill replay` arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReplayArgs {
-    /// Input: a `.mcap` or `.db3` file, a rosbag2 directory, or a MissBeamNet `.csv`.
-    pub bag: PathBuf,
-    /// Output MCAP file.
+    /// Input: a `.mcap` or `.db3` file, a rosbag2 directory, or a MissBeamNet `.csv`;
+    /// several inputs are replayed each with its own engine (see `--jobs`).
+    #[arg(required = true, num_args = 1..)]
+    pub bags: Vec<PathBuf>,
+    /// Output MCAP file; with several inputs a directory that receives `<input stem>.mcap`
+    /// (and `--json`, `--report` are directories too: `<stem>.json`, `<stem>/`).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
+    /// Replay this many inputs at once, each on its own thread with its own engine
+    /// (1..=64; outputs are the same as one at a time; summaries print in input order;
+    /// with several inputs there is no progress line).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    pub jobs: u16,
     /// The node configuration.
     #[command(flatten)]
     pub node: NodeConfigArgs,
@@ -117,47 +125,142 @@ impl NodeConfigArgs {
     }
 }
 
-/// Runs `dvl_gapfill replay`.
-pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
-    // the recording is never rewritten: no output may be it or lie inside it
-    for out in [Some(&a.output), a.json.as_ref(), a.report.as_ref()].into_iter().flatten() {
-        check_apart(out, &[&a.bag]).map_err(|e| CliError::Usage(e.to_string()))?;
+/// Where one input's outputs go.
+#[derive(Debug, Clone, PartialEq)]
+struct Job {
+    bag: PathBuf,
+    output: PathBuf,
+    json: Option<PathBuf>,
+    report: Option<PathBuf>,
+}
+
+/// The jobs of `a`: one input writes to the paths as given; several inputs
+/// write `<stem>.mcap` / `<stem>.json` / `<stem>/` into them (two inputs with
+/// one stem are a usage error naming both).
+fn jobs(a: &ReplayArgs) -> Result<Vec<Job>, CliError> {
+    if let [bag] = a.bags.as_slice() {
+        return Ok(vec![Job { bag: bag.clone(), output: a.output.clone(), json: a.json.clone(), report: a.report.clone() }]);
     }
+    let mut seen: std::collections::BTreeMap<String, &PathBuf> = Default::default();
+    let mut out = Vec::new();
+    for bag in &a.bags {
+        let stem = bag.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        if let Some(first) = seen.insert(stem.clone(), bag) {
+            return Err(CliError::Usage(format!(
+                "inputs {} and {} would both write {stem}.mcap into {}: replay them in separate runs",
+                first.display(),
+                bag.display(),
+                a.output.display()
+            )));
+        }
+        out.push(Job {
+            bag: bag.clone(),
+            output: a.output.join(format!("{stem}.mcap")),
+            json: a.json.as_ref().map(|d| d.join(format!("{stem}.json"))),
+            report: a.report.as_ref().map(|d| d.join(&stem)),
+        });
+    }
+    for dir in [Some(&a.output), a.json.as_ref(), a.report.as_ref()].into_iter().flatten() {
+        std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
+    }
+    Ok(out)
+}
+
+/// Runs `dvl_gapfill replay`: every input, `--jobs` at a time. An input that
+/// fails does not stop the others; the first failure (in input order) is the
+/// exit status, every failure is printed naming its input.
+pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
+    let jobs = jobs(a)?;
+    // the recordings are never rewritten: no output may be one or lie inside one
+    let bags: Vec<&std::path::Path> = a.bags.iter().map(PathBuf::as_path).collect();
+    for j in &jobs {
+        for out in [Some(&j.output), j.json.as_ref(), j.report.as_ref()].into_iter().flatten() {
+            check_apart(out, &bags).map_err(|e| CliError::Usage(e.to_string()))?;
+        }
+    }
+    if jobs.len() == 1 {
+        return run_one(a, &jobs[0], !a.quiet).map(|log| eprint!("{log}"));
+    }
+    let results = run_parallel(a, &jobs);
+    let mut first_err = None;
+    for (j, r) in jobs.iter().zip(results) {
+        match r {
+            Ok(log) => eprint!("{log}"),
+            Err(e) => {
+                eprintln!("replay of {} failed: {e}", j.bag.display());
+                first_err.get_or_insert(e);
+            }
+        }
+    }
+    first_err.map_or(Ok(()), Err)
+}
+
+/// Runs `jobs` on `a.jobs` threads (bounded by the number of jobs), in input
+/// order of start; the results in input order.
+fn run_parallel(a: &ReplayArgs, jobs: &[Job]) -> Vec<Result<String, CliError>> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<std::sync::Mutex<Option<Result<String, CliError>>>> = jobs.iter().map(|_| Default::default()).collect();
+    std::thread::scope(|s| {
+        for _ in 0..usize::from(a.jobs).min(jobs.len()) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(job) = jobs.get(k) else { break };
+                let r = run_one(a, job, false);
+                if let Ok(mut slot) = results[k].lock() {
+                    *slot = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_iter()
+        .map(|m| m.into_inner().ok().flatten().unwrap_or_else(|| Err(CliError::Runtime("a replay thread panicked".into()))))
+        .collect()
+}
+
+/// Replays one input; returns what it has to say (summary, files written).
+fn run_one(a: &ReplayArgs, job: &Job, progress: bool) -> Result<String, CliError> {
     let mut config = a.node.resolve()?;
     let mask = a.mask.as_deref().map(MaskSpec::parse).transpose().map_err(|e| CliError::Usage(e.to_string()))?;
-    let is_csv = a.bag.extension().and_then(|e| e.to_str()) == Some("csv");
+    let is_csv = job.bag.extension().and_then(|e| e.to_str()) == Some("csv");
     let bag = if is_csv {
         config.input_type = InputType::DvlBeams;
-        csv_bag(&a.bag, &resolve_topic(&config.input_topic, &config.namespace))?
+        csv_bag(&job.bag, &resolve_topic(&config.input_topic, &config.namespace))?
     } else {
-        read_bag(&a.bag).map_err(dvl_gapfill_tools::replay::ReplayError::from)?
+        read_bag(&job.bag).map_err(dvl_gapfill_tools::replay::ReplayError::from)?
     };
     let opts = ReplayOptions {
         config,
         mask,
         seed: a.seed,
-        progress: !a.quiet,
-        keep_records: a.report.is_some(),
-        bag_name: a.bag.display().to_string(),
+        progress,
+        keep_records: job.report.is_some(),
+        bag_name: job.bag.display().to_string(),
         keep_output_topics: a.keep_output_topics,
     };
-    let staged = StagedFile::new(&a.output);
+    let staged = StagedFile::new(&job.output);
     let mut writer = McapBagWriter::create(staged.path()).map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
     let out = replay(&bag, Some(&mut writer), &opts)?;
     writer.finish().map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
-    staged.commit().map_err(CliError::io(&a.output))?;
+    staged.commit().map_err(CliError::io(&job.output))?;
+    let mut log = String::new();
     if !out.summary.dropped_topics.is_empty() {
-        eprintln!(
-            "note: the input already has the node's output topics {}: not copied (--keep-output-topics copies them)",
+        log += &format!(
+            "note: the input already has the node's output topics {}: not copied (--keep-output-topics copies them)\n",
             out.summary.dropped_topics.join(", ")
         );
     }
-    eprintln!("{}", out.summary.text());
-    eprintln!("wrote {}", a.output.display());
-    let scored: usize = out.rows.iter().map(|r| r.samples).sum();
-    if let Some(j) = &a.json {
+    log += &format!("{}\nwrote {}\n", out.summary.text(), job.output.display());
+    log += &write_extras(a, job, &out, &opts)?;
+    check_scored(a, &out).map(|warning| log + &warning)
+}
+
+/// `--json` and `--report` of one input; what was written.
+fn write_extras(a: &ReplayArgs, job: &Job, out: &ReplayOutput, opts: &ReplayOptions) -> Result<String, CliError> {
+    let mut log = String::new();
+    if let Some(j) = &job.json {
         let doc = serde_json::json!({
-            "bag": a.bag.display().to_string(),
+            "bag": job.bag.display().to_string(),
             "mask": opts.mask,
             "seed": a.seed,
             "reference": "four-beam solution of the same ping",
@@ -165,23 +268,30 @@ pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
         });
         let text = serde_json::to_string_pretty(&doc).map_err(|e| CliError::Runtime(e.to_string()))?;
         write_atomic(j, text.as_bytes()).map_err(CliError::io(j))?;
-        eprintln!("wrote {}", j.display());
+        log += &format!("wrote {}\n", j.display());
     }
-    if let Some(dir) = &a.report {
-        let files = write_report(dir, &out, &opts)?;
-        eprintln!("wrote report {} ({} files)", dir.display(), files.len());
+    if let Some(dir) = &job.report {
+        let files = write_report(dir, out, opts)?;
+        log += &format!("wrote report {} ({} files)\n", dir.display(), files.len());
     }
-    if opts.mask.is_some() && scored == 0 {
-        let why = format!(
-            "--mask {} left no sample to score: it hides beams only on pings that arrived with all four beams, and it must leave a partial pattern (not all four beams hidden)",
-            a.mask.as_deref().unwrap_or_default()
-        );
-        if !a.allow_empty_score {
-            return Err(CliError::Runtime(format!("{why} (--allow-empty-score exits 0 anyway)")));
-        }
-        eprintln!("warning: {why}");
+    Ok(log)
+}
+
+/// With `--mask`, a replay that scored nothing is an error unless
+/// `--allow-empty-score` (then a warning line).
+fn check_scored(a: &ReplayArgs, out: &ReplayOutput) -> Result<String, CliError> {
+    let scored: usize = out.rows.iter().map(|r| r.samples).sum();
+    if a.mask.is_none() || scored > 0 {
+        return Ok(String::new());
     }
-    Ok(())
+    let why = format!(
+        "--mask {} left no sample to score: it hides beams only on pings that arrived with all four beams, and it must leave a partial pattern (not all four beams hidden)",
+        a.mask.as_deref().unwrap_or_default()
+    );
+    if !a.allow_empty_score {
+        return Err(CliError::Runtime(format!("{why} (--allow-empty-score exits 0 anyway)")));
+    }
+    Ok(format!("warning: {why}\n"))
 }
 
 /// A score row for `--json`: scores of a row with no samples are `null`, not 0.

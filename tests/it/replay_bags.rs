@@ -199,3 +199,85 @@ fn a_corrupt_message_inside_a_good_bag_is_counted_not_a_panic() {
     assert_eq!(r.summary.undecodable, 3);
     assert_eq!(r.summary.samples, 27);
 }
+
+/// Three synthetic recordings (different seeds, with dropouts) as MCAP files in `dir`.
+fn synthetic_recordings(dir: &Path) -> Vec<PathBuf> {
+    use dvl_gapfill_core::geometry::BeamGeometry;
+    use dvl_gapfill_core::sim::{SimConfig, Simulator};
+    (1..=3)
+        .map(|seed| {
+            let sim = SimConfig { seed, single_dropout_prob: 0.05, outage_rate_per_s: 0.02, ..SimConfig::default() };
+            let pings = Simulator::new(sim, BeamGeometry::new(Default::default()).unwrap()).take_pings(400);
+            let path = dir.join(format!("rec{seed}.mcap"));
+            dvl_gapfill_tools::bag::write_mcap(&dvl_gapfill_tools::replay::pings_bag(&pings, "/dvl/beams").unwrap(), &path).unwrap();
+            path
+        })
+        .collect()
+}
+
+fn replay_cli(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_dvl_gapfill")).arg("replay").args(args).arg("--quiet").output().unwrap()
+}
+
+#[test]
+fn replay_jobs_runs_several_inputs_at_once_with_the_outputs_of_one_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let recs = synthetic_recordings(dir.path());
+    let (many, json) = (dir.path().join("many"), dir.path().join("json"));
+    let mut args: Vec<&std::ffi::OsStr> = recs.iter().map(|p| p.as_os_str()).collect();
+    args.extend(["-o".as_ref(), many.as_os_str(), "--json".as_ref(), json.as_os_str()]);
+    args.extend(["--jobs", "2", "--mask", "random:0.2"].map(std::ffi::OsStr::new));
+    let out = replay_cli(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let order: Vec<usize> = ["rec1.mcap", "rec2.mcap", "rec3.mcap"].iter().map(|n| stderr.find(&format!("many/{n}")).unwrap()).collect();
+    assert!(order.windows(2).all(|w| w[0] < w[1]), "summaries in input order:\n{stderr}");
+    for rec in &recs {
+        let single = dir.path().join("single.mcap");
+        let single_json = dir.path().join("single.json");
+        let o = replay_cli(&[
+            rec.as_os_str(),
+            "-o".as_ref(),
+            single.as_os_str(),
+            "--json".as_ref(),
+            single_json.as_os_str(),
+            "--mask".as_ref(),
+            "random:0.2".as_ref(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stem = rec.file_stem().unwrap().to_str().unwrap();
+        assert_eq!(read_bag(&single).unwrap(), read_bag(&many.join(format!("{stem}.mcap"))).unwrap(), "{stem}: same output bag");
+        let rows = |p: &Path| serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(p).unwrap()).unwrap()["rows"].clone();
+        assert_eq!(rows(&single_json), rows(&json.join(format!("{stem}.json"))), "{stem}: same score rows");
+    }
+}
+
+#[test]
+fn replay_of_several_inputs_refuses_two_with_one_stem_and_reports_each_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let recs = synthetic_recordings(dir.path());
+    let other = dir.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    let twin = other.join("rec1.mcap");
+    std::fs::copy(&recs[0], &twin).unwrap();
+    let out_dir = dir.path().join("out");
+    let o = replay_cli(&[recs[0].as_os_str(), twin.as_os_str(), "-o".as_ref(), out_dir.as_os_str()]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("would both write rec1.mcap"));
+    // one broken input: the others are still written, the failure names it, the exit is non-zero
+    let broken = dir.path().join("broken.mcap");
+    std::fs::write(&broken, b"not an mcap").unwrap();
+    let o = replay_cli(&[
+        recs[1].as_os_str(),
+        broken.as_os_str(),
+        recs[2].as_os_str(),
+        "-o".as_ref(),
+        out_dir.as_os_str(),
+        "--jobs".as_ref(),
+        "3".as_ref(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && stderr.contains("replay of") && stderr.contains("broken.mcap"), "{stderr}");
+    assert!(out_dir.join("rec2.mcap").exists() && out_dir.join("rec3.mcap").exists(), "{stderr}");
+    assert!(!out_dir.join("broken.mcap").exists());
+}
