@@ -2,7 +2,8 @@
 //! with the physics hold beside it, and model inference alone (fused and candle-nn;
 //! `inference/fused_isa/*`: the fused pass's portable, AVX2 and AVX-512 builds).
 //! `*/full` with the default method includes the online shadow scoring of all 14
-//! patterns (hold, adaptive hold and model each); `model_no_shadow` turns it off.
+//! patterns (hold, adaptive hold and model each); `model_no_shadow` turns it off;
+//! `model_budget<B>/full` is the full ping with `engine.self_score_passes_per_ping: B`.
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
 //! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
 //! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz).
@@ -85,6 +86,13 @@ fn step_bench(c: &mut Criterion) {
             masked_steps(&mut group, &format!("{name}/{}", p.name()), engine, (&pings, 1.0), p);
         }
     }
+    // the self-scoring's pass budget (engine.self_score_passes_per_ping) on the full ping
+    for budget in [8u32, 4, 2] {
+        let mut cfg = EngineConfig { method: Method::Model, max_outage_s: 1e12, ..EngineConfig::default() };
+        cfg.self_score.passes_per_ping = budget;
+        let engine = Engine::new(cfg, bank(Backend::Fused)).unwrap();
+        masked_steps(&mut group, &format!("model_budget{budget}/full"), engine, (&pings, 1.0), Pattern::ALL_MEASURED);
+    }
     group.finish();
     let mut group = c.benchmark_group("inference");
     for backend in [Backend::Fused, Backend::Candle] {
@@ -121,7 +129,9 @@ fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig
     let period = cfg.sample_period_s;
     let mut group = c.benchmark_group(group_name);
     for (name, tau_s) in [("model", 60.0), ("model_no_shadow", 0.0)] {
-        let mut engine = Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s }, ..cfg.clone() }, bank.clone()).unwrap();
+        let mut engine =
+            Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() }, ..cfg.clone() }, bank.clone())
+                .unwrap();
         let (mut k, mut stamp) = (0usize, pings[0].stamp);
         let mut step = |engine: &mut Engine| -> (bool, DvlSample) {
             let partial = k % (full + hidden) >= full;
@@ -177,7 +187,7 @@ fn a50_bench(c: &mut Criterion) {
                 geometry: geometry.clone(),
                 sample_period_s: 0.1,
                 max_outage_s: 1e12,
-                self_score: SelfScoreConfig { tau_s },
+                self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() },
                 ..EngineConfig::default()
             };
             masked_steps(&mut group, &format!("{name}/{}", p.name()), Engine::new(cfg, bank.clone()).unwrap(), (&pings, 0.1), p);

@@ -88,6 +88,11 @@ dvl_gapfill:
       # or about 250 s or more here). This is
       # the forgetting time constant of those scores, s (0..86400; 0 = off). Default 60.
       self_score_tau_s: 60.0
+      # Model passes per full ping the self-scoring may spend (0..64; 0 = no budget, the default):
+      # half (rounded up) on shadow fills, half (at least one) on roll-outs, never more than the
+      # per-second rotation (one of each per ping at 10 Hz, ten each at 1 Hz). A budget cuts the
+      # cost of a 1 Hz DVL's full ping and slows the evidence by as much (docs/estimator.md).
+      self_score_passes_per_ping: 0
       # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online
       # self-scoring (method model) the covariance scales it by the running four-beam
       # residual of full pings (the velocity does not depend on it).

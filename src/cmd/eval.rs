@@ -66,6 +66,10 @@ pub struct EvalArgs {
     /// tables stay comparable across versions.
     #[arg(long)]
     pub self_score: bool,
+    /// With --self-score: model passes per full ping for the shadow fills and
+    /// roll-outs together, as `engine.self_score_passes_per_ping` (0 = no budget).
+    #[arg(long, default_value_t = dvl_gapfill_core::calibration::DEFAULT_PASSES_PER_PING)]
+    pub self_score_passes: u32,
     /// Also score a recording (repeatable; `.mcap`, `.db3` or a bag folder) by
     /// masked replay through the node pipeline with --config (random:0.3 with
     /// seeds 1-3, 2 s outages every 8 s): one table per recording. Without the
@@ -88,6 +92,7 @@ pub fn run(a: &EvalArgs) -> Result<(), CliError> {
         }
     }
     let mut cfg = EngineConfig::default();
+    cfg.self_score.passes_per_ping = a.self_score_passes;
     if !a.self_score {
         cfg.self_score.tau_s = 0.0;
     }

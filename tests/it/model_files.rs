@@ -319,7 +319,7 @@ fn shipped_models_give_the_same_output_through_candle_nn() {
 /// What an engine with `bank` (default method, self-scoring off) publishes
 /// for an m12 ping of velocity `truth` after full pings of `track`.
 fn m12_step_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) -> StepOutput {
-    let cfg = EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0 }, ..EngineConfig::default() };
+    let cfg = EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, ..EngineConfig::default() };
     let g = BeamGeometry::new(cfg.geometry.clone()).unwrap();
     let mut e = Engine::new(cfg, bank).unwrap();
     let beams = |v: &Vector3<f64>, p: Pattern| {

@@ -17,6 +17,7 @@
 //!   [`calibration::OutageScaleReport`]); the calibrator itself is internal.
 //! * [`model`]: model files, the fused forward pass, the per-pattern bank, and
 //!   the model input ([`model::features`]) that training shares.
+//! * [`fixed`]: fast fixed-point number text, identical to `{:.N}`.
 //! * [`beam_covariance`]: the 4 × 4 covariance of the completed beams
 //!   ([`engine::StepOutput::beam_covariance`]), for beam-level consumers.
 //! * [`geometry`], [`beam_fit`], [`pattern`], [`window`], [`adaptive`],
@@ -41,6 +42,7 @@ pub mod engine;
 mod error;
 mod estimator;
 pub mod faults;
+pub mod fixed;
 pub mod geometry;
 pub mod model;
 mod outcome;

@@ -92,9 +92,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::self_score::{
-    forgetting, model_shadows_per_ping, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z,
-};
+use super::self_score::{forgetting, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
+use crate::fixed::Fixed;
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 use crate::window::Window;
@@ -278,7 +277,7 @@ impl Rollouts {
         Rollouts {
             tau_s: config.tau_s,
             period_s,
-            concurrent: (model_shadows_per_ping(period_s) as usize).min(patterns.len()),
+            concurrent: config.rollouts_at_once(period_s).min(patterns.len()),
             max_age_s: ROLLOUT_MAX_S.min(max_outage_s),
             active: Vec::new(),
             next_id: 0,
@@ -542,14 +541,14 @@ impl OutageScaleReport {
     /// One line for `/diagnostics` and replay's summary.
     pub fn text(&self) -> String {
         format!(
-            "{} missing, {}, age {:.2}-{:.0} s: {:.0} scores, raw NEES/dim {}, cov x{:.2}{}",
+            "{} missing, {}, age {}-{} s: {} scores, raw NEES/dim {}, cov x{}{}",
             self.missing,
             self.method.name(),
-            self.age_from_s,
-            self.age_to_s,
-            self.evidence,
-            self.nees_per_dim.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into()),
-            self.scale,
+            Fixed(self.age_from_s, 2),
+            Fixed(self.age_to_s, 0),
+            Fixed(self.evidence, 0),
+            self.nees_per_dim.map(|x| Fixed(x, 2).to_string()).unwrap_or_else(|| "-".into()),
+            Fixed(self.scale, 2),
             if self.hold_instead.is_empty() {
                 String::new()
             } else {

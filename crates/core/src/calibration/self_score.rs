@@ -62,6 +62,7 @@
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
+use crate::fixed::Fixed;
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 
@@ -109,11 +110,41 @@ pub struct SelfScoreConfig {
     /// Forgetting time constant, s; 0 turns self-scoring off (the configured
     /// method and the static calibration always apply).
     pub tau_s: f64,
+    /// Model passes per full ping for the shadow fills and the roll-outs
+    /// together ([`SelfScoreConfig::model_shadows`], [`SelfScoreConfig::rollouts_at_once`]);
+    /// 0 = no budget (the per-second rotation of [`model_shadows_per_ping`] alone).
+    pub passes_per_ping: u32,
 }
 
 impl Default for SelfScoreConfig {
     fn default() -> Self {
-        SelfScoreConfig { tau_s: DEFAULT_TAU_S }
+        SelfScoreConfig { tau_s: DEFAULT_TAU_S, passes_per_ping: DEFAULT_PASSES_PER_PING }
+    }
+}
+
+/// Default [`SelfScoreConfig::passes_per_ping`].
+pub const DEFAULT_PASSES_PER_PING: u32 = 0;
+
+impl SelfScoreConfig {
+    /// Models shadow-scored per full ping at ping period `period_s`:
+    /// [`model_shadows_per_ping`], at most half the pass budget (rounded up).
+    pub fn model_shadows(&self, period_s: f64) -> u64 {
+        let rotation = model_shadows_per_ping(period_s);
+        match self.passes_per_ping {
+            0 => rotation,
+            b => rotation.min(u64::from(b.div_ceil(2))),
+        }
+    }
+
+    /// Roll-outs running at once (each a model pass per full ping): as many as
+    /// models are shadow-scored per ping without a budget, at most half the
+    /// budget (rounded down, at least one).
+    pub fn rollouts_at_once(&self, period_s: f64) -> usize {
+        let rotation = model_shadows_per_ping(period_s) as usize;
+        match self.passes_per_ping {
+            0 => rotation,
+            b => rotation.min((b as usize / 2).max(1)),
+        }
     }
 }
 
@@ -327,16 +358,16 @@ impl PatternReport {
         let rms: Vec<String> = CANDIDATES
             .iter()
             .zip(&self.rms)
-            .map(|(m, r)| format!("{} {}", m.name(), r.map(|x| format!("{x:.4}")).unwrap_or_else(|| "-".into())))
+            .map(|(m, r)| format!("{} {}", m.name(), r.map(|x| Fixed(x, 4).to_string()).unwrap_or_else(|| "-".into())))
             .collect();
         format!(
-            "{:.0} full pings; RMS [m/s] {}; using {}{}; cov x{:.2} (raw NEES/dim {})",
-            self.evidence,
+            "{} full pings; RMS [m/s] {}; using {}{}; cov x{} (raw NEES/dim {})",
+            Fixed(self.evidence, 0),
             rms.join(", "),
             self.chosen.name(),
             if self.default_choice { " (prior)" } else { "" },
-            self.kappa,
-            self.nees_per_dim.map(|x| format!("{x:.2}")).unwrap_or_else(|| "-".into())
+            Fixed(self.kappa, 2),
+            self.nees_per_dim.map(|x| Fixed(x, 2).to_string()).unwrap_or_else(|| "-".into())
         )
     }
 }
@@ -393,7 +424,7 @@ impl SelfScore {
             full_pings: 0,
             pats: vec![PatternScore::default(); 16],
             has_model: hm,
-            model_shadows: model_shadows_per_ping(period_s),
+            model_shadows: config.model_shadows(period_s),
         }
     }
 
@@ -605,7 +636,7 @@ mod tests {
     #[test]
     fn off_means_the_configured_method() {
         let p = Pattern::from_missing(&[0]);
-        let mut s = SelfScore::new(SelfScoreConfig { tau_s: 0.0 }, 1.0, |_| false);
+        let mut s = SelfScore::new(SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, 1.0, |_| false);
         for k in 0..100 {
             s.update(p, k as f64, &[err(1.0), err(0.0), None]);
         }

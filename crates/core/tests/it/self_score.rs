@@ -50,7 +50,11 @@ fn run(engine: &mut Engine, pings: &[SimPing], hide: Pattern, skip: usize) -> Ve
 }
 
 fn engine(method: Method, bank: ModelBank, tau_s: f64) -> Engine {
-    Engine::new(EngineConfig { method, self_score: SelfScoreConfig { tau_s }, ..EngineConfig::default() }, bank).unwrap()
+    Engine::new(
+        EngineConfig { method, self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() }, ..EngineConfig::default() },
+        bank,
+    )
+    .unwrap()
 }
 
 fn mse(r: &[(f64, f64, usize, Option<Fill>)]) -> f64 {
@@ -217,7 +221,7 @@ fn mis_sized_hold_engines() -> Vec<(f64, Pattern, Engine, Engine)> {
             let cfg = |tau_s: f64| EngineConfig {
                 method: Method::Model,
                 hold_sigma_mps: EngineConfig::default().hold_sigma_mps * factor,
-                self_score: SelfScoreConfig { tau_s },
+                self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() },
                 ..EngineConfig::default()
             };
             out.push((
@@ -368,7 +372,9 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     let mse = |r: &[(f64, Option<Fill>)]| r.iter().map(|x| x.0).sum::<f64>() / r.len().max(1) as f64;
     let mut guarded = Engine::new(cfg(Method::Model), bad.clone()).unwrap();
     let gu = outage_errors_from(&mut guarded, &data, (hide, 30, 100), 12_000, 2.2);
-    let mut forced = Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0 }, ..cfg(Method::Model) }, bad).unwrap();
+    let mut forced =
+        Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, ..cfg(Method::Model) }, bad)
+            .unwrap();
     let fo = outage_errors_from(&mut forced, &data, (hide, 30, 100), 12_000, 2.2);
     let hold = outage_errors_from(&mut Engine::new(cfg(Method::Hold), ModelBank::empty()).unwrap(), &data, (hide, 30, 100), 12_000, 2.2);
     let lines: Vec<String> = guarded.outage_scales().iter().map(|r| r.text()).collect();
@@ -383,7 +389,11 @@ fn a_covariance_shrink_learnt_on_single_pings_is_not_carried_into_outage_ages_th
     // 10 Hz, quiet: a one-ping hold is far better than `hold_sigma_mps` says, so κ < 1; one
     // roll-out at a time needs minutes before the roll-outs have evidence for older ages
     let ps = pings_10hz(5, 0.002, 400);
-    let cfg = EngineConfig { sample_period_s: 0.1, self_score: SelfScoreConfig { tau_s: 60.0 }, ..EngineConfig::default() };
+    let cfg = EngineConfig {
+        sample_period_s: 0.1,
+        self_score: SelfScoreConfig { tau_s: 60.0, ..SelfScoreConfig::default() },
+        ..EngineConfig::default()
+    };
     let mut e = Engine::new(cfg, ModelBank::empty()).unwrap();
     for p in &ps[..390] {
         e.step(&p.full_sample()).unwrap();

@@ -352,7 +352,10 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
         hold_sigma_mps: t.f64("engine.hold_sigma_mps")?,
         min_sigma_mps: t.f64("engine.min_sigma_mps")?,
         method: t.parse::<Method>("engine.method")?,
-        self_score: SelfScoreConfig { tau_s: t.f64("engine.self_score_tau_s")? },
+        self_score: SelfScoreConfig {
+            tau_s: t.f64("engine.self_score_tau_s")?,
+            passes_per_ping: t.i64("engine.self_score_passes_per_ping")? as u32,
+        },
         fault: FaultConfig {
             enabled: t.bool("fault.enabled")?,
             residual_gate_sigma: t.f64("fault.residual_gate_sigma")?,

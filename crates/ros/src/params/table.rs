@@ -134,6 +134,15 @@ pub fn table() -> Vec<ParamSpec> {
             range = 0.0,
             86400.0
         ),
+        p!(
+            "engine.self_score_passes_per_ping",
+            Int,
+            ParamValue::Int(i64::from(e.self_score.passes_per_ping)),
+            "passes",
+            "model passes per full ping the self-scoring may spend on shadow fills (half, rounded up) and roll-outs (half, at least one), on top of the per-second rotation (one model shadow and one roll-out per ping at 10 Hz, ten each at 1 Hz); 0 = no budget",
+            range = 0.0,
+            64.0
+        ),
         p!("engine.beam_sigma_mps", Double, d(e.beam_sigma_mps), "m/s", "beam noise sigma when the message gives none", range = 1e-6, 10.0),
         p!("engine.max_beam_mps", Double, d(e.max_beam_mps), "m/s", "a beam with |value| above this is invalid", range = 0.01, 100.0),
         p!("engine.max_speed_mps", Double, d(e.max_speed_mps), "m/s", "a completed velocity above this is withheld", range = 0.01, 100.0),

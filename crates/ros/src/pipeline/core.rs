@@ -6,6 +6,7 @@ use std::collections::VecDeque;
 
 use dvl_gapfill_core::beam_fit::{GeometryCheck, GeometryVerdict};
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineError, StepOutput};
+use dvl_gapfill_core::fixed::Fixed;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
@@ -510,16 +511,16 @@ impl NodeCore {
         let mut values = vec![
             kv("input topic", self.config.input_topic.clone()),
             kv("input type", self.config.input_type.ros_name().to_string()),
-            kv("input rate (header stamps) [Hz]", format!("{rate:.2}")),
+            kv("input rate (header stamps) [Hz]", Fixed(rate, 2).to_string()),
             kv("inputs", c.inputs.to_string()),
             kv("twists published", c.twists.to_string()),
             kv("withheld", c.withheld.to_string()),
             kv("rejected", c.rejected.to_string()),
-            kv("last stamp [s]", format!("{stamp:.6}")),
+            kv("last stamp [s]", Fixed(stamp, 6).to_string()),
             kv("backwards resets", c.backwards_resets.to_string()),
             kv("gap resets", c.gap_resets.to_string()),
             kv("duplicate stamps", c.duplicates.to_string()),
-            kv("last reset stamp [s]", self.last_reset_stamp.map(|t| format!("{t:.6}")).unwrap_or_default()),
+            kv("last reset stamp [s]", self.last_reset_stamp.map(|t| Fixed(t, 6).to_string()).unwrap_or_default()),
             kv("current pattern", self.last_pattern.map(|p| p.name()).unwrap_or_default()),
             kv("models loaded", self.models_loaded.to_string()),
             kv("patterns without model", self.model_problems.to_string()),
@@ -531,11 +532,11 @@ impl NodeCore {
             kv("model inputs clamped to the envelope", c.model_envelope_clamped.to_string()),
             kv("samples with a beam excluded as faulty", c.excluded_samples.to_string()),
             kv("beams excluded as faulty (beams 1..4)", format!("{:?}", c.excluded_beams)),
-            kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| format!("{p:.4}")).unwrap_or_default()),
-            kv("median |error velocity| [m/s]", median_ev.map(|m| format!("{m:.4}")).unwrap_or_default()),
+            kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| Fixed(p, 4).to_string()).unwrap_or_default()),
+            kv("median |error velocity| [m/s]", median_ev.map(|m| Fixed(m, 4).to_string()).unwrap_or_default()),
             kv("error velocity limit [m/s]", format!("{}", self.config.max_error_velocity_mps)),
             kv("depth source", format!("{:?}", self.config.depth.source)),
-            kv("depth age vs DVL stamp [s]", depth_age.map(|a| format!("{a:.3}")).unwrap_or_default()),
+            kv("depth age vs DVL stamp [s]", depth_age.map(|a| Fixed(a, 3).to_string()).unwrap_or_default()),
             kv("depth messages", c.depth_msgs.to_string()),
             kv("samples with stale depth", c.depth_stale.to_string()),
             kv("input read errors", c.read_errors.to_string()),
@@ -547,14 +548,20 @@ impl NodeCore {
             let sigma = self.config.engine.beam_sigma_mps * self.engine.beam_noise_ratio().sqrt();
             values.push(kv(
                 "beam sigma in the covariance [m/s]",
-                format!("{sigma:.4} (from the four-beam residuals when no sigma in the message)"),
+                format!("{} (from the four-beam residuals when no sigma in the message)", Fixed(sigma, 4)),
             ));
             for r in self.engine.self_score() {
                 values.push(kv(&format!("self-score {}", r.pattern), r.text()));
             }
             for r in self.engine.outage_scales() {
                 values.push(kv(
-                    &format!("outage roll-outs {} missing {} {:.2}-{:.0} s", r.missing, r.method.name(), r.age_from_s, r.age_to_s),
+                    &format!(
+                        "outage roll-outs {} missing {} {}-{} s",
+                        r.missing,
+                        r.method.name(),
+                        Fixed(r.age_from_s, 2),
+                        Fixed(r.age_to_s, 0)
+                    ),
                     r.text(),
                 ));
             }

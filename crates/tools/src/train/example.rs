@@ -176,8 +176,12 @@ mod tests {
     /// An engine filling with `base` (no model: the hold track is the hold itself), no self-scoring.
     fn engine(base: HoldBase) -> Engine {
         let method = if base.is_adaptive() { Method::AdaptiveHold } else { Method::Hold };
-        let config =
-            EngineConfig { method, sample_period_s: PERIOD_S, self_score: SelfScoreConfig { tau_s: 0.0 }, ..EngineConfig::default() };
+        let config = EngineConfig {
+            method,
+            sample_period_s: PERIOD_S,
+            self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() },
+            ..EngineConfig::default()
+        };
         Engine::new(config, ModelBank::empty()).expect("engine")
     }
 

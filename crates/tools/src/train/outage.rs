@@ -72,7 +72,7 @@ pub fn calibrate_outage(
         max_outage_s: 1e9,
         method: Method::Model,
         // the static calibration is what training measures: no online self-scoring in it
-        self_score: SelfScoreConfig { tau_s: 0.0 },
+        self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() },
         ..EngineConfig::default()
     };
     let engine = Engine::new(cfg, bank)?;
