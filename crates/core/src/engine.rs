@@ -212,7 +212,8 @@ impl Engine {
         if let Some(c) = est.covariance.as_mut() {
             let floor_mps = self.est.config().min_sigma_mps;
             let unfloored = *c;
-            *c = floor_covariance(c, floor_mps);
+            // a four-beam exclusion adds how unsure the faulty beam's choice is
+            *c = floor_covariance(c, floor_mps) + screened.ambiguity.unwrap_or_else(Matrix3::zeros);
             let var = clean.weights.map(|w| if w > 0.0 { (plan.beam_var_scale / w).max(floor_mps * floor_mps) } else { f64::NAN });
             beam_cov = Some(completed_beam_covariance(self.est.geometry(), clean.pattern, &var, &unfloored, c));
         }

@@ -25,7 +25,7 @@
 //! What cannot be seen: a slow drift on one beam of a three-beam ping (it
 //! moves the prediction with it), and a fault smaller than the gate.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{BeamGeometry, BEAMS};
@@ -284,6 +284,12 @@ pub struct Screened {
     /// The four-beam residual χ² of the sample as it came (before any
     /// exclusion); `None` without four beams.
     pub chi2: Option<f64>,
+    /// After a four-beam exclusion: how unsure the choice of the faulty beam
+    /// is, as the covariance of the other three-beam solves about the chosen
+    /// one, each weighted by how well it agrees with the prediction
+    /// ([`identification_ambiguity`]), m²/s²; added to the published
+    /// covariance. `None` when nothing was excluded for the residual.
+    pub ambiguity: Option<Matrix3<f64>>,
 }
 
 /// χ² of the four-beam least-squares residual with the sample's weights (one
@@ -347,12 +353,14 @@ pub fn screen(
     prediction: Option<&Prediction>,
 ) -> Screened {
     let chi2 = four_beam_chi2(geometry, &c);
-    let mut out = Screened { sample: c, excluded: [false; BEAMS], why: None, chi2 };
+    let mut out = Screened { sample: c, excluded: [false; BEAMS], why: None, chi2, ambiguity: None };
     let Some(pred) = prediction.filter(|_| cfg.enabled) else {
         return out;
     };
     if let Some(why) = four_beam_verdict(cfg, chi2, (device_valid, noise_ratio)) {
-        let j = closest_three_beam_solve(geometry, &out.sample, &pred.velocity);
+        let solves = three_beam_solves(geometry, &out.sample);
+        let j = closest_three_beam_solve(&solves, &pred.velocity);
+        out.ambiguity = Some(identification_ambiguity(&solves, j, pred, &out.sample));
         exclude(&mut out, j, why);
     }
     // a ping that arrived with two or three beams (after a residual exclusion the three left agree exactly)
@@ -371,13 +379,18 @@ fn exclude(out: &mut Screened, j: usize, why: Exclusion) {
     out.why.get_or_insert(why);
 }
 
-/// The beam of a four-beam sample whose removal gives the three-beam solve
-/// closest to `predicted` (ties: the lower beam index).
-fn closest_three_beam_solve(geometry: &BeamGeometry, c: &CleanSample, predicted: &Vector3<f64>) -> usize {
+/// The three-beam solve of a four-beam sample without each beam (`None`
+/// where the three rows are singular).
+fn three_beam_solves(geometry: &BeamGeometry, c: &CleanSample) -> [Option<Vector3<f64>>; BEAMS] {
+    std::array::from_fn(|j| geometry.solve(Pattern::from_missing(&[j]), &c.beams, &c.weights))
+}
+
+/// The beam whose removal gives the three-beam solve closest to `predicted`
+/// (ties: the lower beam index).
+fn closest_three_beam_solve(solves: &[Option<Vector3<f64>>; BEAMS], predicted: &Vector3<f64>) -> usize {
     let mut best = (0, f64::INFINITY);
-    for j in 0..BEAMS {
-        let p = Pattern::from_missing(&[j]);
-        if let Some(v) = geometry.solve(p, &c.beams, &c.weights) {
+    for (j, v) in solves.iter().enumerate() {
+        if let Some(v) = v {
             let d = (v - predicted).norm_squared();
             if d < best.1 {
                 best = (j, d);
@@ -385,6 +398,31 @@ fn closest_three_beam_solve(geometry: &BeamGeometry, c: &CleanSample, predicted:
         }
     }
     best.0
+}
+
+/// `Σ_k p_k (v_k − v_j)(v_k − v_j)ᵀ` over the three-beam solves `v_k`, `j`
+/// the chosen exclusion, `p_k ∝ exp(−½ |v_k − v̂|² / s²)` the agreement of
+/// each with the prediction `v̂` (`s²` the prediction's beam variance plus
+/// the mean beam noise): the mean squared error of publishing `v_j` when the
+/// faulty beam is `k` with probability `p_k`. Near zero when one solve agrees
+/// with the prediction far better than the others; the spread of the
+/// candidates when the prediction cannot tell them apart.
+pub fn identification_ambiguity(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, pred: &Prediction, c: &CleanSample) -> Matrix3<f64> {
+    let noise_mps2 = c.weights.iter().filter(|w| **w > 0.0).map(|w| 1.0 / w).sum::<f64>() / BEAMS as f64;
+    let s2 = (pred.beam_var_mps2 + noise_mps2).max(f64::MIN_POSITIVE);
+    let d2: [f64; BEAMS] = std::array::from_fn(|k| solves[k].map_or(f64::INFINITY, |v| (v - pred.velocity).norm_squared() / s2));
+    let d2_min = d2.iter().copied().fold(f64::INFINITY, f64::min);
+    let (Some(vj), true) = (solves[j], d2_min.is_finite()) else { return Matrix3::zeros() };
+    let weights: [f64; BEAMS] = std::array::from_fn(|k| (-0.5 * (d2[k] - d2_min)).exp());
+    let total: f64 = weights.iter().sum();
+    let mut cov = Matrix3::zeros();
+    for (v, w) in solves.iter().zip(weights) {
+        if let Some(v) = v {
+            let dv = v - vj;
+            cov += dv * dv.transpose() * (w / total);
+        }
+    }
+    cov
 }
 
 /// The measured beam with the largest normalized innovation against the
@@ -464,6 +502,29 @@ mod tests {
 
     fn pred(v: Vector3<f64>) -> Prediction {
         Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0 }
+    }
+
+    #[test]
+    fn the_ambiguity_of_an_exclusion_is_small_when_the_prediction_decides_and_the_spread_when_it_cannot() {
+        let g = geometry();
+        let v = Vector3::new(0.8, -0.1, 0.05);
+        let mut b = g.beams_from_velocity(&v);
+        b[1] += 0.12;
+        let c = clean(b);
+        let solves = three_beam_solves(&g, &c);
+        let sure = Prediction { velocity: v, beam_var_mps2: 0.005 * 0.005, periods: 1.0 };
+        let sure_cov = identification_ambiguity(&solves, 1, &sure, &c);
+        assert!(sure_cov.trace() < 1e-8, "a prediction 5 mm/s sure: {sure_cov}");
+        // a prediction as unsure as the spike: the other solves weigh in, by about their spread
+        let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0 };
+        let unsure_cov = identification_ambiguity(&solves, 1, &unsure, &c);
+        let spread: f64 =
+            (0..BEAMS).filter(|&k| k != 1).map(|k| (solves[k].unwrap() - solves[1].unwrap()).norm_squared()).sum::<f64>() / 4.0;
+        assert!((unsure_cov.trace() - spread).abs() < 0.05 * spread, "{} vs {spread}", unsure_cov.trace());
+        assert!(unsure_cov.symmetric_eigen().eigenvalues.min() > -1e-15);
+        // and screen() carries it
+        let s = screen(&FaultConfig::default(), &g, c, (Some(true), 1.0), Some(&unsure));
+        assert_eq!(s.ambiguity, Some(unsure_cov));
     }
 
     #[test]
