@@ -83,7 +83,8 @@
 //!
 //! # Cost
 //! As many roll-outs run at once as models are shadow-scored per full ping
-//! ([`super::self_score::model_shadows_per_ping`], at most the 10 patterns):
+//! ([`super::self_score::model_shadows_per_ping`], at most the 10 patterns;
+//! fewer under a pass budget, [`SelfScoreConfig::rollouts_at_once`]):
 //! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
 //! same at any rate: one extra fill per roll-out and full ping, plus one hold
 //! fill (under 1 µs) for the guard. In the first 16 s of an outage each

@@ -459,7 +459,7 @@ impl SelfScore {
     }
 
     /// The candidates to score for `p` on the current full ping: the holds
-    /// always; the model where one is loaded, for [`model_shadows_per_ping`]
+    /// always; the model where one is loaded, for [`SelfScoreConfig::model_shadows`]
     /// patterns per full ping in rotation (an LSTM pass costs ~3 µs in the
     /// AVX-512 build, ~6 µs in the AVX2 one; the holds well under 1 µs).
     pub fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
