@@ -197,6 +197,32 @@ mod tests {
     }
 
     #[test]
+    fn an_excluded_beam_goes_out_as_filled_without_its_measured_value() {
+        let mut e = engine();
+        let unit = geometry_unit_vectors(e.geometry()).unwrap();
+        let v = nalgebra::Vector3::new(0.8, -0.1, 0.05);
+        for k in 0..8 {
+            let b = e.geometry().beams_from_velocity(&v);
+            step(&mut e, k as f64, b.map(Some));
+        }
+        let mut spiked = e.geometry().beams_from_velocity(&v);
+        spiked[2] += 0.2;
+        let out = step(&mut e, 8.0, spiked.map(Some));
+        assert_eq!(out.source[2], BeamSource::Excluded, "{:?}", out.source);
+        let m = completed_beams(Some(&out), Header::default(), &unit, &BeamExtras::default());
+        assert_eq!((m.num_good_beams, m.beam_quality[2]), (3, QUALITY_FILLED));
+        assert_ne!(m.beam_velocity[2], spiked[2] as f32, "the measured value is left out");
+        let u = unit[2];
+        let projected = u.x * m.velocity.x + u.y * m.velocity.y + u.z * m.velocity.z;
+        assert!((projected - f64::from(m.beam_velocity[2])).abs() < 1e-6);
+        assert!((f64::from(m.beam_velocity[2]) - b_dot(&u, &v)).abs() < 1e-6, "the exact three-beam solve: the true beam");
+    }
+
+    fn b_dot(u: &Vector3, v: &nalgebra::Vector3<f64>) -> f64 {
+        u.x * v.x + u.y * v.y + u.z * v.z
+    }
+
+    #[test]
     fn a_withheld_sample_still_gives_a_message_with_the_beams_invalid() {
         let mut e = engine();
         let unit = geometry_unit_vectors(e.geometry()).unwrap();
