@@ -160,15 +160,20 @@ fn jobs(a: &ReplayArgs) -> Result<Vec<Job>, CliError> {
             report: a.report.as_ref().map(|d| d.join(&stem)),
         });
     }
-    for dir in [Some(&a.output), a.json.as_ref(), a.report.as_ref()].into_iter().flatten() {
-        std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
-    }
     Ok(out)
+}
+
+/// What every job shares: the node configuration and the mask, resolved once.
+struct Shared<'a> {
+    args: &'a ReplayArgs,
+    config: NodeConfig,
+    mask: Option<MaskSpec>,
 }
 
 /// Runs `dvl_gapfill replay`: every input, `--jobs` at a time. An input that
 /// fails does not stop the others; the first failure (in input order) is the
-/// exit status, every failure is printed naming its input.
+/// exit status, every failure is printed naming its input, after what that
+/// replay had already said.
 pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
     let jobs = jobs(a)?;
     // the recordings are never rewritten: no output may be one or lie inside one
@@ -178,50 +183,62 @@ pub fn run(a: &ReplayArgs) -> Result<(), CliError> {
             check_apart(out, &bags).map_err(|e| CliError::Usage(e.to_string()))?;
         }
     }
-    if jobs.len() == 1 {
-        return run_one(a, &jobs[0], !a.quiet).map(|log| eprint!("{log}"));
+    let config = a.node.resolve()?;
+    let mask = a.mask.as_deref().map(MaskSpec::parse).transpose().map_err(|e| CliError::Usage(e.to_string()))?;
+    let shared = Shared { args: a, config, mask };
+    if let [job] = jobs.as_slice() {
+        let mut log = String::new();
+        let result = run_one(&shared, job, !a.quiet, &mut log);
+        eprint!("{log}");
+        return result;
     }
-    let results = run_parallel(a, &jobs);
+    for dir in [Some(&a.output), a.json.as_ref(), a.report.as_ref()].into_iter().flatten() {
+        std::fs::create_dir_all(dir).map_err(CliError::io(dir))?;
+    }
     let mut first_err = None;
-    for (j, r) in jobs.iter().zip(results) {
-        match r {
-            Ok(log) => eprint!("{log}"),
-            Err(e) => {
-                eprintln!("replay of {} failed: {e}", j.bag.display());
-                first_err.get_or_insert(e);
-            }
+    for (j, (log, r)) in jobs.iter().zip(run_parallel(&shared, &jobs)) {
+        eprint!("{log}");
+        if let Err(e) = r {
+            eprintln!("replay of {} failed: {e}", j.bag.display());
+            first_err.get_or_insert(e);
         }
     }
     first_err.map_or(Ok(()), Err)
 }
 
-/// Runs `jobs` on `a.jobs` threads (bounded by the number of jobs), in input
-/// order of start; the results in input order.
-fn run_parallel(a: &ReplayArgs, jobs: &[Job]) -> Vec<Result<String, CliError>> {
+/// One job's log and result.
+type JobResult = (String, Result<(), CliError>);
+
+/// Runs `jobs` on `--jobs` threads (bounded by the number of jobs), started
+/// in input order; the results in input order.
+fn run_parallel(shared: &Shared, jobs: &[Job]) -> Vec<JobResult> {
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<String, CliError>>>> = jobs.iter().map(|_| Default::default()).collect();
+    let results: Vec<std::sync::Mutex<Option<JobResult>>> = jobs.iter().map(|_| Default::default()).collect();
     std::thread::scope(|s| {
-        for _ in 0..usize::from(a.jobs).min(jobs.len()) {
+        for _ in 0..usize::from(shared.args.jobs).min(jobs.len()) {
             s.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(job) = jobs.get(k) else { break };
-                let r = run_one(a, job, false);
+                let mut log = String::new();
+                let r = run_one(shared, job, false, &mut log);
                 if let Ok(mut slot) = results[k].lock() {
-                    *slot = Some(r);
+                    *slot = Some((log, r));
                 }
             });
         }
     });
     results
         .into_iter()
-        .map(|m| m.into_inner().ok().flatten().unwrap_or_else(|| Err(CliError::Runtime("a replay thread panicked".into()))))
+        .map(|m| {
+            m.into_inner().ok().flatten().unwrap_or_else(|| (String::new(), Err(CliError::Runtime("a replay thread panicked".into()))))
+        })
         .collect()
 }
 
-/// Replays one input; returns what it has to say (summary, files written).
-fn run_one(a: &ReplayArgs, job: &Job, progress: bool) -> Result<String, CliError> {
-    let mut config = a.node.resolve()?;
-    let mask = a.mask.as_deref().map(MaskSpec::parse).transpose().map_err(|e| CliError::Usage(e.to_string()))?;
+/// Replays one input; what it has to say (summary, files written) goes into `log`.
+fn run_one(shared: &Shared, job: &Job, progress: bool, log: &mut String) -> Result<(), CliError> {
+    let a = shared.args;
+    let mut config = shared.config.clone();
     let is_csv = job.bag.extension().and_then(|e| e.to_str()) == Some("csv");
     let bag = if is_csv {
         config.input_type = InputType::DvlBeams;
@@ -231,7 +248,7 @@ fn run_one(a: &ReplayArgs, job: &Job, progress: bool) -> Result<String, CliError
     };
     let opts = ReplayOptions {
         config,
-        mask,
+        mask: shared.mask.clone(),
         seed: a.seed,
         progress,
         keep_records: job.report.is_some(),
@@ -243,21 +260,19 @@ fn run_one(a: &ReplayArgs, job: &Job, progress: bool) -> Result<String, CliError
     let out = replay(&bag, Some(&mut writer), &opts)?;
     writer.finish().map_err(dvl_gapfill_tools::replay::ReplayError::from)?;
     staged.commit().map_err(CliError::io(&job.output))?;
-    let mut log = String::new();
     if !out.summary.dropped_topics.is_empty() {
-        log += &format!(
+        *log += &format!(
             "note: the input already has the node's output topics {}: not copied (--keep-output-topics copies them)\n",
             out.summary.dropped_topics.join(", ")
         );
     }
-    log += &format!("{}\nwrote {}\n", out.summary.text(), job.output.display());
-    log += &write_extras(a, job, &out, &opts)?;
-    check_scored(a, &out).map(|warning| log + &warning)
+    *log += &format!("{}\nwrote {}\n", out.summary.text(), job.output.display());
+    write_extras(a, job, (&out, &opts), log)?;
+    check_scored(a, &out, log)
 }
 
-/// `--json` and `--report` of one input; what was written.
-fn write_extras(a: &ReplayArgs, job: &Job, out: &ReplayOutput, opts: &ReplayOptions) -> Result<String, CliError> {
-    let mut log = String::new();
+/// `--json` and `--report` of one input; what was written goes into `log`.
+fn write_extras(a: &ReplayArgs, job: &Job, (out, opts): (&ReplayOutput, &ReplayOptions), log: &mut String) -> Result<(), CliError> {
     if let Some(j) = &job.json {
         let doc = serde_json::json!({
             "bag": job.bag.display().to_string(),
@@ -268,21 +283,21 @@ fn write_extras(a: &ReplayArgs, job: &Job, out: &ReplayOutput, opts: &ReplayOpti
         });
         let text = serde_json::to_string_pretty(&doc).map_err(|e| CliError::Runtime(e.to_string()))?;
         write_atomic(j, text.as_bytes()).map_err(CliError::io(j))?;
-        log += &format!("wrote {}\n", j.display());
+        *log += &format!("wrote {}\n", j.display());
     }
     if let Some(dir) = &job.report {
         let files = write_report(dir, out, opts)?;
-        log += &format!("wrote report {} ({} files)\n", dir.display(), files.len());
+        *log += &format!("wrote report {} ({} files)\n", dir.display(), files.len());
     }
-    Ok(log)
+    Ok(())
 }
 
 /// With `--mask`, a replay that scored nothing is an error unless
-/// `--allow-empty-score` (then a warning line).
-fn check_scored(a: &ReplayArgs, out: &ReplayOutput) -> Result<String, CliError> {
+/// `--allow-empty-score` (then a warning line in `log`).
+fn check_scored(a: &ReplayArgs, out: &ReplayOutput, log: &mut String) -> Result<(), CliError> {
     let scored: usize = out.rows.iter().map(|r| r.samples).sum();
     if a.mask.is_none() || scored > 0 {
-        return Ok(String::new());
+        return Ok(());
     }
     let why = format!(
         "--mask {} left no sample to score: it hides beams only on pings that arrived with all four beams, and it must leave a partial pattern (not all four beams hidden)",
@@ -291,7 +306,8 @@ fn check_scored(a: &ReplayArgs, out: &ReplayOutput) -> Result<String, CliError> 
     if !a.allow_empty_score {
         return Err(CliError::Runtime(format!("{why} (--allow-empty-score exits 0 anyway)")));
     }
-    Ok(format!("warning: {why}\n"))
+    *log += &format!("warning: {why}\n");
+    Ok(())
 }
 
 /// A score row for `--json`: scores of a row with no samples are `null`, not 0.

@@ -410,10 +410,10 @@ fn closest_three_beam_solve(solves: &[Option<Vector3<f64>>; BEAMS], predicted: &
 pub fn identification_ambiguity(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, pred: &Prediction, c: &CleanSample) -> Matrix3<f64> {
     let noise_mps2 = c.weights.iter().filter(|w| **w > 0.0).map(|w| 1.0 / w).sum::<f64>() / BEAMS as f64;
     let s2 = (pred.beam_var_mps2 + noise_mps2).max(f64::MIN_POSITIVE);
+    let Some(vj) = solves[j] else { return Matrix3::zeros() };
     let d2: [f64; BEAMS] = std::array::from_fn(|k| solves[k].map_or(f64::INFINITY, |v| (v - pred.velocity).norm_squared() / s2));
-    let d2_min = d2.iter().copied().fold(f64::INFINITY, f64::min);
-    let (Some(vj), true) = (solves[j], d2_min.is_finite()) else { return Matrix3::zeros() };
-    let weights: [f64; BEAMS] = std::array::from_fn(|k| (-0.5 * (d2[k] - d2_min)).exp());
+    // the chosen solve is the closest one, so its weight is the largest: exp(0)
+    let weights: [f64; BEAMS] = std::array::from_fn(|k| (-0.5 * (d2[k] - d2[j])).exp());
     let total: f64 = weights.iter().sum();
     let mut cov = Matrix3::zeros();
     for (v, w) in solves.iter().zip(weights) {

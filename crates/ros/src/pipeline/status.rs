@@ -56,9 +56,11 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
 }
 
 /// A status whose self-scoring fields say `live` (empty method, NaN scale
-/// and scores, 0 evidence without one); the other fields are defaults.
+/// and scores, 0 evidence without one); the beam covariance unknown (NaN),
+/// the other fields defaults.
 pub(super) fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
     let nan_if_none = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    let base = GapFillStatus { beam_covariance: beam_covariance_row_major(None), ..GapFillStatus::default() };
     match live {
         Some(l) => GapFillStatus {
             method: l.method.name().into(),
@@ -68,16 +70,9 @@ pub(super) fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
             score_evidence: l.evidence,
             score_rms: nan_if_none(l.rms_mps),
             hold_rms: nan_if_none(l.hold_rms_mps),
-            beam_covariance: [f64::NAN; 16],
-            ..GapFillStatus::default()
+            ..base
         },
-        None => GapFillStatus {
-            covariance_scale: f64::NAN,
-            score_rms: f64::NAN,
-            hold_rms: f64::NAN,
-            beam_covariance: [f64::NAN; 16],
-            ..GapFillStatus::default()
-        },
+        None => GapFillStatus { covariance_scale: f64::NAN, score_rms: f64::NAN, hold_rms: f64::NAN, ..base },
     }
 }
 
