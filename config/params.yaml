@@ -135,6 +135,12 @@ dvl_gapfill:
       # flagged_residual_gate_sigma) | trust (as evidence, and every flagged four-beam ping
       # loses its worst beam).
       device_flag: evidence
+      # The DVL's own velocity solution (dvl_msgs/DVL and marine_acoustic_msgs/Dvl velocity) as a
+      # second prediction when naming the faulty beam of an inconsistent four-beam ping, with as
+      # much weight as the previous velocity, less the further it strays from the node's
+      # four-beam solve on clean pings; not used before 30 such pings (a driver that fills it
+      # with zeros or in another frame strays by the velocity itself). Default true.
+      device_velocity: true
     geometry:
       # Beam tilt from the DVL z axis, deg (1..89). Default 30 (Teledyne RDI Workhorse / MissBeamNet).
       tilt_deg: 30.0

@@ -28,12 +28,12 @@ pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINE
 use crate::beam_covariance::completed_beam_covariance;
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
-use crate::faults::{self, InnovationScale, Prediction, ResidualScale, Screened};
+use crate::faults::{self, DeviceAgreement, InnovationScale, Prediction, ResidualScale, Screened};
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
-use nalgebra::{DMatrix, Matrix3, Matrix4};
+use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3};
 
 /// The gap-filling engine: the fill maths, the window, the outage clock and
 /// the online calibration.
@@ -46,6 +46,8 @@ pub struct Engine {
     calib: Calibrator,
     /// How far clean beams stray from the prediction (the screening's three-beam gate).
     innovation: InnovationScale,
+    /// How the DVL's own velocity agrees with the four-beam solve (the screening's second prediction).
+    device_agreement: DeviceAgreement,
     /// How much noisier the beams are than configured (the screening's four-beam gate).
     residual: ResidualScale,
 }
@@ -65,6 +67,7 @@ impl Engine {
             last_solved_stamp: None,
             calib,
             innovation: InnovationScale::default(),
+            device_agreement: DeviceAgreement::default(),
             residual: ResidualScale::default(),
         })
     }
@@ -75,7 +78,7 @@ impl Engine {
         let clean = self.est.clean(s)?;
         let ev = self.admit(clean.stamp)?;
         let error_velocity = self.error_velocity(&clean);
-        let (screened, prediction) = self.screen(clean, s.device_valid);
+        let (screened, prediction) = self.screen(clean, s);
         if let Some(x) = screened.chi2 {
             self.residual.observe(x);
         }
@@ -87,6 +90,7 @@ impl Engine {
         let age = self.outage_age(clean, ev);
         let (est, live, beam_cov) = self.publish(&screened, age);
         let flagged = faults::flag_distrusts(&self.est.config().fault, s.device_valid);
+        self.learn_device_agreement(&screened, &est, s);
         let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp, flagged };
         self.calib.observe(&mut self.est, &self.window, &ping);
         self.record(clean, &est, age);
@@ -108,7 +112,7 @@ impl Engine {
             return Err(EngineError::DuplicateStamp(clean.stamp));
         }
         if !matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
-            let screened = self.screen(clean, s.device_valid).0;
+            let screened = self.screen(clean, s).0;
             let age = self.outage_age(&screened.sample, ev);
             return Ok(self.publish(&screened, age).0);
         }
@@ -120,7 +124,7 @@ impl Engine {
             fresh.reset();
             std::mem::replace(&mut self.calib, fresh)
         });
-        let screened = self.screen(clean, s.device_valid).0;
+        let screened = self.screen(clean, s).0;
         let age = self.outage_age(&screened.sample, ev);
         let (est, _, _) = self.publish(&screened, age);
         self.window = saved_window;
@@ -179,15 +183,26 @@ impl Engine {
     /// window's last velocity, whose beam variance is the learnt innovation
     /// scale (the hold's σ until learnt) times the periods since that entry
     /// (at least one); with the prediction it used.
-    fn screen(&self, clean: CleanSample, device_valid: Option<bool>) -> (Screened, Option<Prediction>) {
+    fn screen(&self, clean: CleanSample, s: &DvlSample) -> (Screened, Option<Prediction>) {
         let cfg = self.est.config();
+        let device = if cfg.fault.device_velocity { self.device_agreement.prediction(s.device_velocity_mps) } else { None };
         let prediction = self.window.last().map(|last| {
             let periods = ((clean.stamp - last.stamp) / cfg.sample_period_s).max(1.0);
             let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
-            Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods }
+            Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods, device }
         });
-        let noise = (device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()));
+        let noise = (s.device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()));
         (faults::screen(&cfg.fault, self.est.geometry(), clean, noise, prediction.as_ref()), prediction)
+    }
+
+    /// Learns how the DVL's own velocity agrees with the four-beam solve
+    /// `est` on a consistent four-beam ping the DVL did not flag.
+    fn learn_device_agreement(&mut self, screened: &Screened, est: &Estimate, s: &DvlSample) {
+        let four_beam = screened.sample.pattern == Pattern::ALL_MEASURED && screened.why.is_none();
+        let usable = self.est.config().fault.device_velocity && s.device_valid != Some(false);
+        if let (true, true, Some(d), Ok(v)) = (four_beam, usable, s.device_velocity_mps, est.velocity.as_ref()) {
+            self.device_agreement.observe(&Vector3::from(d), v);
+        }
     }
 
     /// The outage age of `clean` (0 with ≥ 3 beams; ∞ with no earlier

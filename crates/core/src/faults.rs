@@ -11,7 +11,10 @@
 //!    the three-beam solve closest to the prediction (the window's last
 //!    velocity): a Janus residual has the same size on every beam, so only a
 //!    prediction can say which beam is off. Without a prediction (start-up,
-//!    after a reset) nothing is excluded.
+//!    after a reset) nothing is excluded. Where the message carries the DVL's
+//!    own velocity solution it is a second prediction ([`DevicePrediction`]):
+//!    a DVL that weighs its beams by their signal often lands near the right
+//!    three-beam solve when its beams disagree.
 //! 2. **Three or two beams** (as measured; not after rule 1): no redundancy, so each
 //!    beam's innovation against the prediction is gated with its variance
 //!    (the learnt [`InnovationScale`] plus the beam's own); the worst beam
@@ -89,6 +92,12 @@ pub struct FaultConfig {
     pub innovation_gate_sigma: f64,
     /// How the DVL's own validity flag counts.
     pub device_flag: DeviceFlag,
+    /// Use the DVL's own velocity solution, where the message has one, as a
+    /// second prediction when naming the faulty beam of an inconsistent
+    /// four-beam ping ([`DevicePrediction`]). Default true; it counts only
+    /// after [`DeviceAgreement`] has learnt how it agrees with the four-beam
+    /// solve, so a driver that fills it otherwise is not used.
+    pub device_velocity: bool,
 }
 
 impl Default for FaultConfig {
@@ -99,6 +108,7 @@ impl Default for FaultConfig {
             flagged_residual_gate_sigma: 2.0,
             innovation_gate_sigma: 0.0,
             device_flag: DeviceFlag::Evidence,
+            device_velocity: true,
         }
     }
 }
@@ -170,6 +180,77 @@ pub struct Prediction {
     pub beam_var_mps2: f64,
     /// DVL periods since the entry the prediction comes from (at least 1).
     pub periods: f64,
+    /// The DVL's own velocity for this ping, when it may count ([`FaultConfig::device_velocity`]).
+    pub device: Option<DevicePrediction>,
+}
+
+/// The DVL's own velocity solution of a ping as a second prediction for
+/// naming its faulty beam. It counts as much as the window's prediction (the
+/// same beam variance), less by how far it strays from the node's four-beam
+/// solve on clean pings ([`DeviceAgreement`]): a device solution in another
+/// frame, or zeros, strays by the velocity itself and so hardly counts. How
+/// far it is off at a faulty ping is not known beforehand; equal weight is the
+/// choice that assumes nothing (`docs/estimator.md`, "Faulty beams").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DevicePrediction {
+    /// The DVL's own velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Its learnt disagreement with the four-beam solve on clean pings, per axis, m²/s².
+    pub disagreement_var_mps2: f64,
+}
+
+/// A running mean of squared deviations whose samples are clipped at 9× the
+/// current mean (3σ) once [`ClippedMeanSquare::MIN_SAMPLES`] are in, so the
+/// heavy tail of real pings does not inflate it; memory
+/// [`ClippedMeanSquare::MEMORY`] samples.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClippedMeanSquare {
+    mean: f64,
+    n: f64,
+}
+
+impl ClippedMeanSquare {
+    /// Samples before the mean counts as learnt.
+    pub const MIN_SAMPLES: f64 = 30.0;
+    /// Memory of the running mean, samples.
+    pub const MEMORY: f64 = 600.0;
+
+    /// The mean once learnt ([`Self::MIN_SAMPLES`]), else `None`.
+    pub fn learnt(&self) -> Option<f64> {
+        (self.n >= Self::MIN_SAMPLES).then_some(self.mean)
+    }
+
+    /// Learns one squared deviation (ignored unless finite).
+    pub fn observe(&mut self, square: f64) {
+        if !square.is_finite() {
+            return;
+        }
+        let clipped = if self.n >= Self::MIN_SAMPLES { square.min(9.0 * self.mean) } else { square };
+        self.n += 1.0;
+        self.mean += (clipped - self.mean) / self.n.min(Self::MEMORY);
+    }
+}
+
+/// How far the DVL's own velocity solution strays from the node's four-beam
+/// solve on consistent four-beam pings the DVL did not flag, per axis
+/// (`|v_device − v_4|² / 3`, a [`ClippedMeanSquare`]); the device velocity
+/// counts only once this is learnt.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DeviceAgreement {
+    per_axis: ClippedMeanSquare,
+}
+
+impl DeviceAgreement {
+    /// Learns from one clean four-beam ping: the device's and the node's solve.
+    pub fn observe(&mut self, device_mps: &Vector3<f64>, four_beam_mps: &Vector3<f64>) {
+        self.per_axis.observe((device_mps - four_beam_mps).norm_squared() / 3.0);
+    }
+
+    /// The device velocity of a ping as a prediction, once the agreement is learnt.
+    pub fn prediction(&self, device_mps: Option<[f64; 3]>) -> Option<DevicePrediction> {
+        let disagreement_var_mps2 = self.per_axis.learnt()?;
+        device_mps.map(|v| DevicePrediction { velocity: Vector3::from(v), disagreement_var_mps2 })
+    }
 }
 
 /// A running median of the four-beam residual χ² (a multiplicative
@@ -228,30 +309,19 @@ impl ResidualScale {
 
 /// The running scale of beam innovations against the prediction (`bᵢ −
 /// bᵢ·v_last`, per period), learnt on consistent four-beam pings: how far a
-/// clean beam strays from the prediction on this vehicle at this rate. Until
-/// [`InnovationScale::MIN_PINGS`] pings the hold's σ stands in. Each ping's
-/// mean squared innovation is clipped at 9× the current variance (3σ), so the
-/// heavy tail of real motion does not inflate it; the memory is
-/// [`InnovationScale::MEMORY_PINGS`] pings.
+/// clean beam strays from the prediction on this vehicle at this rate, a
+/// [`ClippedMeanSquare`] of each ping's mean squared innovation. Until it is
+/// learnt the hold's σ stands in.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct InnovationScale {
-    var_mps2: f64,
-    n: f64,
+    per_period: ClippedMeanSquare,
 }
 
 impl InnovationScale {
-    /// Pings before the learnt variance replaces the stand-in.
-    pub const MIN_PINGS: f64 = 30.0;
-    /// Memory of the running mean, pings.
-    pub const MEMORY_PINGS: f64 = 600.0;
-
-    /// The beam prediction variance per period, m²/s²: learnt, or `stand_in` before [`Self::MIN_PINGS`].
+    /// The beam prediction variance per period, m²/s²: learnt, or `stand_in`
+    /// before [`ClippedMeanSquare::MIN_SAMPLES`] pings.
     pub fn var_per_period(&self, stand_in_mps2: f64) -> f64 {
-        if self.n >= Self::MIN_PINGS {
-            self.var_mps2
-        } else {
-            stand_in_mps2
-        }
+        self.per_period.learnt().unwrap_or(stand_in_mps2)
     }
 
     /// Learns from a screened ping: only a four-beam ping nothing was excluded from.
@@ -261,13 +331,7 @@ impl InnovationScale {
             return;
         }
         let z2 = (0..BEAMS).map(|i| (c.beams[i] - geometry.row(i).dot(&pred.velocity)).powi(2)).sum::<f64>() / BEAMS as f64;
-        let per_period = z2 / pred.periods.max(1.0);
-        if !per_period.is_finite() {
-            return;
-        }
-        let clipped = if self.n >= Self::MIN_PINGS { per_period.min(9.0 * self.var_mps2) } else { per_period };
-        self.n += 1.0;
-        self.var_mps2 += (clipped - self.var_mps2) / self.n.min(Self::MEMORY_PINGS);
+        self.per_period.observe(z2 / pred.periods.max(1.0));
     }
 }
 
@@ -359,8 +423,9 @@ pub fn screen(
     };
     if let Some(why) = four_beam_verdict(cfg, chi2, (device_valid, noise_ratio)) {
         let solves = three_beam_solves(geometry, &out.sample);
-        let j = closest_three_beam_solve(&solves, &pred.velocity);
-        out.ambiguity = Some(identification_ambiguity(&solves, j, pred, &out.sample));
+        let d2 = candidate_distances(&solves, pred, &out.sample);
+        let j = closest(&d2);
+        out.ambiguity = Some(ambiguity_of(&solves, j, &d2));
         exclude(&mut out, j, why);
     }
     // a ping that arrived with two or three beams (after a residual exclusion the three left agree exactly)
@@ -385,33 +450,52 @@ fn three_beam_solves(geometry: &BeamGeometry, c: &CleanSample) -> [Option<Vector
     std::array::from_fn(|j| geometry.solve(Pattern::from_missing(&[j]), &c.beams, &c.weights))
 }
 
-/// The beam whose removal gives the three-beam solve closest to `predicted`
-/// (ties: the lower beam index).
-fn closest_three_beam_solve(solves: &[Option<Vector3<f64>>; BEAMS], predicted: &Vector3<f64>) -> usize {
+/// How far each three-beam solve `v_k` lies from what the prediction says,
+/// in its variance: `|v_k − m|² / s²`, `s²` the prediction's beam variance plus
+/// the mean beam noise. `m` is the window's prediction `v̂`, or, when the DVL's
+/// own velocity `v_d` counts ([`DevicePrediction`], `d²` its learnt
+/// disagreement), the precision-weighted mean of `v̂` (variance `s²`) and `v_d`
+/// (`s² + d²`). `s²` is not reduced by the second prediction: both miss the
+/// same manoeuvre, so their errors need not be independent, and an
+/// identification they agree on is not taken as surer than one prediction's.
+/// `∞` where a solve is singular.
+fn candidate_distances(solves: &[Option<Vector3<f64>>; BEAMS], pred: &Prediction, c: &CleanSample) -> [f64; BEAMS] {
+    let noise_mps2 = c.weights.iter().filter(|w| **w > 0.0).map(|w| 1.0 / w).sum::<f64>() / BEAMS as f64;
+    let s2 = (pred.beam_var_mps2 + noise_mps2).max(f64::MIN_POSITIVE);
+    let predicted = match pred.device {
+        None => pred.velocity,
+        Some(d) => {
+            let device_weight = s2 / (2.0 * s2 + d.disagreement_var_mps2);
+            pred.velocity + (d.velocity - pred.velocity) * device_weight
+        }
+    };
+    std::array::from_fn(|k| solves[k].map_or(f64::INFINITY, |v| (v - predicted).norm_squared() / s2))
+}
+
+/// The smallest of `d2` (ties: the lower beam index).
+fn closest(d2: &[f64; BEAMS]) -> usize {
     let mut best = (0, f64::INFINITY);
-    for (j, v) in solves.iter().enumerate() {
-        if let Some(v) = v {
-            let d = (v - predicted).norm_squared();
-            if d < best.1 {
-                best = (j, d);
-            }
+    for (j, &d) in d2.iter().enumerate() {
+        if d < best.1 {
+            best = (j, d);
         }
     }
     best.0
 }
 
 /// `Σ_k p_k (v_k − v_j)(v_k − v_j)ᵀ` over the three-beam solves `v_k`, `j`
-/// the chosen exclusion, `p_k ∝ exp(−½ |v_k − v̂|² / s²)` the agreement of
-/// each with the prediction `v̂` (`s²` the prediction's beam variance plus
-/// the mean beam noise): the mean squared error of publishing `v_j` when the
-/// faulty beam is `k` with probability `p_k`. Near zero when one solve agrees
-/// with the prediction far better than the others; the spread of the
-/// candidates when the prediction cannot tell them apart.
+/// the chosen exclusion, `p_k ∝ exp(−½ d²_k)` the agreement of each with the
+/// prediction ([`candidate_distances`]): the mean squared error of publishing
+/// `v_j` when the faulty beam is `k` with probability `p_k`. Near zero when one
+/// solve agrees with the prediction far better than the others; the spread of
+/// the candidates when the prediction cannot tell them apart.
 pub fn identification_ambiguity(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, pred: &Prediction, c: &CleanSample) -> Matrix3<f64> {
-    let noise_mps2 = c.weights.iter().filter(|w| **w > 0.0).map(|w| 1.0 / w).sum::<f64>() / BEAMS as f64;
-    let s2 = (pred.beam_var_mps2 + noise_mps2).max(f64::MIN_POSITIVE);
+    ambiguity_of(solves, j, &candidate_distances(solves, pred, c))
+}
+
+/// [`identification_ambiguity`] from the distances.
+fn ambiguity_of(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, d2: &[f64; BEAMS]) -> Matrix3<f64> {
     let Some(vj) = solves[j] else { return Matrix3::zeros() };
-    let d2: [f64; BEAMS] = std::array::from_fn(|k| solves[k].map_or(f64::INFINITY, |v| (v - pred.velocity).norm_squared() / s2));
     // the chosen solve is the closest one, so its weight is the largest: exp(0)
     let weights: [f64; BEAMS] = std::array::from_fn(|k| (-0.5 * (d2[k] - d2[j])).exp());
     let total: f64 = weights.iter().sum();
@@ -501,7 +585,7 @@ mod tests {
     }
 
     fn pred(v: Vector3<f64>) -> Prediction {
-        Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0 }
+        Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0, device: None }
     }
 
     #[test]
@@ -512,11 +596,11 @@ mod tests {
         b[1] += 0.12;
         let c = clean(b);
         let solves = three_beam_solves(&g, &c);
-        let sure = Prediction { velocity: v, beam_var_mps2: 0.005 * 0.005, periods: 1.0 };
+        let sure = Prediction { velocity: v, beam_var_mps2: 0.005 * 0.005, periods: 1.0, device: None };
         let sure_cov = identification_ambiguity(&solves, 1, &sure, &c);
         assert!(sure_cov.trace() < 1e-8, "a prediction 5 mm/s sure: {sure_cov}");
         // a prediction as unsure as the spike: the other solves weigh in, by about their spread
-        let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0 };
+        let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0, device: None };
         let unsure_cov = identification_ambiguity(&solves, 1, &unsure, &c);
         let spread: f64 =
             (0..BEAMS).filter(|&k| k != 1).map(|k| (solves[k].unwrap() - solves[1].unwrap()).norm_squared()).sum::<f64>() / 4.0;
@@ -540,6 +624,41 @@ mod tests {
             assert!(s.excluded[j], "beam {j}: {:?}", s.excluded);
             assert_eq!(s.sample.pattern, Pattern::from_missing(&[j]));
         }
+    }
+
+    #[test]
+    fn the_dvls_own_velocity_names_the_faulty_beam_once_it_has_agreed_and_not_when_it_strays() {
+        let g = geometry();
+        let v = Vector3::new(0.8, -0.1, 0.05);
+        let mut b = g.beams_from_velocity(&v);
+        b[1] += 0.12;
+        let solves = three_beam_solves(&g, &clean(b));
+        // a window prediction misled towards the solve that keeps the spike (it excludes beam 0)
+        let misled = solves[0].unwrap() * 0.7 + v * 0.3;
+        let excluded = |device: Option<DevicePrediction>| {
+            let p = Prediction { device, ..pred(misled) };
+            let s = screen(&FaultConfig::default(), &g, clean(b), (Some(false), 1.0), Some(&p));
+            (0..BEAMS).find(|&j| s.excluded[j])
+        };
+        assert_eq!(excluded(None), Some(0), "the window alone is misled");
+        let mut agreeing = DeviceAgreement::default();
+        let mut straying = DeviceAgreement::default();
+        for n in 0..30 {
+            assert_eq!(agreeing.prediction(Some([0.8, -0.1, 0.05])), None, "not before 30 clean pings ({n})");
+            agreeing.observe(&(v + Vector3::new(0.002, 0.0, -0.001)), &v);
+            straying.observe(&Vector3::zeros(), &v);
+        }
+        // the DVL's own solution, near the truth, moves the choice to the faulty beam
+        assert_eq!(excluded(agreeing.prediction(Some([0.8, -0.1, 0.05]))), Some(1));
+        // a device velocity of zeros while moving strayed by the velocity on clean pings: it hardly counts
+        let zeros = straying.prediction(Some([0.0; 3]));
+        assert!(zeros.is_some_and(|d| d.disagreement_var_mps2 > 0.2), "{zeros:?}");
+        assert_eq!(excluded(zeros), Some(0));
+        // the ambiguity is no sharper with the device than the window's own would be at the same distance
+        let with = Prediction { device: agreeing.prediction(Some([0.8, -0.1, 0.05])), ..pred(misled) };
+        let d2 = candidate_distances(&solves, &with, &clean(b));
+        let s2 = 0.06f64.powi(2) + 0.01f64.powi(2);
+        assert!((d2[1] - (solves[1].unwrap() - (misled + v) / 2.0).norm_squared() / s2).abs() < 0.05 * d2[1].max(1e-3), "{d2:?}");
     }
 
     #[test]

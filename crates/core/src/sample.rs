@@ -25,6 +25,12 @@ pub struct DvlSample {
     /// (`dvl_msgs/DVL` `velocity_valid`): evidence for the faulty-beam
     /// screening ([`crate::faults::DeviceFlag`]); `None` = no flag.
     pub device_valid: Option<bool>,
+    /// The DVL's own velocity solution for the ping, m/s, in the frame of the
+    /// configured beam geometry, where the message carries one (`dvl_msgs/DVL`
+    /// and `marine_acoustic_msgs/Dvl` `velocity`); `None` = none. Evidence for
+    /// naming a faulty beam ([`crate::faults::FaultConfig::device_velocity`]),
+    /// used only once it has agreed with the node's four-beam solve.
+    pub device_velocity_mps: Option<[f64; 3]>,
 }
 
 impl DvlSample {
@@ -49,7 +55,7 @@ impl DvlSample {
 
     /// A sample from four optional beam values.
     pub fn new(stamp: f64, beams: [Option<f64>; BEAMS]) -> Self {
-        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None, device_valid: None }
+        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None, device_valid: None, device_velocity_mps: None }
     }
 
     /// Builds from slices of values and validity flags (any length; not 4 → error).

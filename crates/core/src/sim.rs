@@ -111,6 +111,7 @@ impl SimPing {
             altitude: Some(self.altitude),
             depth: Some(self.depth),
             device_valid: None,
+            device_velocity_mps: None,
         }
     }
 
@@ -123,6 +124,7 @@ impl SimPing {
             altitude: Some(self.altitude),
             depth: Some(self.depth),
             device_valid: None,
+            device_velocity_mps: None,
         }
     }
 }

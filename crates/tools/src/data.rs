@@ -83,6 +83,7 @@ impl Record {
             altitude: Some(self.altitude),
             depth: None,
             device_valid: None,
+            device_velocity_mps: None,
         }
     }
 

@@ -362,6 +362,7 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
             flagged_residual_gate_sigma: t.f64("fault.flagged_residual_gate_sigma")?,
             innovation_gate_sigma: t.f64("fault.innovation_gate_sigma")?,
             device_flag: t.parse::<DeviceFlag>("fault.device_flag")?,
+            device_velocity: t.bool("fault.device_velocity")?,
         },
     };
     BeamGeometry::new(engine.geometry.clone()).map_err(|e| t.wrong("geometry.azimuths_deg", e.to_string()))?;

@@ -217,6 +217,13 @@ pub fn table() -> Vec<ParamSpec> {
                 "the DVL's own ping validity flag (dvl_msgs/DVL velocity_valid): ignore | evidence (a flagged four-beam ping is gated at fault.flagged_residual_gate_sigma) | trust (also exclude a beam on every flagged four-beam ping)"
             )
         },
+        p!(
+            "fault.device_velocity",
+            Bool,
+            ParamValue::Bool(e.fault.device_velocity),
+            "",
+            "use the DVL's own velocity solution (dvl_msgs/DVL and marine_acoustic_msgs/Dvl velocity) as a second prediction when naming the faulty beam of an inconsistent four-beam ping; it counts only after it has agreed with the node's four-beam solve on clean pings"
+        ),
         p!("geometry.tilt_deg", Double, d(g.tilt_deg), "deg", "beam tilt from the DVL z axis", range = 1.0, 89.0),
         ParamSpec {
             len: Some(BEAMS),

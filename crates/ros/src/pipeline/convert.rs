@@ -9,6 +9,7 @@ use dvl_gapfill_core::engine::{DvlSample, EngineError};
 use dvl_gapfill_core::geometry::BEAMS;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::dvl_msgs;
+use dvl_gapfill_msgs::geometry_msgs::Vector3;
 use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
 use dvl_gapfill_msgs::std_msgs::Float64;
@@ -63,7 +64,15 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
             beam_sigma[i] = sigma(m.velocity_variance[i]);
         }
     }
-    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None, device_valid: None }
+    DvlSample {
+        stamp: m.header.stamp.to_secs_f64(),
+        beams,
+        beam_sigma,
+        altitude: altitude(m.altitude),
+        depth: None,
+        device_valid: None,
+        device_velocity_mps: None,
+    }
 }
 
 /// `marine_acoustic_msgs/Dvl` → sample.
@@ -84,7 +93,10 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
 /// decide which beams are good. The message has no flag for the ping as a
 /// whole (`num_good_beams` is left 0 by some bridges), so
 /// [`DvlSample::device_valid`] is `None`: the faulty-beam screening relies on
-/// the beams alone.
+/// the beams alone. `velocity` (the DVL's own solution, when finite) becomes
+/// [`DvlSample::device_velocity_mps`]: evidence for naming a faulty beam, used
+/// only after it has agreed with the four-beam solve (a driver that fills it
+/// with zeros or in another frame does not agree, so it is not used).
 pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
     let mut beams = [None; BEAMS];
     let mut beam_sigma = [None; BEAMS];
@@ -98,7 +110,23 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
             }
         }
     }
-    DvlSample { stamp: m.header.stamp.to_secs_f64(), beams, beam_sigma, altitude: altitude(m.altitude), depth: None, device_valid: None }
+    let device_velocity_mps = device_velocity(&m.velocity);
+    DvlSample {
+        stamp: m.header.stamp.to_secs_f64(),
+        beams,
+        beam_sigma,
+        altitude: altitude(m.altitude),
+        depth: None,
+        device_valid: None,
+        device_velocity_mps,
+    }
+}
+
+/// The DVL's own velocity solution as the engine takes it: `None` unless all
+/// three components are finite.
+fn device_velocity(v: &Vector3) -> Option<[f64; 3]> {
+    let v = [v.x, v.y, v.z];
+    v.iter().all(|x| x.is_finite()).then_some(v)
 }
 
 /// Water Linked `dvl_msgs/DVL` → sample.
@@ -117,7 +145,8 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
 ///   message-wide `covariance` is not per beam and is not used).
 /// * `velocity_valid` becomes [`DvlSample::device_valid`]: the A50 marks most
 ///   pings with one faulty beam invalid (evidence for the faulty-beam
-///   screening, `fault.device_flag`).
+///   screening, `fault.device_flag`); `velocity` (the A50's own solution, when
+///   finite) becomes [`DvlSample::device_velocity_mps`] (`fault.device_velocity`).
 pub fn from_waterlinked_dvl(m: &dvl_msgs::Dvl) -> Result<DvlSample, ConvertError> {
     if m.beams.len() != BEAMS {
         return Err(EngineError::WrongBeamCount { found: m.beams.len() }.into());
@@ -141,6 +170,7 @@ pub fn from_waterlinked_dvl(m: &dvl_msgs::Dvl) -> Result<DvlSample, ConvertError
         altitude: altitude(m.altitude),
         depth: None,
         device_valid: Some(m.velocity_valid),
+        device_velocity_mps: device_velocity(&m.velocity),
     })
 }
 
@@ -236,6 +266,21 @@ mod tests {
         let s = from_waterlinked_dvl(&m).unwrap();
         assert_eq!(s.beams[0], None);
         assert_eq!(s.altitude, None);
+    }
+
+    #[test]
+    fn the_dvls_own_velocity_is_carried_when_finite_and_dvl_beams_has_none() {
+        let mut wl = wl_dvl(four_wl_beams());
+        wl.velocity = Vector3 { x: 0.4, y: -0.1, z: 0.02 };
+        assert_eq!(from_waterlinked_dvl(&wl).unwrap().device_velocity_mps, Some([0.4, -0.1, 0.02]));
+        wl.velocity.y = f64::NAN;
+        assert_eq!(from_waterlinked_dvl(&wl).unwrap().device_velocity_mps, None);
+        let mut marine = marine_dvl();
+        marine.velocity = Vector3 { x: 1.0, y: 0.5, z: 0.0 };
+        assert_eq!(from_marine_dvl(&marine).device_velocity_mps, Some([1.0, 0.5, 0.0]));
+        marine.velocity.z = f64::INFINITY;
+        assert_eq!(from_marine_dvl(&marine).device_velocity_mps, None);
+        assert_eq!(from_dvl_beams(&dvl_beams()).device_velocity_mps, None);
     }
 
     #[test]
