@@ -113,6 +113,18 @@ fn step_bench(c: &mut Criterion) {
                     bch.iter(|| fused.forward_on(isa, black_box(&seq), &mut scratch, &mut raw))
                 });
             }
+            // two passes of one model: one after the other, and paired in one weight sweep (`Isa::best`)
+            let other: Vec<f32> = seq.iter().map(|x| x * 0.9 + 0.05).collect();
+            let (mut pair_scratch, mut raw2) = (<[Scratch; 2]>::default(), [0.0f32; 3]);
+            group.bench_function(format!("fused_two_passes/{}/m123", Isa::best().name()), |bch| {
+                bch.iter(|| {
+                    fused.forward(black_box(&seq), &mut scratch, &mut raw);
+                    fused.forward(black_box(&other), &mut scratch, &mut raw2);
+                })
+            });
+            group.bench_function(format!("fused_pair/{}/m123", Isa::best().name()), |bch| {
+                bch.iter(|| fused.forward_pair([black_box(&seq), black_box(&other)], &mut pair_scratch, [&mut raw, &mut raw2]))
+            });
         }
     }
     group.finish();

@@ -262,6 +262,68 @@ fn gate_block<const B: usize>(
     out[offset..offset + B].copy_from_slice(&acc);
 }
 
+/// [`gate_block`] for two sequences through the same weights: each weight
+/// row is loaded once for both sums (each lane of each sum in the same order
+/// as alone, so the same bits).
+#[inline(always)]
+fn gate_block_pair<const B: usize>(
+    offset: usize,
+    bias: &[f32],
+    (w_ih_t, x): (&[f32], [&[f32]; 2]),
+    (w_hh_t, h): (&[f32], Option<[&[f32]; 2]>),
+    out: [&mut [f32]; 2],
+) {
+    let g_n = bias.len();
+    let (mut acc0, mut acc1) = ([0.0f32; B], [0.0f32; B]);
+    acc0.copy_from_slice(&bias[offset..offset + B]);
+    acc1.copy_from_slice(&bias[offset..offset + B]);
+    for c in 0..x[0].len() {
+        let row = &w_ih_t[c * g_n + offset..c * g_n + offset + B];
+        let (x0, x1) = (x[0][c], x[1][c]);
+        for ((a0, a1), w) in acc0.iter_mut().zip(acc1.iter_mut()).zip(row) {
+            *a0 += w * x0;
+            *a1 += w * x1;
+        }
+    }
+    if let Some(h) = h {
+        for c in 0..h[0].len() {
+            let row = &w_hh_t[c * g_n + offset..c * g_n + offset + B];
+            let (h0, h1) = (h[0][c], h[1][c]);
+            for ((a0, a1), w) in acc0.iter_mut().zip(acc1.iter_mut()).zip(row) {
+                *a0 += w * h0;
+                *a1 += w * h1;
+            }
+        }
+    }
+    let [o0, o1] = out;
+    o0[offset..offset + B].copy_from_slice(&acc0);
+    o1[offset..offset + B].copy_from_slice(&acc1);
+}
+
+/// One LSTM cell step from the summed gate pre-activations `gates` (i, f, g,
+/// o; 4H): activations in place, then `c` and `h` updated.
+#[inline(always)]
+fn cell_update(gates: &mut [f32], c: &mut [f32], h: &mut [f32]) {
+    let h_n = c.len();
+    let (ifg, rest) = gates.split_at_mut(2 * h_n);
+    let (gg, og) = rest.split_at_mut(h_n);
+    // Separate plain slice loops (a chained iterator would not vectorize).
+    for x in ifg.iter_mut() {
+        *x = fast_sigmoid(*x);
+    }
+    for x in og.iter_mut() {
+        *x = fast_sigmoid(*x);
+    }
+    for x in gg.iter_mut() {
+        *x = fast_tanh(*x);
+    }
+    let (ig, fg) = ifg.split_at(h_n);
+    for ((cell, h), ((&i, &f), (&g, &o))) in c.iter_mut().zip(h.iter_mut()).zip(ig.iter().zip(fg).zip(gg.iter().zip(og.iter()))) {
+        *cell = f * *cell + i * g;
+        *h = o * fast_tanh(*cell);
+    }
+}
+
 impl FusedLstm {
     /// Runs the LSTM over `seq` (`steps × input`, row-major, normalized) and the
     /// head on the last hidden state, plus the linear skip path over the whole
@@ -332,30 +394,19 @@ impl FusedLstm {
                 gate_block::<GATE_BLOCK>(offset, &self.bias, (&self.w_ih_t, x), (&self.w_hh_t, h), gates);
                 offset += GATE_BLOCK;
             }
-            let gates = &mut gates[..g_n];
-            let (ifg, rest) = gates.split_at_mut(2 * h_n);
-            let (gg, og) = rest.split_at_mut(h_n);
-            // Separate plain slice loops (a chained iterator would not vectorize).
-            for x in ifg.iter_mut() {
-                *x = fast_sigmoid(*x);
-            }
-            for x in og.iter_mut() {
-                *x = fast_sigmoid(*x);
-            }
-            for x in gg.iter_mut() {
-                *x = fast_tanh(*x);
-            }
-            let (ig, fg) = ifg.split_at(h_n);
-            let cells = scratch.c.iter_mut().zip(scratch.h.iter_mut());
-            for ((cell, h), ((&i, &f), (&g, &o))) in cells.zip(ig.iter().zip(fg).zip(gg.iter().zip(og.iter()))) {
-                *cell = f * *cell + i * g;
-                *h = o * fast_tanh(*cell);
-            }
+            cell_update(&mut gates[..g_n], &mut scratch.c, &mut scratch.h);
         }
+        self.head(seq, &scratch.h, out);
+    }
+
+    /// The head on the last hidden state `h`, plus the skip path over `seq`.
+    #[inline(always)]
+    fn head(&self, seq: &[f32], h: &[f32], out: &mut [f32]) {
+        let h_n = self.hidden;
         for (o, slot) in out.iter_mut().enumerate().take(self.output) {
             let row = &self.head_w[o * h_n..(o + 1) * h_n];
             let mut acc = self.head_b[o];
-            for (w, h) in row.iter().zip(&scratch.h) {
+            for (w, h) in row.iter().zip(h) {
                 acc += w * h;
             }
             if !self.skip_w.is_empty() {
@@ -366,6 +417,67 @@ impl FusedLstm {
             }
             *slot = acc;
         }
+    }
+
+    /// Two passes of the same model in one sweep over the weights: the
+    /// outputs of [`FusedLstm::forward`] on each of `seqs` (same length),
+    /// bit for bit, for the engine to pair passes of one pattern on one ping.
+    pub fn forward_pair(&self, seqs: [&[f32]; 2], scratch: &mut [Scratch; 2], out: [&mut [f32]; 2]) {
+        match Isa::best() {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::best` returns only a build the CPU supports.
+            Isa::Avx512 => unsafe { self.forward_pair_avx512(seqs, scratch, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Isa::Avx2 => unsafe { self.forward_pair_avx2(seqs, scratch, out) },
+            _ => self.forward_pair_portable::<{ GATE_BLOCK / 2 }>(seqs, scratch, out),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn forward_pair_avx512(&self, seqs: [&[f32]; 2], scratch: &mut [Scratch; 2], out: [&mut [f32]; 2]) {
+        self.forward_pair_portable::<{ WIDE_GATE_BLOCK / 2 }>(seqs, scratch, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_pair_avx2(&self, seqs: [&[f32]; 2], scratch: &mut [Scratch; 2], out: [&mut [f32]; 2]) {
+        self.forward_pair_portable::<{ GATE_BLOCK / 2 }>(seqs, scratch, out)
+    }
+
+    /// The paired pass, `WIDE` lanes of both sums at a time, then `GATE_BLOCK / 2`.
+    #[inline(always)]
+    fn forward_pair_portable<const WIDE: usize>(&self, seqs: [&[f32]; 2], scratch: &mut [Scratch; 2], out: [&mut [f32]; 2]) {
+        const NARROW: usize = GATE_BLOCK / 2;
+        let (i_n, h_n) = (self.input, self.hidden);
+        for s in scratch.iter_mut() {
+            s.gates.resize(self.bias.len(), 0.0);
+            s.h.clear();
+            s.h.resize(h_n, 0.0);
+            s.c.clear();
+            s.c.resize(h_n, 0.0);
+        }
+        let steps = if self.head_reads_lstm { seqs[0].len() / i_n.max(1) } else { 0 };
+        let [s0, s1] = scratch;
+        for t in 0..steps {
+            let x = [&seqs[0][t * i_n..(t + 1) * i_n], &seqs[1][t * i_n..(t + 1) * i_n]];
+            let h = (t > 0).then_some([&s0.h[..], &s1.h[..]]);
+            let mut offset = 0;
+            while offset + WIDE <= s0.gates.len() {
+                gate_block_pair::<WIDE>(offset, &self.bias, (&self.w_ih_t, x), (&self.w_hh_t, h), [&mut s0.gates, &mut s1.gates]);
+                offset += WIDE;
+            }
+            while offset < s0.gates.len() {
+                gate_block_pair::<NARROW>(offset, &self.bias, (&self.w_ih_t, x), (&self.w_hh_t, h), [&mut s0.gates, &mut s1.gates]);
+                offset += NARROW;
+            }
+            cell_update(&mut s0.gates[..4 * h_n], &mut s0.c, &mut s0.h);
+            cell_update(&mut s1.gates[..4 * h_n], &mut s1.c, &mut s1.h);
+        }
+        let [o0, o1] = out;
+        self.head(seqs[0], &s0.h, o0);
+        self.head(seqs[1], &s1.h, o1);
     }
 
     /// Input features per step.
@@ -435,6 +547,26 @@ mod tests {
             head_w: v(output * hidden),
             head_b: v(output),
             skip_w: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_paired_pass_gives_each_sequence_the_single_pass_bits() {
+        let mut rng = StdRng::seed_from_u64(12);
+        for shape in [(3, 64, 2), (3, 80, 1), (4, 20, 1), (2, 5, 3)] {
+            let fused = random_weights(&mut rng, shape).fused();
+            let mut seq = || (0..7 * shape.0).map(|_| rng.gen_range(-2.0f32..2.0)).collect::<Vec<f32>>();
+            let (a, b) = (seq(), seq());
+            let (mut single_a, mut single_b) = (vec![0.0; shape.2], vec![0.0; shape.2]);
+            fused.forward(&a, &mut Scratch::default(), &mut single_a);
+            fused.forward(&b, &mut Scratch::default(), &mut single_b);
+            let (mut pair_a, mut pair_b) = (vec![0.0; shape.2], vec![0.0; shape.2]);
+            fused.forward_pair([&a, &b], &mut Default::default(), [&mut pair_a, &mut pair_b]);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!((bits(&pair_a), bits(&pair_b)), (bits(&single_a), bits(&single_b)), "shape {shape:?}");
+            let (mut narrow_a, mut narrow_b) = (vec![0.0; shape.2], vec![0.0; shape.2]);
+            fused.forward_pair_portable::<{ GATE_BLOCK / 2 }>([&a, &b], &mut Default::default(), [&mut narrow_a, &mut narrow_b]);
+            assert_eq!((bits(&narrow_a), bits(&narrow_b)), (bits(&single_a), bits(&single_b)), "shape {shape:?}: portable");
         }
     }
 
