@@ -3,7 +3,9 @@
 //! `inference/fused_isa/*`: the fused pass's portable, AVX2 and AVX-512 builds).
 //! `*/full` with the default method includes the online shadow scoring of all 14
 //! patterns (hold, adaptive hold and model each); `model_no_shadow` turns it off;
-//! `model_budget<B>/full` is the full ping with `engine.self_score_passes_per_ping: B`.
+//! `model_budget<B>/full` is the full ping with `engine.self_score_passes_per_ping: B`;
+//! `model_paired/full` and `model_unpaired/full` with the shadow and roll-out passes of a
+//! pattern paired in one weight sweep or not (the default is `Isa::pairs_pay_off`).
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
 //! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
 //! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz).
@@ -92,6 +94,13 @@ fn step_bench(c: &mut Criterion) {
         cfg.self_score.passes_per_ping = budget;
         let engine = Engine::new(cfg, bank(Backend::Fused)).unwrap();
         masked_steps(&mut group, &format!("model_budget{budget}/full"), engine, (&pings, 1.0), Pattern::ALL_MEASURED);
+    }
+    // shadow and roll-out passes paired in one weight sweep, or not, whatever this CPU's default (`Isa::pairs_pay_off`)
+    for (name, on) in [("model_paired", true), ("model_unpaired", false)] {
+        let cfg = EngineConfig { method: Method::Model, max_outage_s: 1e12, ..EngineConfig::default() };
+        let mut engine = Engine::new(cfg, bank(Backend::Fused)).unwrap();
+        engine.set_pass_pairing(on);
+        masked_steps(&mut group, &format!("{name}/full"), engine, (&pings, 1.0), Pattern::ALL_MEASURED);
     }
     group.finish();
     let mut group = c.benchmark_group("inference");

@@ -360,6 +360,14 @@ impl Engine {
     pub fn set_pass_reuse(&mut self, on: bool) {
         self.est.set_pass_reuse(on);
     }
+
+    /// Pairs a pattern's shadow pass with its roll-out's step in one weight
+    /// sweep (on), or runs each alone (off). The default is what pays off on
+    /// this CPU ([`crate::model::Isa::pairs_pay_off`]); the outputs are the
+    /// same bits either way (pinned by `tests/pass_reuse.rs`). Needs the reuse on.
+    pub fn set_pass_pairing(&mut self, on: bool) {
+        self.est.set_pass_pairing(on);
+    }
 }
 
 /// `c` with every eigenvalue raised to at least `floor_mps²` (the published

@@ -161,6 +161,9 @@ impl Calibrator {
             let shadow_age = ping.last_solved_stamp.map_or(f64::INFINITY, |t| c.stamp - t);
             // the reference's covariance at the measured beam noise, for both scorings
             let truth_cov = cov * self.observe_residual(est, c, &v);
+            if w.last().is_some() && shadow_age.is_finite() && ping.is_reference() {
+                self.pair_passes(est, w, c, shadow_age);
+            }
             if w.last().is_some() && shadow_age.is_finite() {
                 self.shadow_score(est, w, c, (&v, &truth_cov), shadow_age);
             }
@@ -184,6 +187,19 @@ impl Calibrator {
     fn observe_residual(&mut self, est: &Estimator, c: &CleanSample, v: &Vector3<f64>) -> f64 {
         let chi2: f64 = (0..BEAMS).map(|i| c.weights[i] * (c.beams[i] - est.geometry().row(i).dot(v)).powi(2)).sum();
         self.score.observe_residual(c.stamp, chi2)
+    }
+
+    /// Runs the model pass of each running model roll-out's next step on the
+    /// four-beam ping `c` together with the shadow fill of the same pattern
+    /// (against the engine's window `w` at `shadow_age`), one weight sweep for
+    /// both ([`Estimator::pair_passes`]); the shadow scoring and the roll-outs
+    /// then find their outputs in the pass memo. Changes no output bit.
+    fn pair_passes(&self, est: &mut Estimator, w: &Window, c: &CleanSample, shadow_age: f64) {
+        for r in self.rollouts.active().iter().filter(|r| r.method == Method::Model && r.pattern.measured_count() <= 2) {
+            if self.score.candidates(r.pattern).any(|(_, m)| m == Method::Model) {
+                est.pair_passes(&c.masked(r.pattern), (w, shadow_age), (&r.window, c.stamp - r.start_stamp));
+            }
+        }
     }
 
     /// Shadow fills of every partial pattern for the four-beam ping `c`

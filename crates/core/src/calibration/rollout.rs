@@ -300,7 +300,12 @@ impl Rollouts {
         Some(AGE_EDGES_S.iter().position(|&e| age_s <= e).unwrap_or(BUCKETS - 1))
     }
 
-    /// The running roll-outs (the engine advances them).
+    /// The running roll-outs.
+    pub fn active(&self) -> &[Rollout] {
+        &self.active
+    }
+
+    /// The running roll-outs, to advance.
     pub fn active_mut(&mut self) -> &mut [Rollout] {
         &mut self.active
     }

@@ -104,6 +104,16 @@ impl Isa {
         }
     }
 
+    /// True when two passes of one model in one weight sweep
+    /// ([`FusedLstm::forward_pair`]) cost clearly less than two passes, so the
+    /// engine pairs them: the portable and AVX2 builds (pair 1.16× and 1.42×
+    /// faster than two passes; the full ping 8 % and 19 % cheaper), not the
+    /// AVX-512 one (1.03×, which the extra input building of a pair outweighs:
+    /// its full ping 5 % dearer). Measured 2026-12-24, `docs/performance.md`.
+    pub fn pairs_pay_off(self) -> bool {
+        self != Isa::Avx512
+    }
+
     /// Lower-case name (benchmark ids, logs).
     pub fn name(self) -> &'static str {
         match self {

@@ -153,6 +153,28 @@ impl GapModel {
         self.scaled(&raw, out)
     }
 
+    /// [`GapModel::predict`] on two sequences, in one sweep over the fused
+    /// weights ([`super::FusedLstm::forward_pair`]; the same bits as two calls).
+    pub fn predict_pair(&self, seqs: [&[f32]; 2], scratch: &mut [Scratch; 2], out: [&mut [f64]; 2]) -> Result<(), ModelError> {
+        let [out0, out1] = out;
+        let skip = self.weights.skip_inputs();
+        #[cfg(feature = "candle")]
+        let unfused = self.candle.is_some();
+        #[cfg(not(feature = "candle"))]
+        let unfused = false;
+        if unfused || seqs[0].len() != seqs[1].len() || (skip > 0 && seqs[0].len() != skip) {
+            // the checks and the other backend, one pass at a time
+            let [s0, s1] = scratch;
+            self.predict(seqs[0], s0, out0)?;
+            return self.predict(seqs[1], s1, out1);
+        }
+        let k = self.meta.output_size();
+        let (mut raw0, mut raw1) = ([0f32; 4], [0f32; 4]);
+        self.fused.forward_pair(seqs, scratch, [&mut raw0[..k], &mut raw1[..k]]);
+        self.scaled(&raw0, out0)?;
+        self.scaled(&raw1, out1)
+    }
+
     fn scaled(&self, raw: &[f32; 4], out: &mut [f64]) -> Result<(), ModelError> {
         let k = self.meta.output_size();
         for i in 0..k.min(out.len()) {

@@ -22,12 +22,13 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::config::EngineConfig;
 use crate::geometry::{BeamGeometry, BEAMS};
-use crate::model::features::{build_features, CurrentStep};
-use crate::model::{GapModel, HoldBase, ModelBank, PassCounts, PassMemo, Scratch};
+use crate::model::{GapModel, HoldBase, Isa, ModelBank, PassCounts, PassMemo, Scratch};
 use crate::outcome::{Estimate, Fallback, Fill, Method, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
 use crate::window::{BeamSource, Window, WindowSample};
+
+mod model_pass;
 
 /// Tolerated relative mismatch between a model's sample period and the DVL's
 /// (configured at load, measured at run time): ±50 %.
@@ -166,6 +167,11 @@ pub(crate) struct Estimator {
     open_bases: Vec<DMatrix<f64>>,
     scratch: Scratch,
     seq: Vec<f32>,
+    /// The second input and buffers of a paired pass ([`Estimator::pair_passes`]).
+    pair_seq: Vec<f32>,
+    pair_scratch: [Scratch; 2],
+    /// Whether [`Estimator::pair_passes`] pairs (default: where it pays off, [`Isa::pairs_pay_off`]).
+    pairing: bool,
     /// The last pass of each pattern's model with its input: a repeated pass
     /// (a roll-out's first step, a mirror of the engine's own fill) is answered
     /// from it with the same bits.
@@ -185,6 +191,9 @@ impl Estimator {
             open_bases,
             scratch: Scratch::default(),
             seq: Vec::with_capacity(64),
+            pair_seq: Vec::with_capacity(64),
+            pair_scratch: Default::default(),
+            pairing: Isa::best().pairs_pay_off(),
             memo: PassMemo::default(),
             track: Vec::with_capacity(16),
         }
@@ -208,6 +217,11 @@ impl Estimator {
     /// Model passes run and answered from the memo.
     pub(crate) fn pass_counts(&self) -> PassCounts {
         self.memo.counts()
+    }
+
+    /// Turns the pairing of passes on or off ([`Estimator::pair_passes`]).
+    pub(crate) fn set_pass_pairing(&mut self, on: bool) {
+        self.pairing = on;
     }
 
     /// Turns the reuse of repeated model passes on or off.
@@ -484,51 +498,6 @@ impl Estimator {
             self.track.extend(w.entries().map(pick));
         }
         base.hold(&self.geometry, c.pattern, &c.beams, &self.track, &last_v)
-    }
-
-    /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
-    /// `clamp`, an input outside the training envelope is clamped into it and
-    /// `clamped` says so); `Err(OutOfEnvelope)` for such an input without
-    /// `clamp`, `Err(ModelFailed)` when the pass failed or gave a non-finite output.
-    fn run_model(
-        &mut self,
-        model: &GapModel,
-        w: &Window,
-        c: &CleanSample,
-        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
-        out: &mut [f64; 3],
-    ) -> Result<bool, Fallback> {
-        let current = CurrentStep {
-            velocity: *v_now,
-            altitude: c.altitude.or_else(|| w.last().and_then(|l| l.altitude)),
-            depth: c.depth.or_else(|| w.last().and_then(|l| l.depth)),
-            filled_fraction: c.pattern.missing_count() as f64 / BEAMS as f64,
-            outage_age_s: if age.is_finite() { age } else { 0.0 },
-        };
-        build_features(&model.meta, w.entries(), &current, &mut self.seq);
-        let clamped = !model.in_envelope(&self.seq);
-        if clamped {
-            if !clamp {
-                return Err(Fallback::OutOfEnvelope);
-            }
-            model.clamp_to_envelope(&mut self.seq);
-        }
-        let ok = match self.memo.get(c.pattern, &self.seq) {
-            Some((ok, kept)) => {
-                *out = kept;
-                ok
-            }
-            None => {
-                let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
-                self.memo.put(c.pattern, &self.seq, ok, out);
-                ok
-            }
-        };
-        if ok {
-            Ok(clamped)
-        } else {
-            Err(Fallback::ModelFailed)
-        }
     }
 }
 

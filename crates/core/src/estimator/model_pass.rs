@@ -1,0 +1,120 @@
+//! The model pass of a fill: the model's input, the pass memo, and the
+//! pairing of two passes of one model in one weight sweep.
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+
+use super::{rate_matches, Estimator};
+use crate::geometry::BEAMS;
+use crate::model::features::{build_features, CurrentStep};
+use crate::model::GapModel;
+use crate::outcome::Fallback;
+use crate::sample::CleanSample;
+use crate::window::Window;
+
+impl Estimator {
+    /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
+    /// `clamp`, an input outside the training envelope is clamped into it and
+    /// `clamped` says so); `Err(OutOfEnvelope)` for such an input without
+    /// `clamp`, `Err(ModelFailed)` when the pass failed or gave a non-finite output.
+    pub(super) fn run_model(
+        &mut self,
+        model: &GapModel,
+        w: &Window,
+        c: &CleanSample,
+        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
+        out: &mut [f64; 3],
+    ) -> Result<bool, Fallback> {
+        let clamped = self.model_input(model, w, c, (v_now, age, clamp))?;
+        let ok = match self.memo.get(c.pattern, &self.seq) {
+            Some((ok, kept)) => {
+                *out = kept;
+                ok
+            }
+            None => {
+                let ok = model.predict(&self.seq, &mut self.scratch, out).is_ok() && out.iter().all(|x| x.is_finite());
+                self.memo.put(c.pattern, &self.seq, ok, out);
+                ok
+            }
+        };
+        if ok {
+            Ok(clamped)
+        } else {
+            Err(Fallback::ModelFailed)
+        }
+    }
+
+    /// The model input of [`Estimator::run_model`] into `self.seq`:
+    /// `Ok(clamped)`, or `Err(OutOfEnvelope)` for an input outside the
+    /// envelope without `clamp`.
+    fn model_input(
+        &mut self,
+        model: &GapModel,
+        w: &Window,
+        c: &CleanSample,
+        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
+    ) -> Result<bool, Fallback> {
+        let current = CurrentStep {
+            velocity: *v_now,
+            altitude: c.altitude.or_else(|| w.last().and_then(|l| l.altitude)),
+            depth: c.depth.or_else(|| w.last().and_then(|l| l.depth)),
+            filled_fraction: c.pattern.missing_count() as f64 / BEAMS as f64,
+            outage_age_s: if age.is_finite() { age } else { 0.0 },
+        };
+        build_features(&model.meta, w.entries(), &current, &mut self.seq);
+        let clamped = !model.in_envelope(&self.seq);
+        if clamped {
+            if !clamp {
+                return Err(Fallback::OutOfEnvelope);
+            }
+            model.clamp_to_envelope(&mut self.seq);
+        }
+        Ok(clamped)
+    }
+
+    /// The model pass the default method's open fill (1–2 beams) of `c` at
+    /// outage age `age` against `w` would ask for: its model, input in
+    /// `self.seq`; `None` where that fill runs no pass (the path of
+    /// [`Estimator::fill`] → `open_fill` → `model_fill`: withheld, no model,
+    /// warm-up, rate mismatch).
+    fn open_model_input(&mut self, c: &CleanSample, age: f64, w: &Window) -> Option<Arc<GapModel>> {
+        if !(1..=2).contains(&c.pattern.measured_count()) || age > self.config.max_outage_s {
+            return None;
+        }
+        let last = w.last()?;
+        let model = self.bank.get(c.pattern)?;
+        if !w.is_full() || !rate_matches(w, model.meta.sample_period_s) {
+            return None;
+        }
+        let v_track = self.held(c, w, |e| e.hold_track, last.hold_track, model.meta.hold_base);
+        self.model_input(&model, w, c, (&v_track, age, true)).ok()?;
+        Some(model)
+    }
+
+    /// Runs, in one sweep over the weights ([`GapModel::predict_pair`]), the
+    /// model passes of two default-method fills of `c` (against `first.0` at
+    /// age `first.1`, and `second` likewise) and keeps both in the pass memo,
+    /// so the two fills that follow find their outputs there (the same bits as
+    /// their own passes). Nothing when either fill would run no pass or
+    /// either input is kept already, and where pairs do not pay off on this
+    /// CPU ([`Isa::pairs_pay_off`]). The calibration pairs a pattern's shadow
+    /// fill with its roll-out's step on a full ping.
+    pub(crate) fn pair_passes(&mut self, c: &CleanSample, first: (&Window, f64), second: (&Window, f64)) {
+        if !(self.pairing && self.memo.reuses()) {
+            return;
+        }
+        let Some(model) = self.open_model_input(c, first.1, first.0) else { return };
+        std::mem::swap(&mut self.seq, &mut self.pair_seq);
+        let second_model = self.open_model_input(c, second.1, second.0);
+        let (a, b) = (&self.pair_seq, &self.seq);
+        if second_model.is_none() || self.memo.holds(c.pattern, a) || self.memo.holds(c.pattern, b) || a == b {
+            return;
+        }
+        let (mut out_a, mut out_b) = ([0.0; 3], [0.0; 3]);
+        let ran = model.predict_pair([a, b], &mut self.pair_scratch, [&mut out_a, &mut out_b]).is_ok();
+        let finite = |o: &[f64; 3]| o.iter().all(|x| x.is_finite());
+        self.memo.put_paired(c.pattern, a, ran && finite(&out_a), &out_a);
+        self.memo.put_paired(c.pattern, b, ran && finite(&out_b), &out_b);
+    }
+}
