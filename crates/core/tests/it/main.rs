@@ -2,6 +2,7 @@
 //! `crates/core/tests/*.rs` file (`cargo test -p dvl_gapfill_core --test it pass_reuse`).
 
 mod faults;
+mod model_bits;
 mod native_rate;
 mod pass_reuse;
 mod self_score;
