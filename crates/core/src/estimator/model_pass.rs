@@ -98,7 +98,7 @@ impl Estimator {
     /// so the two fills that follow find their outputs there (the same bits as
     /// their own passes). Nothing when either fill would run no pass or
     /// either input is kept already, and where pairs do not pay off on this
-    /// CPU ([`Isa::pairs_pay_off`]). The calibration pairs a pattern's shadow
+    /// CPU ([`crate::model::Isa::pairs_pay_off`]). The calibration pairs a pattern's shadow
     /// fill with its roll-out's step on a full ping.
     pub(crate) fn pair_passes(&mut self, c: &CleanSample, first: (&Window, f64), second: (&Window, f64)) {
         if !(self.pairing && self.memo.reuses()) {
