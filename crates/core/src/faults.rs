@@ -485,8 +485,9 @@ fn closest(d2: &[f64; BEAMS]) -> usize {
 
 /// `Σ_k p_k (v_k − v_j)(v_k − v_j)ᵀ` over the three-beam solves `v_k`, `j`
 /// the chosen exclusion, `p_k ∝ exp(−½ d²_k)` the agreement of each with the
-/// prediction (`d²_k = |v_k − m|² / s²`, `m` the prediction or its precision-weighted
-/// mean with the DVL's own velocity, [`DevicePrediction`]): the mean squared error of publishing
+/// prediction (`d²_k = |v_k − m|² / s²`, `s²` the prediction's beam variance
+/// plus the mean beam noise, `m` the prediction or its precision-weighted mean
+/// with the DVL's own velocity, [`DevicePrediction`]): the mean squared error of publishing
 /// `v_j` when the faulty beam is `k` with probability `p_k`. Near zero when one
 /// solve agrees with the prediction far better than the others; the spread of
 /// the candidates when the prediction cannot tell them apart.
