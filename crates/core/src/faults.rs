@@ -664,6 +664,36 @@ mod tests {
     }
 
     #[test]
+    fn a_device_velocity_that_is_the_four_beam_solve_itself_changes_no_choice_on_a_janus_head() {
+        // a driver reporting the plain least-squares solve: every three-beam solve lies equally far
+        // from it on a Janus head, so the choice is the window's own (the weights only get softer)
+        let g = geometry();
+        let v = Vector3::new(0.6, 0.25, -0.05);
+        let mut agree = DeviceAgreement::default();
+        for _ in 0..30 {
+            agree.observe(&v, &v);
+        }
+        for (j, spike, offset) in
+            [(0, 0.1, [0.03, -0.02, 0.0]), (1, -0.2, [-0.05, 0.04, 0.01]), (2, 0.07, [0.0, 0.06, 0.0]), (3, 0.3, [0.08, 0.0, -0.02])]
+        {
+            let mut b = g.beams_from_velocity(&v);
+            b[j] += spike;
+            let c = clean(b);
+            let four_beam = g.solve(Pattern::ALL_MEASURED, &c.beams, &c.weights).unwrap();
+            let window = pred(v + Vector3::from(offset));
+            let with = Prediction { device: agree.prediction(Some(four_beam.into())), ..window };
+            let excluded = |p: &Prediction| screen(&FaultConfig::default(), &g, clean(b), (None, 1.0), Some(p)).excluded;
+            assert_eq!(excluded(&with), excluded(&window), "beam {j}");
+            let solves = three_beam_solves(&g, &c);
+            let k = (0..BEAMS).find(|&k| excluded(&window)[k]).unwrap();
+            assert!(
+                identification_ambiguity(&solves, k, &with, &c).trace()
+                    >= identification_ambiguity(&solves, k, &window, &c).trace() - 1e-15
+            );
+        }
+    }
+
+    #[test]
     fn a_consistent_ping_and_a_ping_without_prediction_are_untouched() {
         let g = geometry();
         let v = Vector3::new(0.8, -0.1, 0.05);
