@@ -398,13 +398,10 @@ impl Estimator {
         model: Option<Arc<GapModel>>,
         fill: &mut OpenFill,
     ) {
-        let model = match model {
-            None => return fill.fallback = Some(Fallback::NoModel),
-            Some(_) if !w.is_full() => return fill.fallback = Some(Fallback::Warmup),
-            Some(model) if !rate_matches(w, model.meta.sample_period_s) => return fill.fallback = Some(Fallback::RateMismatch),
-            Some(model) => model,
+        let (model, v_track) = match self.model_start(c, w, last, model) {
+            Ok(start) => start,
+            Err(why) => return fill.fallback = Some(why),
         };
-        let v_track = self.held(c, w, |e| e.hold_track, last.hold_track, model.meta.hold_base);
         let mut out = [0.0; 3];
         // outside the envelope the input is clamped into it (the correction saturates)
         let clamped = match self.run_model(&model, w, c, (&v_track, age, true), &mut out) {

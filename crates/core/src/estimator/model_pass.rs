@@ -11,7 +11,7 @@ use crate::model::features::{build_features, CurrentStep};
 use crate::model::GapModel;
 use crate::outcome::Fallback;
 use crate::sample::CleanSample;
-use crate::window::Window;
+use crate::window::{Window, WindowSample};
 
 impl Estimator {
     /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
@@ -73,6 +73,28 @@ impl Estimator {
         Ok(clamped)
     }
 
+    /// Where an open fill's model pass starts: `model` (the bank's for `c`'s
+    /// pattern) when it can run against `w`, and the hold track it corrects
+    /// (the hold over the window's hold track from `last`, plain or adaptive as
+    /// the model's `hold_base` says); else why not (`NoModel`, `Warmup`,
+    /// `RateMismatch`).
+    pub(super) fn model_start(
+        &mut self,
+        c: &CleanSample,
+        w: &Window,
+        last: &WindowSample,
+        model: Option<Arc<GapModel>>,
+    ) -> Result<(Arc<GapModel>, Vector3<f64>), Fallback> {
+        let model = match model {
+            None => return Err(Fallback::NoModel),
+            Some(_) if !w.is_full() => return Err(Fallback::Warmup),
+            Some(model) if !rate_matches(w, model.meta.sample_period_s) => return Err(Fallback::RateMismatch),
+            Some(model) => model,
+        };
+        let v_track = self.held(c, w, |e| e.hold_track, last.hold_track, model.meta.hold_base);
+        Ok((model, v_track))
+    }
+
     /// The model pass the default method's open fill (1–2 beams) of `c` at
     /// outage age `age` against `w` would ask for: its model, input in
     /// `self.seq`; `None` where that fill runs no pass (the path of
@@ -83,11 +105,7 @@ impl Estimator {
             return None;
         }
         let last = w.last()?;
-        let model = self.bank.get(c.pattern)?;
-        if !w.is_full() || !rate_matches(w, model.meta.sample_period_s) {
-            return None;
-        }
-        let v_track = self.held(c, w, |e| e.hold_track, last.hold_track, model.meta.hold_base);
+        let (model, v_track) = self.model_start(c, w, last, self.bank.get(c.pattern)).ok()?;
         self.model_input(&model, w, c, (&v_track, age, true)).ok()?;
         Some(model)
     }
