@@ -17,6 +17,8 @@
 //! `self_score.tau_s > 0` calibrates; otherwise every plan is the configured
 //! method with `κ = ρ = 1`.
 
+mod evidence;
+mod pooled;
 mod rollout;
 mod self_score;
 
@@ -110,13 +112,15 @@ impl Calibrator {
             // the outage guard: at this age the roll-outs show the method worse than the hold
             method = Method::Hold;
         }
-        let mut kappa = self.score.kappa(p, method, self.configured);
+        let outage_age = self.rollouts.is_outage_age(age_s);
+        let mut kappa =
+            if outage_age { self.score.outage_kappa(p, method, self.configured) } else { self.score.kappa(p, method, self.configured) };
         if active {
             match self.rollouts.learnt_scale(p, method, age_s) {
                 // an outage older than one ping: the roll-outs' scale on top
                 Some(gamma) => kappa *= gamma,
                 // not learnt yet: a shrink measured on single pings is not carried to older ages
-                None if self.rollouts.is_outage_age(age_s) => kappa = kappa.max(1.0),
+                None if outage_age => kappa = kappa.max(1.0),
                 None => {}
             }
         }
@@ -319,7 +323,7 @@ fn roll_step(
     w: &mut Window,
 ) -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
     let masked = c.masked(p);
-    let kappa = score.kappa(p, method, Method::Model);
+    let kappa = score.outage_kappa(p, method, Method::Model);
     let e = est.fill(&masked, age, w, &FillPlan::scaled(method, kappa));
     let v = e.velocity.ok()?;
     let next = window_entry(&masked, &e, v, age, w);

@@ -40,7 +40,7 @@
 //!   covariance even when the reference is noisy); applied when `|κ − 1| > z·√(2/(k·n_eff))`
 //!   (the standard deviation of a mean of `n_eff` χ²_k/k values under a
 //!   consistent covariance), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; a
-//!   shrink applies the upper confidence limit `mean + z·se` (z = [`SHRINK_Z`], the values' own
+//!   shrink applies the upper confidence limit `mean + z·se` (z = [`SHRINK_Z`](super::evidence::SHRINK_Z), the values' own
 //!   spread), never the point estimate ([`scale_from`]).
 //!   Two memories: the τ mean and a [`KAPPA_LONG_MEMORY`]·τ mean each give a
 //!   scale, the larger applies: the scale widens within τ when fills turn
@@ -62,25 +62,15 @@
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
+pub(crate) use super::evidence::{forgetting, scale_from, Ew};
+pub use super::evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
+use super::pooled::PooledNees;
 use crate::fixed::Fixed;
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 
 /// Default forgetting time constant, s.
 pub const DEFAULT_TAU_S: f64 = 60.0;
-/// Fewest effective full pings before anything is decided.
-pub const MIN_EVIDENCE: f64 = 30.0;
-/// One-sided z of the switch and calibration tests.
-pub const SWITCH_Z: f64 = 3.0;
-/// The covariance scale's second memory, in units of τ: the scale shrinks
-/// only as fast as this longer mean allows (widening follows τ).
-pub const KAPPA_LONG_MEMORY: f64 = 10.0;
-/// z of the upper confidence limit a covariance shrink stops at ([`scale_from`]).
-pub const SHRINK_Z: f64 = 1.0;
-/// Smallest covariance scale applied.
-pub const KAPPA_MIN: f64 = 0.01;
-/// Largest covariance scale applied.
-pub const KAPPA_MAX: f64 = 100.0;
 
 /// Every pattern's model is shadow-scored about once per this many seconds of
 /// full pings (in rotation over the 14 patterns): the cost budget is set per
@@ -160,51 +150,6 @@ pub(crate) struct ShadowError {
     pub(crate) nees: Option<(f64, usize)>,
 }
 
-/// Exponentially forgetting sums of one quantity: Σw·x, Σw·x², Σw, Σw².
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct Ew {
-    s1: f64,
-    s2: f64,
-    pub(crate) w: f64,
-    w2: f64,
-}
-
-impl Ew {
-    pub(crate) fn decay(&mut self, lambda: f64) {
-        self.s1 *= lambda;
-        self.s2 *= lambda;
-        self.w *= lambda;
-        self.w2 *= lambda * lambda;
-    }
-    pub(crate) fn add(&mut self, x: f64) {
-        self.s1 += x;
-        self.s2 += x * x;
-        self.w += 1.0;
-        self.w2 += 1.0;
-    }
-    /// Effective number of samples `(Σw)²/Σw²`.
-    pub(crate) fn n_eff(&self) -> f64 {
-        if self.w2 > 0.0 {
-            self.w * self.w / self.w2
-        } else {
-            0.0
-        }
-    }
-    pub(crate) fn mean(&self) -> f64 {
-        self.s1 / self.w
-    }
-    /// Mean and its standard error (from the weighted spread and the
-    /// effective count); an infinite error without samples.
-    pub(crate) fn mean_and_se(&self) -> (f64, f64) {
-        if self.w <= 0.0 {
-            return (0.0, f64::INFINITY);
-        }
-        let mean = self.mean();
-        let var = (self.s2 / self.w - mean * mean).max(0.0);
-        (mean, (var / self.n_eff()).sqrt())
-    }
-}
-
 /// The running scores of one pattern.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct PatternScore {
@@ -241,7 +186,7 @@ impl PatternScore {
         self.err.iter().map(Ew::n_eff).fold(0.0, f64::max)
     }
 
-    fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3]) {
+    fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3], group: (usize, &mut PooledNees)) {
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for j in 0..3 {
@@ -258,6 +203,7 @@ impl PatternScore {
                 self.nees[j].add(x / k as f64);
                 self.nees_long[j].add(x / k as f64);
                 self.nees_k[j] = k;
+                group.1.add(group.0, stamp, tau_s, j, x / k as f64, k);
             }
         }
         for (a, b) in [(0, 1), (0, 2), (1, 2)] {
@@ -294,31 +240,15 @@ impl PatternScore {
     /// of the τ and the [`KAPPA_LONG_MEMORY`]·τ means gives a scale (1 unless
     /// it rejects 1, see [`scale_from`]); the larger applies. A calm minute
     /// after a manoeuvre keeps the scale the manoeuvre needed until the long
-    /// memory, too, says the fills got better.
-    fn kappa(&self, j: usize) -> f64 {
+    /// memory, too, says the fills got better. With `pooled`, a mean short of
+    /// evidence takes its group's ([`PooledNees`]).
+    fn kappa(&self, j: usize, missing: usize, pooled: Option<&PooledNees>) -> f64 {
         let k = self.nees_k[j];
-        scale_from(&self.nees[j], k).max(scale_from(&self.nees_long[j], k))
+        match pooled {
+            Some(pooled) => pooled.kappa(missing, j, &self.nees[j], &self.nees_long[j], k),
+            None => scale_from(&self.nees[j], k).max(scale_from(&self.nees_long[j], k)),
+        }
     }
-}
-
-/// The scale of `nees` (NEES/k values) when their mean rejects 1 (`|κ − 1| >
-/// z·√(2/(k·n_eff))`, at least [`MIN_EVIDENCE`] effective pings), else 1,
-/// clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]. A widening applies the mean; a
-/// shrink applies the upper confidence limit `mean + z·se` ([`SHRINK_Z`]) with the values'
-/// own spread (`se` = their standard error over `n_eff`): a shrink moves only
-/// as far as its evidence allows, and heavy-tailed NEES (calm pings and a
-/// few manoeuvres) cannot collapse the covariance.
-pub(crate) fn scale_from(nees: &Ew, k: usize) -> f64 {
-    let n = nees.n_eff();
-    if k == 0 || n < MIN_EVIDENCE {
-        return 1.0;
-    }
-    let (kappa, se) = nees.mean_and_se();
-    if !kappa.is_finite() || (kappa - 1.0).abs() <= SWITCH_Z * (2.0 / (k as f64 * n)).sqrt() {
-        return 1.0;
-    }
-    let applied = if kappa < 1.0 { (kappa + SHRINK_Z * se).min(1.0) } else { kappa };
-    applied.clamp(KAPPA_MIN, KAPPA_MAX)
 }
 
 /// One pattern's live scores, for diagnostics.
@@ -386,22 +316,12 @@ pub(crate) struct SelfScore {
     /// Full pings scored so far (the model shadows rotate over the patterns).
     full_pings: u64,
     pats: Vec<PatternScore>,
+    /// The shadow NEES pooled over the patterns of one size.
+    pooled: PooledNees,
     /// Which patterns have a model (the default choice).
     has_model: [bool; 16],
     /// Models shadow-scored per full ping ([`model_shadows_per_ping`]).
     model_shadows: u64,
-}
-
-/// The decay factor `exp(−(stamp − last)/τ)` of exponentially forgetting
-/// sums last updated at `*last` (1 on the first update or when time did not
-/// advance); records `stamp` as the last update.
-pub(crate) fn forgetting(last: &mut Option<f64>, stamp: f64, tau_s: f64) -> f64 {
-    let lambda = match *last {
-        Some(t) if stamp > t => (-(stamp - t) / tau_s).exp(),
-        _ => 1.0,
-    };
-    *last = Some(stamp);
-    lambda
 }
 
 /// The slot of method `m` in [`CANDIDATES`].
@@ -423,6 +343,7 @@ impl SelfScore {
             residual_stamp: None,
             full_pings: 0,
             pats: vec![PatternScore::default(); 16],
+            pooled: PooledNees::default(),
             has_model: hm,
             model_shadows: config.model_shadows(period_s),
         }
@@ -487,7 +408,7 @@ impl SelfScore {
         }
         let default = self.default_slot(p);
         let s = &mut self.pats[p.bits() as usize];
-        s.update(stamp, self.config.tau_s, errs);
+        s.update(stamp, self.config.tau_s, errs, (p.missing_count(), &mut self.pooled));
         let inc = s.chosen.unwrap_or(default);
         s.decide(inc);
     }
@@ -502,12 +423,29 @@ impl SelfScore {
         CANDIDATES[s.chosen.unwrap_or_else(|| self.default_slot(p))]
     }
 
-    /// The covariance scale for `p` filled by `m` under the configured method
-    /// `configured` (1 until the evidence rejects it, and always 1 for an
-    /// explicitly configured method: only the default method self-calibrates).
+    /// The covariance scale of a one-ping fill of `p` by `m` under the
+    /// configured method `configured` (1 until the evidence rejects it, and
+    /// always 1 for an explicitly configured method: only the default method
+    /// self-calibrates). Where the pattern's own shadows are short of evidence
+    /// its group's pooled ones stand in ([`PooledNees`]).
     pub fn kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
+        self.kappa_from(p, m, configured, Some(&self.pooled))
+    }
+
+    /// The scale `κ` under the outage scale `γ` (roll-outs, outage ages):
+    /// the pattern's own evidence only, as `γ` was learnt on top of it. (The
+    /// pooled one-ping scale there made the MissBeamNet test's outages with
+    /// short full stretches between them overconfident, NEES/dim 1.1–1.5 →
+    /// 2.3–5.7 under a pass budget, docs/journal.md 2026-12-24.)
+    pub fn outage_kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
+        self.kappa_from(p, m, configured, None)
+    }
+
+    fn kappa_from(&self, p: Pattern, m: Method, configured: Method, pooled: Option<&PooledNees>) -> f64 {
         match slot(m) {
-            Some(j) if configured == Method::Model && self.enabled() && p.is_partial() => self.pats[p.bits() as usize].kappa(j),
+            Some(j) if configured == Method::Model && self.enabled() && p.is_partial() => {
+                self.pats[p.bits() as usize].kappa(j, p.missing_count(), pooled)
+            }
             _ => 1.0,
         }
     }
@@ -515,6 +453,7 @@ impl SelfScore {
     /// Forgets everything (after a time reset).
     pub fn reset(&mut self) {
         self.pats = vec![PatternScore::default(); 16];
+        self.pooled = PooledNees::default();
         self.residual = Ew::default();
         self.residual_stamp = None;
         self.full_pings = 0;
