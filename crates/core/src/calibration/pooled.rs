@@ -11,7 +11,11 @@
 //! the vehicle's dynamics against the training data's), so until a pattern's
 //! own mean has its evidence, the mean of its group (the 6 two-missing or the
 //! 4 three-missing patterns) stands in for it, per memory. The group gathers
-//! evidence as fast as all its patterns together.
+//! evidence as fast as all its patterns together. It may widen a pattern's
+//! covariance but not shrink it: the patterns of a group differ (a group's
+//! shrink applied to the patterns short of their own evidence made the A50
+//! bank's 2-missing fills overconfident at 10 Hz, full-state NEES 1.10 → 2.16,
+//! docs/journal.md 2026-12-24), and a shrink waits for the pattern's own evidence.
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
 
@@ -19,12 +23,37 @@ use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENC
 const GROUPS: usize = 3;
 
 /// The pooled NEES/k of one group, per candidate, over τ and the long memory.
+/// The patterns of one ping share its dynamics, so their values are not
+/// independent: a ping adds one value per candidate, the mean over the
+/// group's patterns scored on it (counting each would overstate the evidence
+/// by the group's size and let the pooled scale act after a second at 10 Hz).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Group {
     last_stamp: Option<f64>,
     nees: [Ew; 3],
     nees_long: [Ew; 3],
     nees_k: [usize; 3],
+    /// The ping being gathered: its stamp, and per candidate Σ NEES/k and count.
+    pending_stamp: Option<f64>,
+    pending: [(f64, u32); 3],
+}
+
+impl Group {
+    /// Adds the gathered ping's means (one value per candidate scored on it).
+    fn flush(&mut self, tau_s: f64) {
+        let Some(stamp) = self.pending_stamp.take() else { return };
+        let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
+        let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
+        for j in 0..3 {
+            self.nees[j].decay(lambda);
+            self.nees_long[j].decay(lambda_long);
+            let (sum, n) = std::mem::take(&mut self.pending[j]);
+            if n > 0 {
+                self.nees[j].add(sum / f64::from(n));
+                self.nees_long[j].add(sum / f64::from(n));
+            }
+        }
+    }
 }
 
 /// The pooled NEES of the three pattern sizes.
@@ -41,39 +70,39 @@ impl PooledNees {
 
     /// Adds one shadow fill's NEES/k (`nees_per_dim`, dimension `k`) of
     /// candidate `j` for a pattern with `missing` missing beams, at `stamp`.
-    /// Several patterns of one ping share a stamp: the group forgets once per ping.
+    /// The fills of one stamp are gathered and enter the means as one value
+    /// when the next stamp arrives.
     pub(crate) fn add(&mut self, missing: usize, stamp: f64, tau_s: f64, j: usize, nees_per_dim: f64, k: usize) {
         let Some(g) = self.group_mut(missing) else { return };
-        let lambda = forgetting(&mut g.last_stamp, stamp, tau_s);
-        if lambda < 1.0 {
-            let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
-            for c in 0..3 {
-                g.nees[c].decay(lambda);
-                g.nees_long[c].decay(lambda_long);
-            }
+        if j >= 3 {
+            return;
         }
-        if let (Some(short), Some(long)) = (g.nees.get_mut(j), g.nees_long.get_mut(j)) {
-            short.add(nees_per_dim);
-            long.add(nees_per_dim);
-            g.nees_k[j] = k;
+        if g.pending_stamp != Some(stamp) {
+            g.flush(tau_s);
+            g.pending_stamp = Some(stamp);
         }
+        g.pending[j].0 += nees_per_dim;
+        g.pending[j].1 += 1;
+        g.nees_k[j] = k;
     }
 
     /// The covariance scale of candidate `j` for a pattern with `missing`
     /// missing beams whose own means are `own_short` / `own_long` (dimension
     /// `own_k`): per memory the own mean once it has its evidence, else the
-    /// group's; each gives a scale ([`scale_from`]), the larger applies.
+    /// group's, as a widening only (at least 1); each gives a scale
+    /// ([`scale_from`]), the larger applies.
     pub(crate) fn kappa(&self, missing: usize, j: usize, own_short: &Ew, own_long: &Ew, own_k: usize) -> f64 {
         let group = missing.checked_sub(1).and_then(|i| self.groups.get(i));
         let Some(g) = group.filter(|g| j < 3 && g.nees_k[j] > 0) else {
             return scale_from(own_short, own_k).max(scale_from(own_long, own_k));
         };
-        // one memory's scale: the pattern's own once it has its evidence, else the group's
+        // one memory's scale: the pattern's own once it has its evidence, else the group's,
+        // which may widen but not shrink (a shrink needs the pattern's own evidence)
         let scale = |own: &Ew, pooled: &Ew| {
             if own.n_eff() >= MIN_EVIDENCE {
                 scale_from(own, own_k)
             } else {
-                scale_from(pooled, g.nees_k[j])
+                scale_from(pooled, g.nees_k[j]).max(1.0)
             }
         };
         scale(own_short, &g.nees[j]).max(scale(own_long, &g.nees_long[j]))
@@ -88,17 +117,26 @@ mod tests {
     fn a_pattern_short_of_evidence_takes_its_groups_scale_and_its_own_once_it_has_enough() {
         let mut pooled = PooledNees::default();
         let (mut own, mut own_long) = (Ew::default(), Ew::default());
-        // 2-missing group: five patterns' fills 3× overconfident, one a minute at 1 Hz
+        // 2-missing group: five patterns' fills 3× overconfident on each ping, a minute at 1 Hz
         for t in 0..60 {
-            for _ in 0..5 {
-                pooled.add(2, t as f64, 60.0, 2, 3.0, 2);
+            for x in [2.0, 2.5, 3.0, 3.5, 4.0] {
+                pooled.add(2, t as f64, 60.0, 2, x, 2);
             }
         }
+        // the pings count once each, not once per pattern: 59 flushed so far
+        let g = &pooled.groups[1];
+        assert!((g.nees[2].n_eff() - 59.0).abs() < 15.0, "{}", g.nees[2].n_eff());
         assert_eq!(scale_from(&own, 2), 1.0);
         let k = pooled.kappa(2, 2, &own, &own_long, 0);
         assert!((k - 3.0).abs() < 0.05, "{k}");
         // the other groups know nothing
         assert_eq!(pooled.kappa(3, 2, &own, &own_long, 0), 1.0);
+        // a calm group does not shrink a pattern short of its own evidence
+        let mut calm = PooledNees::default();
+        for t in 0..60 {
+            calm.add(2, t as f64, 60.0, 2, 0.2, 2);
+        }
+        assert_eq!(calm.kappa(2, 2, &own, &own_long, 0), 1.0);
         // the pattern's own evidence, consistent, takes over once it has 30 effective pings
         for _ in 0..40 {
             own.add(1.0);

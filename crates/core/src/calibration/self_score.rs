@@ -540,6 +540,33 @@ mod tests {
     }
 
     #[test]
+    fn under_a_budget_a_pattern_short_of_its_own_evidence_widens_with_its_group() {
+        // 1 Hz, budget 4: two model shadows per full ping, each model every 5 s; every
+        // model's fills 3× overconfident, the holds' consistent
+        let config = SelfScoreConfig { passes_per_ping: 4, ..SelfScoreConfig::default() };
+        let mut s = SelfScore::new(config, 1.0, |_| true);
+        let shadow = |x: f64, k: usize| Some(ShadowError { sq_error: 0.001, nees: Some((x * k as f64, k)) });
+        for t in 0..120 {
+            s.observe_residual(t as f64, 1.0);
+            for p in Pattern::partial() {
+                let k = p.missing_count() - 1;
+                let mut errs = [shadow(1.0, k), shadow(1.0, k), None];
+                if s.candidates(p).any(|(_, m)| m == Method::Model) {
+                    errs[2] = shadow(3.0, k);
+                }
+                s.update(p, t as f64, &errs);
+            }
+        }
+        let p = Pattern::from_missing(&[0, 1]);
+        let own = &s.pats[p.bits() as usize].nees[2];
+        assert!(own.n_eff() < MIN_EVIDENCE, "own evidence {}", own.n_eff());
+        let kappa = s.kappa(p, Method::Model, Method::Model);
+        assert!((kappa - 3.0).abs() < 0.3, "pooled κ {kappa}");
+        // at outage ages the pattern's own evidence only: not enough, κ = 1
+        assert_eq!(s.outage_kappa(p, Method::Model, Method::Model), 1.0);
+    }
+
+    #[test]
     fn prior_until_evidence_then_the_significant_winner() {
         let p = Pattern::from_missing(&[0, 1]);
         let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| true);

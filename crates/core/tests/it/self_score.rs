@@ -416,10 +416,10 @@ fn a_covariance_shrink_learnt_on_single_pings_is_not_carried_into_outage_ages_th
 }
 
 #[test]
-fn under_a_pass_budget_the_pooled_evidence_still_calibrates_at_three_times_the_noise() {
-    // 1 Hz, four passes per full ping: each model is shadow-scored every 5 s, so its own
-    // τ mean never holds the 30 effective pings κ needs; its group's does (issue #29)
-    let data = pings(0.03, 1500, 9);
+fn under_a_pass_budget_the_covariance_still_calibrates_at_eight_times_the_noise() {
+    // 1 Hz, four passes per full ping: each model is shadow-scored every 5 s (issue #29).
+    // At eight times the training noise the static covariance is overconfident.
+    let data = pings(0.08, 1500, 9);
     let budget = |passes: u32| {
         let self_score = SelfScoreConfig { tau_s: 60.0, passes_per_ping: passes };
         Engine::new(EngineConfig { method: Method::Model, self_score, ..EngineConfig::default() }, shipped()).unwrap()
@@ -430,6 +430,7 @@ fn under_a_pass_budget_the_pooled_evidence_still_calibrates_at_three_times_the_n
         let nees_dim = |r: &[(f64, f64, usize, Option<Fill>)]| r.iter().map(|x| x.1 / x.2 as f64).sum::<f64>() / r.len() as f64;
         let (s, c) = (nees_dim(&stat), nees_dim(&cal));
         eprintln!("{hide} budget 4: NEES/dim static {s:.2}, self-calibrated {c:.2} ({} pings)", cal.len());
+        assert!(s > 1.5, "{hide}: the static covariance should be overconfident here: {s}");
         assert!((0.6..=1.4).contains(&c), "{hide}: calibrated NEES/dim {c} under a budget (static {s})");
     }
 }
