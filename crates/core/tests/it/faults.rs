@@ -3,6 +3,7 @@
 //! screened with the defaults plus the two-/three-beam innovation gate at 5σ
 //! (off by default, see `FaultConfig::innovation_gate_sigma`).
 
+use dvl_gapfill_core::calibration::SelfScoreConfig;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, StepOutput};
 use dvl_gapfill_core::faults::FaultConfig;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
@@ -117,4 +118,57 @@ fn without_faults_the_outputs_are_the_bits_of_screening_off() {
     if let Some(k) = (0..PINGS).find(|&k| format!("{:?}", on[k]) != format!("{:?}", off[k])) {
         panic!("ping {k} differs:\n{:?}\n{:?}", on[k], off[k]);
     }
+}
+
+#[test]
+fn four_beam_covariance_takes_in_the_faults_the_gate_lets_through() {
+    // spikes of 1-2.5 cm/s on about 19 % of pings: below the residual gate (3σ of the
+    // residual at σ = 5 mm/s is a beam error of about 3 cm/s on a Janus head), so they stay
+    // in the published four-beam solve; they add about 65 % to the beams' variance
+    let spike = SpikeConfig { rate_per_beam: 0.05, amplitude_mps: [0.01, 0.025], ..SpikeConfig::default() };
+    for seed in [3, 4] {
+        let cfg = SimConfig { seed, rate_hz: 10.0, beam_noise_mps: BEAM_SIGMA_MPS, spike: spike.clone(), ..SimConfig::default() };
+        let spiky = Simulator::new(cfg, BeamGeometry::new(geometry()).unwrap()).take_pings(PINGS);
+        four_beam_nees_with_and_without_rho(&spiky);
+    }
+}
+
+/// Asserts the four-beam full-state NEES/dim of `spiky` (after the first minute) is consistent
+/// with the learnt beam-noise ratio ρ and overconfident with ρ = 1.
+fn four_beam_nees_with_and_without_rho(spiky: &[SimPing]) {
+    let nees_per_dim = |tau_s: f64| {
+        let self_score = SelfScoreConfig { tau_s, ..SelfScoreConfig::default() };
+        let fault = FaultConfig::default();
+        let cfg = EngineConfig {
+            geometry: geometry(),
+            sample_period_s: 0.1,
+            beam_sigma_mps: BEAM_SIGMA_MPS,
+            fault,
+            self_score,
+            ..EngineConfig::default()
+        };
+        let mut e = Engine::new(cfg, ModelBank::default()).unwrap();
+        let (mut sum, mut n, mut excluded) = (0.0, 0usize, 0usize);
+        for (k, p) in spiky.iter().enumerate() {
+            let o = e.step(&p.sample()).unwrap();
+            excluded += usize::from(o.excluded.is_some());
+            if k < 600 || p.pattern.measured_count() < 4 || o.excluded.is_some() {
+                continue;
+            }
+            if let (Some(v), Some(c)) = (o.velocity, o.covariance.and_then(|c| c.try_inverse())) {
+                let d = v - p.velocity;
+                sum += (d.transpose() * c * d)[(0, 0)] / 3.0;
+                n += 1;
+            }
+        }
+        (sum / n as f64, n, excluded)
+    };
+    let (learnt, n, excluded) = nees_per_dim(60.0);
+    let (fixed, _, _) = nees_per_dim(0.0);
+    eprintln!("four-beam NEES/dim: rho learnt {learnt:.2}, rho = 1 {fixed:.2} ({n} pings, {excluded} excluded)");
+    // the configured σ alone is overconfident by the faults' share; the residual ratio ρ,
+    // learnt on the pings the gate passed, takes them in (their mean; Janus: every beam's
+    // error reaches the residual in the same share as the solve)
+    assert!(fixed > 1.35, "the faults should make the configured σ overconfident: {fixed}");
+    assert!((0.8..=1.25).contains(&learnt), "four-beam NEES/dim with ρ: {learnt}");
 }
