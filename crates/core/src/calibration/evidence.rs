@@ -83,6 +83,13 @@ pub(crate) fn scale_from(nees: &Ew, k: usize) -> f64 {
     applied.clamp(KAPPA_MIN, KAPPA_MAX)
 }
 
+/// The scale of one quantity kept over τ (`short`) and the long memory
+/// (`long`), dimension `k`: each gives one ([`scale_from`]), the larger
+/// applies (widen fast, shrink slowly).
+pub(crate) fn scale_of_memories(short: &Ew, long: &Ew, k: usize) -> f64 {
+    scale_from(short, k).max(scale_from(long, k))
+}
+
 /// The decay factor `exp(−(stamp − last)/τ)` of exponentially forgetting
 /// sums last updated at `*last` (1 on the first update or when time did not
 /// advance); records `stamp` as the last update.

@@ -22,10 +22,10 @@ mod pooled;
 mod rollout;
 mod self_score;
 
+pub use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
 pub use rollout::{OutageScaleReport, AGE_EDGES_S, ROLLOUT_MAX_S};
 pub use self_score::{
-    model_shadows_per_ping, PatternReport, SelfScoreConfig, CANDIDATES, DEFAULT_PASSES_PER_PING, DEFAULT_TAU_S, KAPPA_LONG_MEMORY,
-    KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, MODEL_SHADOW_CYCLE_S, SWITCH_Z,
+    model_shadows_per_ping, PatternReport, SelfScoreConfig, CANDIDATES, DEFAULT_PASSES_PER_PING, DEFAULT_TAU_S, MODEL_SHADOW_CYCLE_S,
 };
 
 use nalgebra::{Matrix3, Vector3};

@@ -17,7 +17,7 @@
 //! bank's 2-missing fills overconfident at 10 Hz, full-state NEES 1.10 → 2.16,
 //! docs/journal.md 2026-12-24), and a shrink waits for the pattern's own evidence.
 
-use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
+use super::evidence::{forgetting, scale_from, scale_of_memories, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
 
 /// Groups: patterns with 1, 2 or 3 missing beams.
 const GROUPS: usize = 3;
@@ -94,7 +94,7 @@ impl PooledNees {
     pub(crate) fn kappa(&self, missing: usize, j: usize, own_short: &Ew, own_long: &Ew, own_k: usize) -> f64 {
         let group = missing.checked_sub(1).and_then(|i| self.groups.get(i));
         let Some(g) = group.filter(|g| j < 3 && g.nees_k[j] > 0) else {
-            return scale_from(own_short, own_k).max(scale_from(own_long, own_k));
+            return scale_of_memories(own_short, own_long, own_k);
         };
         // one memory's scale: the pattern's own once it has its evidence, else the group's,
         // which may widen but not shrink (a shrink needs the pattern's own evidence)

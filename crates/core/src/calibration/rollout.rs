@@ -93,7 +93,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::self_score::{forgetting, scale_from, slot, Ew, SelfScoreConfig, CANDIDATES, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
+use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
+use super::self_score::{slot, SelfScoreConfig, CANDIDATES};
 use crate::fixed::Fixed;
 use crate::outcome::Method;
 use crate::pattern::Pattern;

@@ -41,7 +41,7 @@
 //!   (the standard deviation of a mean of `n_eff` χ²_k/k values under a
 //!   consistent covariance), clamped to [[`KAPPA_MIN`], [`KAPPA_MAX`]]; a
 //!   shrink applies the upper confidence limit `mean + z·se` (z = [`SHRINK_Z`](super::evidence::SHRINK_Z), the values' own
-//!   spread), never the point estimate ([`scale_from`]).
+//!   spread), never the point estimate ([`scale_from`](super::evidence::scale_from)).
 //!   Two memories: the τ mean and a [`KAPPA_LONG_MEMORY`]·τ mean each give a
 //!   scale, the larger applies: the scale widens within τ when fills turn
 //!   overconfident but shrinks only as fast as the long memory (a calm
@@ -62,8 +62,7 @@
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
-pub(crate) use super::evidence::{forgetting, scale_from, Ew};
-pub use super::evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
+use super::evidence::{forgetting, scale_of_memories, Ew, KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
 use super::pooled::PooledNees;
 use crate::fixed::Fixed;
 use crate::outcome::Method;
@@ -150,6 +149,13 @@ pub(crate) struct ShadowError {
     pub(crate) nees: Option<(f64, usize)>,
 }
 
+impl ShadowError {
+    /// NEES/k and k where the NEES counts (finite, something open).
+    fn nees_per_dim(&self) -> Option<(f64, usize)> {
+        self.nees.filter(|(x, k)| x.is_finite() && *k > 0).map(|(x, k)| (x / k as f64, k))
+    }
+}
+
 /// The running scores of one pattern.
 #[derive(Debug, Clone, Default, PartialEq)]
 struct PatternScore {
@@ -186,7 +192,7 @@ impl PatternScore {
         self.err.iter().map(Ew::n_eff).fold(0.0, f64::max)
     }
 
-    fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3], group: (usize, &mut PooledNees)) {
+    fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3]) {
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for j in 0..3 {
@@ -199,11 +205,10 @@ impl PatternScore {
             let Some(e) = e else { continue };
             self.seen[j] = true;
             self.err[j].add(e.sq_error);
-            if let Some((x, k)) = e.nees.filter(|(x, k)| x.is_finite() && *k > 0) {
-                self.nees[j].add(x / k as f64);
-                self.nees_long[j].add(x / k as f64);
+            if let Some((x, k)) = e.nees_per_dim() {
+                self.nees[j].add(x);
+                self.nees_long[j].add(x);
                 self.nees_k[j] = k;
-                group.1.add(group.0, stamp, tau_s, j, x / k as f64, k);
             }
         }
         for (a, b) in [(0, 1), (0, 2), (1, 2)] {
@@ -238,7 +243,7 @@ impl PatternScore {
 
     /// The covariance scale of candidate `j`: widen fast, shrink slowly. Each
     /// of the τ and the [`KAPPA_LONG_MEMORY`]·τ means gives a scale (1 unless
-    /// it rejects 1, see [`scale_from`]); the larger applies. A calm minute
+    /// it rejects 1, see [`scale_from`](super::evidence::scale_from)); the larger applies. A calm minute
     /// after a manoeuvre keeps the scale the manoeuvre needed until the long
     /// memory, too, says the fills got better. With `pooled`, a mean short of
     /// evidence takes its group's ([`PooledNees`]).
@@ -246,7 +251,7 @@ impl PatternScore {
         let k = self.nees_k[j];
         match pooled {
             Some(pooled) => pooled.kappa(missing, j, &self.nees[j], &self.nees_long[j], k),
-            None => scale_from(&self.nees[j], k).max(scale_from(&self.nees_long[j], k)),
+            None => scale_of_memories(&self.nees[j], &self.nees_long[j], k),
         }
     }
 }
@@ -408,9 +413,14 @@ impl SelfScore {
         }
         let default = self.default_slot(p);
         let s = &mut self.pats[p.bits() as usize];
-        s.update(stamp, self.config.tau_s, errs, (p.missing_count(), &mut self.pooled));
+        s.update(stamp, self.config.tau_s, errs);
         let inc = s.chosen.unwrap_or(default);
         s.decide(inc);
+        for (j, e) in errs.iter().enumerate() {
+            if let Some((x, k)) = e.and_then(|e| e.nees_per_dim()) {
+                self.pooled.add(p.missing_count(), stamp, self.config.tau_s, j, x, k);
+            }
+        }
     }
 
     /// The method for `p` when the configured method is `configured`: the

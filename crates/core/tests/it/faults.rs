@@ -138,12 +138,11 @@ fn four_beam_covariance_takes_in_the_faults_the_gate_lets_through() {
 fn four_beam_nees_with_and_without_rho(spiky: &[SimPing]) {
     let nees_per_dim = |tau_s: f64| {
         let self_score = SelfScoreConfig { tau_s, ..SelfScoreConfig::default() };
-        let fault = FaultConfig::default();
         let cfg = EngineConfig {
             geometry: geometry(),
             sample_period_s: 0.1,
             beam_sigma_mps: BEAM_SIGMA_MPS,
-            fault,
+            fault: FaultConfig::default(),
             self_score,
             ..EngineConfig::default()
         };
