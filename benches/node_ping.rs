@@ -84,8 +84,10 @@ fn node_bench(c: &mut Criterion) {
                         // the stamp's seconds (CDR: 4-byte encapsulation, then int32 sec)
                         msg[4..8].copy_from_slice(&(stamp as i32).to_le_bytes());
                         k += 1;
-                        let out = core.on_decoded(decode_input(InputType::DvlBeams, black_box(&msg)).unwrap());
-                        black_box(encode_outputs(&out).unwrap())
+                        // the node's own path: a ping may be held for the next one (not at 1 Hz)
+                        for out in core.on_message(decode_input(InputType::DvlBeams, black_box(&msg)).unwrap()) {
+                            black_box(encode_outputs(&out).unwrap());
+                        }
                     })
                 });
             }

@@ -143,6 +143,23 @@ dvl_gapfill:
       # four-beam solve on clean pings; not used before 30 such pings (a driver that fills it
       # with zeros or in another frame strays by the velocity itself). Default true.
       device_velocity: true
+      # Hold a suspect four-beam ping for the next ping, at most this long, s (0..10; 0 = off), and
+      # name its faulty beam from both neighbours (crates/core/src/lookahead.rs): the prediction is
+      # the interpolation between the previous velocity and the next ping's four-beam solve, and
+      # the four-beam solve stays a candidate. On only when engine.sample_period_s is at most this.
+      # Default 0.25: a 10 Hz DVL's suspect pings (2-7 % on the A50) are published one period late
+      # with their own stamp (robot_localization: smooth_lagged_data: true fuses them at it); a
+      # 1 Hz DVL's never wait. On the shared A50 recordings (A50 preset) it cut the error at faulty
+      # pings from 0.060 / 0.089 / 0.069 to 0.041 / 0.068 / 0.036 m/s (docs/estimator.md).
+      lookahead_max_s: 0.25
+      # The residual gate over which a ping is held, in beam sigmas (0.5..100, at most
+      # residual_gate_sigma). Default 3, the one-sided gate. A held ping keeps its four-beam solve
+      # among the candidates, but between two noisy neighbours a three-beam solve can still land
+      # nearer: in the simulator a 2-sigma hold lost 0.96 % of clean pings' beams with the
+      # configured sigma equal to the real one, none with it twice the real one. Lower it only
+      # where engine.beam_sigma_mps (or the message's sigma) is well above the DVL's real noise,
+      # as the A50 preset does (2; its source there).
+      lookahead_gate_sigma: 3.0
     geometry:
       # Beam tilt from the DVL z axis, deg (1..89). Default 30 (Teledyne RDI Workhorse / MissBeamNet).
       tilt_deg: 30.0

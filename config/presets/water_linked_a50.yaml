@@ -31,6 +31,16 @@
 # best-known (vertical) direction at 0.54 x that = 0.0013..0.0026 m/s on this 22.5 deg head;
 # a fill cannot know a direction better than a measurement, and 0.001 stays under every
 # measured ping so only overconfident fills are raised.
+# fault.lookahead_gate_sigma 2 (default 3): a four-beam ping whose residual is over 2 beam
+# sigmas is held for the next ping (fault.lookahead_max_s, default 0.25 s: one 0.1 s period)
+# and its faulty beam named from both neighbours, the four-beam solve kept as a candidate
+# (docs/estimator.md, "Faulty beams"). Source: this preset leaves engine.beam_sigma_mps at
+# its default 0.01 m/s, 2-4x the A50's own per-beam sigma above, so 2 configured sigmas are
+# 4-8 of the DVL's. In the simulator, with the configured sigma twice the real one, the
+# 2-sigma hold lost no clean beams (crates/core/tests/it/faults.rs); with an honest sigma it
+# lost 0.96 % of them, hence the default 3. Chosen by looking at the faulty-beam tool's scores
+# on the three shared recordings: at 3, 2 faulty pings of wl_dvl_fast_rectangle with a
+# residual of 0.020-0.024 m/s went unscreened (0.079 m/s there against 0.068 at 2).
 /**:
   ros__parameters:
     input:
@@ -43,4 +53,6 @@
     engine:
       sample_period_s: 0.1
       min_sigma_mps: 0.001
+    fault:
+      lookahead_gate_sigma: 2.0
     model_dir: shipped/water_linked_a50

@@ -30,6 +30,7 @@ use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
 use crate::faults::{self, DeviceAgreement, InnovationScale, Prediction, ResidualScale, Screened};
 use crate::geometry::{BeamGeometry, BEAMS};
+use crate::lookahead::{self, NextSolve};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
@@ -75,15 +76,26 @@ impl Engine {
     /// One step: validate, apply the time rules, plan, fill, learn, record,
     /// answer (the module docs list the order). Errors leave the state unchanged.
     pub fn step(&mut self, s: &DvlSample) -> Result<StepOutput, EngineError> {
+        self.step_with_next(s, None)
+    }
+
+    /// [`Engine::step`] for a ping a driver held ([`Engine::holds_for_next`])
+    /// with the ping that came after it, `next` (not stepped yet): a consistent
+    /// four-beam `next` at most `fault.lookahead_max_s` later makes the
+    /// faulty-beam screening two-sided ([`crate::lookahead`]); any other
+    /// `next`, or `None`, gives exactly [`Engine::step`].
+    pub fn step_with_next(&mut self, s: &DvlSample, next: Option<&DvlSample>) -> Result<StepOutput, EngineError> {
         let clean = self.est.clean(s)?;
+        let next = next.and_then(|n| self.next_solve(clean.stamp, n));
         let ev = self.admit(clean.stamp)?;
         let error_velocity = self.error_velocity(&clean);
-        let (screened, prediction) = self.screen(clean, s);
+        let (screened, prediction) = self.screen(clean, s, next.as_ref());
         if let Some(x) = screened.chi2 {
             self.residual.observe(x);
         }
-        // the innovation scale feeds only the (optional) two-/three-beam gate
-        if let Some(p) = prediction.as_ref().filter(|_| self.est.config().fault.innovation_gate_sigma > 0.0) {
+        // the innovation scale feeds only the (optional) two-/three-beam gate, and learns one-sided innovations
+        let gate_on = self.est.config().fault.innovation_gate_sigma > 0.0;
+        if let Some(p) = prediction.as_ref().filter(|p| gate_on && !p.two_sided) {
             self.innovation.observe(self.est.geometry(), &screened, p);
         }
         let clean = &screened.sample;
@@ -112,7 +124,7 @@ impl Engine {
             return Err(EngineError::DuplicateStamp(clean.stamp));
         }
         if !matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
-            let screened = self.screen(clean, s).0;
+            let screened = self.screen(clean, s, None).0;
             let age = self.outage_age(&screened.sample, ev);
             return Ok(self.publish(&screened, age).0);
         }
@@ -124,7 +136,7 @@ impl Engine {
             fresh.reset();
             std::mem::replace(&mut self.calib, fresh)
         });
-        let screened = self.screen(clean, s).0;
+        let screened = self.screen(clean, s, None).0;
         let age = self.outage_age(&screened.sample, ev);
         let (est, _, _) = self.publish(&screened, age);
         self.window = saved_window;
@@ -179,20 +191,61 @@ impl Engine {
         (clean.pattern == Pattern::ALL_MEASURED).then(|| self.est.geometry().error_velocity(&clean.beams))
     }
 
+    /// True when a driver that may publish late should hold `s` for the next
+    /// ping and then call [`Engine::step_with_next`] ([`crate::lookahead`]): a
+    /// four-beam ping over `fault.lookahead_gate_sigma` (or trusted-flagged),
+    /// with a window to predict from and no time reset, on a DVL whose period
+    /// is at most `fault.lookahead_max_s`. Changes nothing.
+    pub fn holds_for_next(&self, s: &DvlSample) -> bool {
+        let cfg = self.est.config();
+        if !cfg.fault.looks_ahead(cfg.sample_period_s) || self.window.last().is_none() {
+            return false;
+        }
+        let Ok(clean) = self.est.clean(s) else { return false };
+        self.window.check(clean.stamp) == TimeEvent::Ok && faults::is_suspect(&cfg.fault, self.est.geometry(), &clean, self.noise(s))
+    }
+
+    /// The four-beam solve of `next` when it can be the far side of a
+    /// two-sided prediction for the ping at `stamp`: at most
+    /// `fault.lookahead_max_s` later, four beams, consistent.
+    fn next_solve(&self, stamp: f64, next: &DvlSample) -> Option<NextSolve> {
+        let cfg = self.est.config();
+        let dt = next.stamp - stamp;
+        if !(cfg.fault.looks_ahead(cfg.sample_period_s) && dt > 0.0 && dt <= cfg.fault.lookahead_max_s) {
+            return None;
+        }
+        let c = self.est.clean(next).ok()?;
+        if c.pattern != Pattern::ALL_MEASURED || faults::is_inconsistent(&cfg.fault, self.est.geometry(), &c, self.noise(next)) {
+            return None;
+        }
+        let velocity = self.est.geometry().solve(c.pattern, &c.beams, &c.weights)?;
+        Some(NextSolve { stamp: c.stamp, velocity })
+    }
+
+    /// The DVL's flag of `s` and the noise ratio its residual is judged at:
+    /// the larger of ρ and the running residual median ([`faults::screen`]).
+    fn noise(&self, s: &DvlSample) -> (Option<bool>, f64) {
+        (s.device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()))
+    }
+
     /// Screens `clean` for faulty beams ([`crate::faults`]) against the
     /// window's last velocity, whose beam variance is the learnt innovation
     /// scale (the hold's σ until learnt) times the periods since that entry
-    /// (at least one); with the prediction it used.
-    fn screen(&self, clean: CleanSample, s: &DvlSample) -> (Screened, Option<Prediction>) {
+    /// (at least one), or, with the `next` ping's solve, against the
+    /// interpolation between the two ([`lookahead::two_sided`]); with the
+    /// prediction it used.
+    fn screen(&self, clean: CleanSample, s: &DvlSample, next: Option<&NextSolve>) -> (Screened, Option<Prediction>) {
         let cfg = self.est.config();
         let device = if cfg.fault.device_velocity { self.device_agreement.prediction(s.device_velocity_mps) } else { None };
-        let prediction = self.window.last().map(|last| {
-            let periods = ((clean.stamp - last.stamp) / cfg.sample_period_s).max(1.0);
-            let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
-            Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods, device }
+        let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
+        let prediction = self.window.last().map(|last| match next {
+            Some(n) => lookahead::two_sided((last.stamp, last.velocity), n, clean.stamp, per_period, cfg.sample_period_s),
+            None => {
+                let periods = ((clean.stamp - last.stamp) / cfg.sample_period_s).max(1.0);
+                Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods, device, two_sided: false }
+            }
         });
-        let noise = (s.device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()));
-        (faults::screen(&cfg.fault, self.est.geometry(), clean, noise, prediction.as_ref()), prediction)
+        (faults::screen(&cfg.fault, self.est.geometry(), clean, self.noise(s), prediction.as_ref()), prediction)
     }
 
     /// Learns how the DVL's own velocity agrees with the four-beam solve

@@ -20,7 +20,14 @@
 //!    (the learnt [`InnovationScale`] plus the beam's own); the worst beam
 //!    beyond `innovation_gate_sigma` is excluded, and the fill runs on the
 //!    others (a lone beam is never excluded: nothing would be left to fill from).
-//! 3. **The DVL's own flag** ([`DeviceFlag`]): `evidence` (default) gates a
+//! 3. **With the next ping in hand** ([`crate::lookahead`]; a driver holds a
+//!    four-beam ping above `lookahead_gate_sigma` for at most
+//!    `lookahead_max_s`): the prediction is the interpolation between the
+//!    window's last velocity and the next ping's four-beam solve
+//!    ([`Prediction::two_sided`]), the gate is `lookahead_gate_sigma`, and the
+//!    four-beam solve itself is a fifth candidate, so a held ping whose four
+//!    beams agree with both neighbours best is published as measured.
+//! 4. **The DVL's own flag** ([`DeviceFlag`]): `evidence` (default) gates a
 //!    four-beam ping the DVL marked invalid at `flagged_residual_gate_sigma`
 //!    instead; `trust` also excludes a beam on a flagged four-beam ping whose
 //!    residual passed; `ignore` does neither.
@@ -98,6 +105,17 @@ pub struct FaultConfig {
     /// after [`DeviceAgreement`] has learnt how it agrees with the four-beam
     /// solve, so a driver that fills it otherwise is not used.
     pub device_velocity: bool,
+    /// How long a driver may hold a suspect four-beam ping for the next one, s
+    /// ([`crate::lookahead`]); the hold is on only when the DVL's period
+    /// (`engine.sample_period_s`) is at most this, and 0 turns it off.
+    /// Default 0.25: a 10 Hz DVL's suspect pings are published one period late
+    /// (with their own stamp), a 1 Hz DVL's never wait.
+    pub lookahead_max_s: f64,
+    /// The residual gate, in beam σ, above which a four-beam ping is held for
+    /// the next one and then decided from both sides; at most
+    /// `residual_gate_sigma`. Default 2: a held ping keeps its four-beam solve
+    /// among the candidates, so a lower gate costs latency, not exclusions.
+    pub lookahead_gate_sigma: f64,
 }
 
 impl Default for FaultConfig {
@@ -109,25 +127,42 @@ impl Default for FaultConfig {
             innovation_gate_sigma: 0.0,
             device_flag: DeviceFlag::Evidence,
             device_velocity: true,
+            lookahead_max_s: 0.25,
+            lookahead_gate_sigma: 3.0,
         }
     }
 }
 
 impl FaultConfig {
-    /// The four-beam residual gate, in beam σ, for a ping with the DVL's flag `device_valid`.
-    fn residual_gate(&self, device_valid: Option<bool>) -> f64 {
-        match (self.device_flag, device_valid) {
+    /// The four-beam residual gate, in beam σ, for a ping with the DVL's flag
+    /// `device_valid`, decided from one side or (`two_sided`) from both.
+    fn residual_gate(&self, device_valid: Option<bool>, two_sided: bool) -> f64 {
+        let one_sided = match (self.device_flag, device_valid) {
             (DeviceFlag::Evidence | DeviceFlag::Trust, Some(false)) => self.flagged_residual_gate_sigma,
             _ => self.residual_gate_sigma,
+        };
+        if two_sided {
+            one_sided.min(self.lookahead_gate_sigma)
+        } else {
+            one_sided
         }
+    }
+
+    /// True when a driver should hold a ping for the next one at this DVL
+    /// period (`sample_period_s`): screening and the hold on, the next ping
+    /// expected within `lookahead_max_s`.
+    pub fn looks_ahead(&self, sample_period_s: f64) -> bool {
+        self.enabled && self.lookahead_max_s > 0.0 && sample_period_s <= self.lookahead_max_s
     }
 
     /// Checks the numbers: gates finite and positive, the flagged gate at
     /// most the plain one.
     pub fn check(&self) -> Result<(), String> {
-        for (name, v) in
-            [("residual_gate_sigma", self.residual_gate_sigma), ("flagged_residual_gate_sigma", self.flagged_residual_gate_sigma)]
-        {
+        for (name, v) in [
+            ("residual_gate_sigma", self.residual_gate_sigma),
+            ("flagged_residual_gate_sigma", self.flagged_residual_gate_sigma),
+            ("lookahead_gate_sigma", self.lookahead_gate_sigma),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!("`fault.{name}` must be a finite positive number, got {v}"));
             }
@@ -135,6 +170,16 @@ impl FaultConfig {
         let g = self.innovation_gate_sigma;
         if !(g.is_finite() && g >= 0.0) {
             return Err(format!("`fault.innovation_gate_sigma` must be 0 (off) or a finite positive number, got {g}"));
+        }
+        let l = self.lookahead_max_s;
+        if !(l.is_finite() && l >= 0.0) {
+            return Err(format!("`fault.lookahead_max_s` must be 0 (off) or a finite positive number of seconds, got {l}"));
+        }
+        if self.lookahead_gate_sigma > self.residual_gate_sigma {
+            return Err(format!(
+                "`fault.lookahead_gate_sigma` ({}) must not exceed `fault.residual_gate_sigma` ({}): a ping decided from both sides is held at a lower gate, not a higher one",
+                self.lookahead_gate_sigma, self.residual_gate_sigma
+            ));
         }
         if self.flagged_residual_gate_sigma > self.residual_gate_sigma {
             return Err(format!(
@@ -182,6 +227,10 @@ pub struct Prediction {
     pub periods: f64,
     /// The DVL's own velocity for this ping, when it may count ([`FaultConfig::device_velocity`]).
     pub device: Option<DevicePrediction>,
+    /// Interpolated between the window's last velocity and the next ping's
+    /// four-beam solve ([`crate::lookahead`]): the residual gate is then
+    /// `lookahead_gate_sigma` and the four-beam solve is a candidate too.
+    pub two_sided: bool,
 }
 
 /// The DVL's own velocity solution of a ping as a second prediction for
@@ -303,7 +352,7 @@ impl ResidualScale {
         if let Some(x) = chi2 {
             self.observe(x);
         }
-        cfg.enabled && four_beam_verdict(cfg, chi2, (device_valid, self.ratio())).is_some()
+        cfg.enabled && four_beam_verdict(cfg, chi2, false, (device_valid, self.ratio())).is_some()
     }
 }
 
@@ -377,16 +426,29 @@ pub fn is_inconsistent(
     c: &CleanSample,
     (device_valid, noise_ratio): (Option<bool>, f64),
 ) -> bool {
-    cfg.enabled && four_beam_verdict(cfg, four_beam_chi2(geometry, c), (device_valid, noise_ratio)).is_some()
+    cfg.enabled && four_beam_verdict(cfg, four_beam_chi2(geometry, c), false, (device_valid, noise_ratio)).is_some()
+}
+
+/// True when a four-beam sample is over the gate a ping decided from both
+/// sides has (`lookahead_gate_sigma`; χ² over `noise_ratio`, at least 1), or
+/// the DVL's trusted flag says invalid: the ping a driver holds for the next
+/// one ([`crate::lookahead`]). Always false with screening off.
+pub fn is_suspect(cfg: &FaultConfig, geometry: &BeamGeometry, c: &CleanSample, (device_valid, noise_ratio): (Option<bool>, f64)) -> bool {
+    cfg.enabled && four_beam_verdict(cfg, four_beam_chi2(geometry, c), true, (device_valid, noise_ratio)).is_some()
 }
 
 /// The four-beam rule on a sample's residual `chi2` (`None`: not four beams):
 /// `Residual` when `chi2 / max(noise_ratio, 1)` is over the gate for the
-/// DVL's flag, else `DeviceFlag` when the flag is trusted and says invalid,
-/// else nothing.
-fn four_beam_verdict(cfg: &FaultConfig, chi2: Option<f64>, (device_valid, noise_ratio): (Option<bool>, f64)) -> Option<Exclusion> {
+/// DVL's flag (decided from one side or from both, `two_sided`), else
+/// `DeviceFlag` when the flag is trusted and says invalid, else nothing.
+fn four_beam_verdict(
+    cfg: &FaultConfig,
+    chi2: Option<f64>,
+    two_sided: bool,
+    (device_valid, noise_ratio): (Option<bool>, f64),
+) -> Option<Exclusion> {
     let chi2 = chi2?;
-    let gate = cfg.residual_gate(device_valid);
+    let gate = cfg.residual_gate(device_valid, two_sided);
     if chi2 / noise_ratio.max(1.0) > gate * gate {
         Some(Exclusion::Residual)
     } else if cfg.device_flag == DeviceFlag::Trust && device_valid == Some(false) {
@@ -421,12 +483,18 @@ pub fn screen(
     let Some(pred) = prediction.filter(|_| cfg.enabled) else {
         return out;
     };
-    if let Some(why) = four_beam_verdict(cfg, chi2, (device_valid, noise_ratio)) {
-        let solves = three_beam_solves(geometry, &out.sample);
+    if let Some(why) = four_beam_verdict(cfg, chi2, pred.two_sided, (device_valid, noise_ratio)) {
+        let mut solves = three_beam_solves(geometry, &out.sample).to_vec();
+        // from both sides the four beams may well be right: their solve is the fifth candidate
+        if pred.two_sided && why == Exclusion::Residual {
+            solves.push(geometry.solve(Pattern::ALL_MEASURED, &out.sample.beams, &out.sample.weights));
+        }
         let d2 = candidate_distances(&solves, pred, &out.sample);
         let j = closest(&d2);
         out.ambiguity = Some(ambiguity_of(&solves, j, &d2));
-        exclude(&mut out, j, why);
+        if j < BEAMS {
+            exclude(&mut out, j, why);
+        }
     }
     // a ping that arrived with two or three beams (after a residual exclusion the three left agree exactly)
     if cfg.innovation_gate_sigma > 0.0 && out.why.is_none() && (2..=3).contains(&out.sample.pattern.measured_count()) {
@@ -459,7 +527,7 @@ fn three_beam_solves(geometry: &BeamGeometry, c: &CleanSample) -> [Option<Vector
 /// same manoeuvre, so their errors need not be independent, and an
 /// identification they agree on is not taken as surer than one prediction's.
 /// `∞` where a solve is singular.
-fn candidate_distances(solves: &[Option<Vector3<f64>>; BEAMS], pred: &Prediction, c: &CleanSample) -> [f64; BEAMS] {
+fn candidate_distances(solves: &[Option<Vector3<f64>>], pred: &Prediction, c: &CleanSample) -> Vec<f64> {
     let noise_mps2 = c.weights.iter().filter(|w| **w > 0.0).map(|w| 1.0 / w).sum::<f64>() / BEAMS as f64;
     let s2 = (pred.beam_var_mps2 + noise_mps2).max(f64::MIN_POSITIVE);
     let predicted = match pred.device {
@@ -469,11 +537,11 @@ fn candidate_distances(solves: &[Option<Vector3<f64>>; BEAMS], pred: &Prediction
             pred.velocity + (d.velocity - pred.velocity) * device_weight
         }
     };
-    std::array::from_fn(|k| solves[k].map_or(f64::INFINITY, |v| (v - predicted).norm_squared() / s2))
+    solves.iter().map(|s| s.map_or(f64::INFINITY, |v| (v - predicted).norm_squared() / s2)).collect()
 }
 
-/// The smallest of `d2` (ties: the lower beam index).
-fn closest(d2: &[f64; BEAMS]) -> usize {
+/// The smallest of `d2` (ties: the lower index).
+fn closest(d2: &[f64]) -> usize {
     let mut best = (0, f64::INFINITY);
     for (j, &d) in d2.iter().enumerate() {
         if d < best.1 {
@@ -496,10 +564,10 @@ pub fn identification_ambiguity(solves: &[Option<Vector3<f64>>; BEAMS], j: usize
 }
 
 /// [`identification_ambiguity`] from the distances.
-fn ambiguity_of(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, d2: &[f64; BEAMS]) -> Matrix3<f64> {
+fn ambiguity_of(solves: &[Option<Vector3<f64>>], j: usize, d2: &[f64]) -> Matrix3<f64> {
     let Some(vj) = solves[j] else { return Matrix3::zeros() };
     // the chosen solve is the closest one, so its weight is the largest: exp(0)
-    let weights: [f64; BEAMS] = std::array::from_fn(|k| (-0.5 * (d2[k] - d2[j])).exp());
+    let weights: Vec<f64> = d2.iter().map(|d| (-0.5 * (d - d2[j])).exp()).collect();
     let total: f64 = weights.iter().sum();
     let mut cov = Matrix3::zeros();
     for (v, w) in solves.iter().zip(weights) {
@@ -587,7 +655,7 @@ mod tests {
     }
 
     fn pred(v: Vector3<f64>) -> Prediction {
-        Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0, device: None }
+        Prediction { velocity: v, beam_var_mps2: 0.06 * 0.06, periods: 1.0, device: None, two_sided: false }
     }
 
     #[test]
@@ -598,11 +666,11 @@ mod tests {
         b[1] += 0.12;
         let c = clean(b);
         let solves = three_beam_solves(&g, &c);
-        let sure = Prediction { velocity: v, beam_var_mps2: 0.005 * 0.005, periods: 1.0, device: None };
+        let sure = Prediction { velocity: v, beam_var_mps2: 0.005 * 0.005, periods: 1.0, device: None, two_sided: false };
         let sure_cov = identification_ambiguity(&solves, 1, &sure, &c);
         assert!(sure_cov.trace() < 1e-8, "a prediction 5 mm/s sure: {sure_cov}");
         // a prediction as unsure as the spike: the other solves weigh in, by about their spread
-        let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0, device: None };
+        let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0, device: None, two_sided: false };
         let unsure_cov = identification_ambiguity(&solves, 1, &unsure, &c);
         let spread: f64 =
             (0..BEAMS).filter(|&k| k != 1).map(|k| (solves[k].unwrap() - solves[1].unwrap()).norm_squared()).sum::<f64>() / 4.0;

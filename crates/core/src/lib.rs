@@ -11,7 +11,8 @@
 //!   [`engine::Withheld`], [`engine::Fallback`], [`engine::Method`]).
 //! * [`faults`]: the faulty-beam screening's parameters
 //!   ([`faults::FaultConfig`]) and verdicts ([`faults::Exclusion`]), and the
-//!   four-beam consistency test that training and scoring share.
+//!   four-beam consistency test that training and scoring share;
+//!   [`lookahead`]: deciding a suspect four-beam ping with the next one in hand.
 //! * [`calibration`]: the online calibration's parameters
 //!   ([`calibration::SelfScoreConfig`]) and reports ([`calibration::PatternReport`],
 //!   [`calibration::OutageScaleReport`]); the calibrator itself is internal.
@@ -44,6 +45,7 @@ mod estimator;
 pub mod faults;
 pub mod fixed;
 pub mod geometry;
+pub mod lookahead;
 pub mod model;
 mod outcome;
 pub mod pattern;

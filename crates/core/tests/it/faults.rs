@@ -4,12 +4,13 @@
 //! (off by default, see `FaultConfig::innovation_gate_sigma`).
 
 use dvl_gapfill_core::calibration::SelfScoreConfig;
-use dvl_gapfill_core::engine::{Engine, EngineConfig, StepOutput};
+use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, StepOutput};
 use dvl_gapfill_core::faults::FaultConfig;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_core::window::BeamSource;
+use nalgebra::Vector3;
 
 const PINGS: usize = 6000;
 const BEAM_SIGMA_MPS: f64 = 0.005;
@@ -170,4 +171,126 @@ fn four_beam_nees_with_and_without_rho(spiky: &[SimPing]) {
     // error reaches the residual in the same share as the solve)
     assert!(fixed > 1.35, "the faults should make the configured σ overconfident: {fixed}");
     assert!((0.8..=1.25).contains(&learnt), "four-beam NEES/dim with ρ: {learnt}");
+}
+
+/// The engine's answers to `pings` as the node and replay drive it
+/// (`dvl_gapfill_core::lookahead`): a ping the engine would hold is stepped
+/// with the next one, the last held one alone; `run`'s engine otherwise.
+fn run_looking_ahead(pings: &[SimPing], fault: FaultConfig, sample_period_s: f64) -> (Vec<StepOutput>, usize) {
+    let fault = FaultConfig { innovation_gate_sigma: if fault.enabled { 5.0 } else { 0.0 }, ..fault };
+    let cfg = EngineConfig { geometry: geometry(), sample_period_s, beam_sigma_mps: BEAM_SIGMA_MPS, fault, ..EngineConfig::default() };
+    let mut e = Engine::new(cfg, ModelBank::default()).unwrap();
+    let (mut out, mut held, mut holds) = (Vec::with_capacity(pings.len()), None::<DvlSample>, 0);
+    for s in pings.iter().map(SimPing::sample) {
+        if let Some(h) = held.take() {
+            out.push(e.step_with_next(&h, Some(&s)).unwrap());
+        }
+        if e.holds_for_next(&s) {
+            holds += 1;
+            held = Some(s);
+        } else {
+            out.push(e.step(&s).unwrap());
+        }
+    }
+    out.extend(held.map(|h| e.step(&h).unwrap()));
+    (out, holds)
+}
+
+#[test]
+fn with_the_next_ping_in_hand_faulty_four_beam_pings_are_no_further_from_the_truth() {
+    // the simulator's legs are gentle: the last velocity already names the beam, so the
+    // two-sided decision may only match it here (the turn below is where it wins)
+    for seed in [1, 2] {
+        let spiky = pings(seed, BEAM_SIGMA_MPS, true);
+        let one_sided = run(&spiky, FaultConfig::default());
+        let (two_sided, holds) = run_looking_ahead(&spiky, FaultConfig::default(), 0.1);
+        let four_beam_faulty: Vec<usize> = (0..PINGS).filter(|&k| faulty(&spiky[k]) && spiky[k].pattern.measured_count() == 4).collect();
+        let mean = |out: &[StepOutput]| {
+            four_beam_faulty.iter().filter_map(|&k| error_mps(&out[k], &spiky[k])).sum::<f64>() / four_beam_faulty.len() as f64
+        };
+        let (e1, e2) = (mean(&one_sided), mean(&two_sided));
+        eprintln!(
+            "seed {seed}: {} faulty four-beam pings, {holds} held; mean error one-sided {e1:.4}, two-sided {e2:.4} m/s",
+            four_beam_faulty.len()
+        );
+        assert!(four_beam_faulty.len() > 50 && holds >= four_beam_faulty.len() / 2, "{} {holds}", four_beam_faulty.len());
+        assert!(e2 <= e1 * 1.001, "seed {seed}: two-sided {e2:.4} above one-sided {e1:.4}");
+    }
+}
+
+#[test]
+fn in_a_hard_turn_the_next_ping_names_the_faulty_beam_the_last_one_misses() {
+    let g = BeamGeometry::new(geometry()).unwrap();
+    // 10 Hz, 1 m/s² sideways: the last velocity is 10 cm/s behind; a beam 8 cm/s off
+    let v = |k: f64| Vector3::new(1.0, 0.1 * k, 0.05);
+    let ping = |k: f64, fault: Option<(usize, f64)>| {
+        let mut b = g.beams_from_velocity(&v(k));
+        if let Some((i, f)) = fault {
+            b[i] += f;
+        }
+        DvlSample::new(100.0 + 0.1 * k, b.map(Some))
+    };
+    let cfg = EngineConfig { geometry: geometry(), sample_period_s: 0.1, beam_sigma_mps: BEAM_SIGMA_MPS, ..EngineConfig::default() };
+    let mut one_sided_misses = 0;
+    for beam in 0..BEAMS {
+        for sign in [-1.0, 1.0] {
+            let (mut one, mut two) =
+                (Engine::new(cfg.clone(), ModelBank::default()).unwrap(), Engine::new(cfg.clone(), ModelBank::default()).unwrap());
+            for k in 0..10 {
+                one.step(&ping(k as f64, None)).unwrap();
+                two.step(&ping(k as f64, None)).unwrap();
+            }
+            let faulty = ping(10.0, Some((beam, 0.08 * sign)));
+            assert!(two.holds_for_next(&faulty), "beam {beam} {sign}");
+            let decided = two.step_with_next(&faulty, Some(&ping(11.0, None))).unwrap();
+            assert_eq!(decided.source[beam], BeamSource::Excluded, "beam {beam} {sign}: {:?}", decided.source);
+            let err = (decided.velocity.unwrap() - v(10.0)).norm();
+            assert!(err < 1e-9, "beam {beam} {sign}: {err}");
+            one_sided_misses += usize::from(one.step(&faulty).unwrap().source[beam] != BeamSource::Excluded);
+        }
+    }
+    eprintln!("one-sided decision missed the faulty beam in {one_sided_misses} of 8 cases");
+    assert!(one_sided_misses > 0, "the turn must fool the last velocity, or the test shows nothing");
+}
+
+#[test]
+fn with_a_conservative_sigma_a_two_sigma_hold_loses_at_most_half_a_percent_of_clean_beams() {
+    // as on the A50 preset: the configured sigma twice the DVL's, the hold at 2 configured sigmas
+    let fault = FaultConfig { lookahead_gate_sigma: 2.0, ..FaultConfig::default() };
+    for seed in [1, 2, 3] {
+        let spiky = pings(seed, BEAM_SIGMA_MPS / 2.0, true);
+        let (out, holds) = run_looking_ahead(&spiky, fault, 0.1);
+        let clean: Vec<usize> = (0..PINGS).filter(|&k| !faulty(&spiky[k]) && spiky[k].pattern.measured_count() >= 3).collect();
+        let false_exclusions = clean.iter().filter(|&&k| out[k].excluded.is_some()).count();
+        let rate = false_exclusions as f64 / clean.len() as f64;
+        eprintln!("seed {seed}: {holds} held, {false_exclusions} of {} clean pings lost a beam ({:.2} %)", clean.len(), 100.0 * rate);
+        assert!(rate <= 0.005, "seed {seed}: {:.2} %", 100.0 * rate);
+    }
+}
+
+#[test]
+fn looking_ahead_at_most_half_a_percent_of_clean_pings_lose_a_beam() {
+    for seed in [1, 2, 3] {
+        let spiky = pings(seed, BEAM_SIGMA_MPS, true);
+        let (out, holds) = run_looking_ahead(&spiky, FaultConfig::default(), 0.1);
+        let clean: Vec<usize> = (0..PINGS).filter(|&k| !faulty(&spiky[k]) && spiky[k].pattern.measured_count() >= 3).collect();
+        let false_exclusions = clean.iter().filter(|&&k| out[k].excluded.is_some()).count();
+        let rate = false_exclusions as f64 / clean.len() as f64;
+        eprintln!("seed {seed}: {holds} pings held, {false_exclusions} of {} clean pings lost a beam ({:.2} %)", clean.len(), 100.0 * rate);
+        assert!(rate <= 0.005, "seed {seed}: {:.2} %", 100.0 * rate);
+        assert!(out.iter().zip(&spiky).all(|(o, p)| o.stamp == p.stamp), "answers out of order");
+    }
+}
+
+#[test]
+fn a_dvl_slower_than_the_lookahead_limit_is_never_held() {
+    // the same pings announced as a 1 Hz DVL: lookahead_max_s 0.25 < the period, so no hold
+    let spiky = pings(1, BEAM_SIGMA_MPS, true);
+    let (held_run, holds) = run_looking_ahead(&spiky, FaultConfig::default(), 1.0);
+    let cfg = EngineConfig { geometry: geometry(), sample_period_s: 1.0, beam_sigma_mps: BEAM_SIGMA_MPS, ..EngineConfig::default() };
+    let fault = FaultConfig { innovation_gate_sigma: 5.0, ..FaultConfig::default() };
+    let mut e = Engine::new(EngineConfig { fault, ..cfg }, ModelBank::default()).unwrap();
+    let plain: Vec<StepOutput> = spiky.iter().map(|p| e.step(&p.sample()).unwrap()).collect();
+    assert_eq!(holds, 0);
+    assert_eq!(format!("{held_run:?}"), format!("{plain:?}"));
 }

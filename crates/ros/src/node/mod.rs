@@ -71,7 +71,7 @@ use dvl_gapfill_rosargs::ParamValue as PV;
 
 use crate::params::{DepthConfig, NodeConfig, QosConfig, Reliability};
 use crate::pipeline::input::{Decoded, DepthEvent, DepthMessage, DepthVisitor, InputMessage, InputVisitor};
-use crate::pipeline::{build_engine, Counters, NodeCore};
+use crate::pipeline::{build_engine, Counters, NodeCore, Outputs};
 
 /// Errors that stop the node.
 #[derive(Debug, thiserror::Error)]
@@ -339,6 +339,38 @@ struct Pubs {
     diag: ros2_client::Publisher<DiagnosticArray>,
 }
 
+impl Pubs {
+    /// Publishes one input's outputs (twist when there is one, status, completed
+    /// beams when on), counting successes and failures in `report`.
+    async fn publish(&self, out: Outputs, report: &mut NodeReport) {
+        if let Some(t) = out.twist {
+            match self.twist.async_publish(t).await {
+                Ok(()) => report.twists_published += 1,
+                Err(e) => {
+                    report.publish_errors += 1;
+                    log::warn!("twist publish failed: {e:?}");
+                }
+            }
+        }
+        match self.status.async_publish(out.status).await {
+            Ok(()) => report.statuses_published += 1,
+            Err(e) => {
+                report.publish_errors += 1;
+                log::warn!("status publish failed: {e:?}");
+            }
+        }
+        if let (Some(p), Some(m)) = (self.beams.as_ref(), out.beams) {
+            match p.async_publish(m).await {
+                Ok(()) => report.beams_published += 1,
+                Err(e) => {
+                    report.publish_errors += 1;
+                    log::warn!("completed beams publish failed: {e:?}");
+                }
+            }
+        }
+    }
+}
+
 type InputItem = Result<Decoded, String>;
 
 /// The node's event loop: inputs, depth, QoS events, the diagnostics timer
@@ -377,6 +409,8 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
         let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(config.diagnostics_period_s));
         diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut last_input: Option<Instant> = None;
+        let hold_for = Duration::from_secs_f64(config.engine.fault.lookahead_max_s.clamp(0.0, 10.0));
+        let mut held_until: Option<tokio::time::Instant> = None;
         let spin = spin.fuse();
         let shutdown = shutdown.fuse();
         futures::pin_mut!(spin, shutdown);
@@ -394,24 +428,18 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                         }
                         Ok(decoded) => {
                             last_input = Some(Instant::now());
-                            let out = core.on_decoded(decoded);
-                            if let Some(t) = out.twist {
-                                match pubs.twist.async_publish(t).await {
-                                    Ok(()) => report.twists_published += 1,
-                                    Err(e) => { report.publish_errors += 1; log::warn!("twist publish failed: {e:?}"); }
-                                }
+                            for out in core.on_message(decoded) {
+                                pubs.publish(out, &mut report).await;
                             }
-                            match pubs.status.async_publish(out.status).await {
-                                Ok(()) => report.statuses_published += 1,
-                                Err(e) => { report.publish_errors += 1; log::warn!("status publish failed: {e:?}"); }
-                            }
-                            if let (Some(p), Some(m)) = (pubs.beams.as_ref(), out.beams) {
-                                match p.async_publish(m).await {
-                                    Ok(()) => report.beams_published += 1,
-                                    Err(e) => { report.publish_errors += 1; log::warn!("completed beams publish failed: {e:?}"); }
-                                }
-                            }
+                            // a held ping waits for the next one at most fault.lookahead_max_s
+                            held_until = core.holding().then(|| tokio::time::Instant::now() + hold_for);
                         }
+                    }
+                }
+                _ = tokio::time::sleep_until(held_until.unwrap_or_else(tokio::time::Instant::now)), if held_until.is_some() => {
+                    held_until = None;
+                    if let Some(out) = core.flush_held() {
+                        pubs.publish(out, &mut report).await;
                     }
                 }
                 Some((topic, policy)) = qos_events.next() => {
@@ -429,6 +457,10 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                 }
                 Some(line) = next_line(&mut rosout_queue) => rosout.publish(line),
             }
+        }
+        // a ping still held when the inputs end or the node stops is published, decided from one side
+        if let Some(out) = core.flush_held() {
+            pubs.publish(out, &mut report).await;
         }
         // lines logged while stopping
         while let Some(line) = rosout_queue.as_mut().and_then(|q| q.try_recv().ok()) {

@@ -363,6 +363,8 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
             innovation_gate_sigma: t.f64("fault.innovation_gate_sigma")?,
             device_flag: t.parse::<DeviceFlag>("fault.device_flag")?,
             device_velocity: t.bool("fault.device_velocity")?,
+            lookahead_max_s: t.f64("fault.lookahead_max_s")?,
+            lookahead_gate_sigma: t.f64("fault.lookahead_gate_sigma")?,
         },
     };
     BeamGeometry::new(engine.geometry.clone()).map_err(|e| t.wrong("geometry.azimuths_deg", e.to_string()))?;

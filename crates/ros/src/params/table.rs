@@ -224,6 +224,24 @@ pub fn table() -> Vec<ParamSpec> {
             "",
             "use the DVL's own velocity solution (dvl_msgs/DVL and marine_acoustic_msgs/Dvl velocity) as a second prediction when naming the faulty beam of an inconsistent four-beam ping; it counts only after it has agreed with the node's four-beam solve on clean pings"
         ),
+        p!(
+            "fault.lookahead_max_s",
+            Double,
+            d(e.fault.lookahead_max_s),
+            "s",
+            "hold a suspect four-beam ping (residual over fault.lookahead_gate_sigma) for the next ping, at most this long, and name its faulty beam from both neighbours; on only when engine.sample_period_s is at most this (default 0.25: a 10 Hz DVL's suspect pings are published one period late, with their own stamp; a 1 Hz DVL's never wait); 0 = off",
+            range = 0.0,
+            10.0
+        ),
+        p!(
+            "fault.lookahead_gate_sigma",
+            Double,
+            d(e.fault.lookahead_gate_sigma),
+            "sigma",
+            "the residual gate, in beam sigmas, over which a four-beam ping is held for the next one (fault.lookahead_max_s); the four-beam solve stays a candidate, so a held ping whose beams agree with both neighbours is published as measured; at most fault.residual_gate_sigma",
+            range = 0.5,
+            100.0
+        ),
         p!("geometry.tilt_deg", Double, d(g.tilt_deg), "deg", "beam tilt from the DVL z axis", range = 1.0, 89.0),
         ParamSpec {
             len: Some(BEAMS),

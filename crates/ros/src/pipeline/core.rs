@@ -89,6 +89,10 @@ pub struct Counters {
     pub excluded_beams: [u64; 4],
     /// Samples with at least one beam excluded as faulty.
     pub excluded_samples: u64,
+    /// Suspect four-beam pings held for the next one ([`NodeCore::on_message`]).
+    pub held_for_next: u64,
+    /// Held pings published with all four beams (the two-sided decision kept them).
+    pub held_kept_four_beams: u64,
     /// Samples where depth was configured but stale or missing.
     pub depth_stale: u64,
     /// Depth messages received.
@@ -127,6 +131,8 @@ pub struct NodeCore {
     device_velocity_pings: u64,
     /// The beam vectors of the completed-beams output; `None` when it is off.
     beam_unit_vec: Option<[Vector3; 4]>,
+    /// A suspect ping held for the next one ([`NodeCore::on_message`]).
+    pub(super) held: Option<Decoded>,
 }
 
 fn header(stamp: f64, frame: &str) -> Header {
@@ -159,6 +165,7 @@ impl NodeCore {
             geometry_check: GeometryCheck::new(config_geometry).ok(),
             device_velocity_pings: 0,
             beam_unit_vec,
+            held: None,
         }
     }
 
@@ -183,6 +190,10 @@ impl NodeCore {
     /// The counters.
     pub fn counters(&self) -> &Counters {
         &self.counters
+    }
+
+    pub(super) fn counters_mut(&mut self) -> &mut Counters {
+        &mut self.counters
     }
 
     /// The engine (read-only).
@@ -222,16 +233,27 @@ impl NodeCore {
         ((stamp - d.stamp).abs() <= self.config.depth.timeout_s).then_some(d.depth)
     }
 
-    /// One decoded input message: the live geometry check on a full ping that
-    /// carries the DVL's own velocity, then [`NodeCore::on_input`].
+    /// One decoded input message, answered at once (no ping is held: the
+    /// node and replay call [`NodeCore::on_message`]): the live geometry check
+    /// on a full ping that carries the DVL's own velocity, then
+    /// [`NodeCore::on_input`].
     pub fn on_decoded(&mut self, decoded: Decoded) -> Outputs {
+        self.step_decoded(decoded, None)
+    }
+
+    /// [`NodeCore::on_decoded`] with the sample after it (`next`, for a held ping).
+    pub(super) fn step_decoded(&mut self, decoded: Decoded, next: Option<&DvlSample>) -> Outputs {
         if let (Ok(sample), Some(v), Some(check)) = (&decoded.sample, decoded.device_velocity_mps, self.geometry_check.as_mut()) {
             if let Some(beams) = sample.full_beams() {
                 self.device_velocity_pings += 1;
                 check.push(beams, v);
             }
         }
-        self.step_input(decoded.sample, &decoded.header, &decoded.extras)
+        let mut outputs = self.engine_input(decoded.sample, &decoded.header, next);
+        if let Some(unit) = &self.beam_unit_vec {
+            outputs.beams = Some(completed_beams(outputs.step.as_ref(), outputs.status.header.clone(), unit, &decoded.extras));
+        }
+        outputs
     }
 
     /// The live geometry check's verdict (`None` when the input carries no
@@ -285,20 +307,16 @@ impl NodeCore {
     /// One converted input sample (or the conversion error) with its header
     /// (nothing passed through into the completed beams: [`NodeCore::on_decoded`] does).
     pub fn on_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header) -> Outputs {
-        self.step_input(sample, in_header, &BeamExtras::default())
-    }
-
-    /// [`NodeCore::on_input`] with the input's `extras` for the completed beams.
-    fn step_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header, extras: &BeamExtras) -> Outputs {
-        let mut outputs = self.engine_input(sample, in_header);
+        let mut outputs = self.engine_input(sample, in_header, None);
         if let Some(unit) = &self.beam_unit_vec {
-            outputs.beams = Some(completed_beams(outputs.step.as_ref(), outputs.status.header.clone(), unit, extras));
+            outputs.beams = Some(completed_beams(outputs.step.as_ref(), outputs.status.header.clone(), unit, &BeamExtras::default()));
         }
         outputs
     }
 
-    /// The engine step of one input sample and the twist and status it gives.
-    fn engine_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header) -> Outputs {
+    /// The engine step of one input sample (with the sample after it, `next`,
+    /// for a held ping: [`Engine::step_with_next`]) and the twist and status it gives.
+    fn engine_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header, next: Option<&DvlSample>) -> Outputs {
         self.counters.inputs += 1;
         let frame = if self.config.frame_id.is_empty() { in_header.frame_id.clone() } else { self.config.frame_id.clone() };
         let hstamp = in_header.stamp.to_secs_f64();
@@ -314,7 +332,7 @@ impl NodeCore {
             }
         }
         let raw_pattern = Pattern::from_measured(&sample.beams.map(|b| b.is_some()));
-        match self.engine.step(&sample) {
+        match self.engine.step_with_next(&sample, next) {
             Err(e) => {
                 if matches!(e, EngineError::DuplicateStamp(_)) {
                     self.counters.duplicates += 1;
@@ -532,6 +550,7 @@ impl NodeCore {
             kv("model inputs clamped to the envelope", c.model_envelope_clamped.to_string()),
             kv("samples with a beam excluded as faulty", c.excluded_samples.to_string()),
             kv("beams excluded as faulty (beams 1..4)", format!("{:?}", c.excluded_beams)),
+            kv("suspect pings held for the next one (kept four beams)", format!("{} ({})", c.held_for_next, c.held_kept_four_beams)),
             kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| Fixed(p, 4).to_string()).unwrap_or_default()),
             kv("median |error velocity| [m/s]", median_ev.map(|m| Fixed(m, 4).to_string()).unwrap_or_default()),
             kv("error velocity limit [m/s]", format!("{}", self.config.max_error_velocity_mps)),

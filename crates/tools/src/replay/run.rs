@@ -1,5 +1,6 @@
 //! The replay loop: bag messages → [`NodeCore`] → output messages, scores and summary.
 
+use std::collections::VecDeque;
 use std::io::{Seek, Write};
 use std::time::Instant;
 
@@ -7,7 +8,7 @@ use nalgebra::Vector3;
 
 use super::mask::{MaskSpec, Masker};
 use super::options::{ReplayOptions, ReplayOutput, SampleRecord};
-use super::output::{open_channels, write_outputs};
+use super::output::{open_channels, write_outputs, OutChannels};
 use super::progress::Progress;
 use super::scorer::{FullNees, Scorer};
 use super::summary::Episode;
@@ -19,7 +20,7 @@ use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_ros::node::NodeError;
 use dvl_gapfill_ros::pipeline::input::Decoded;
-use dvl_gapfill_ros::pipeline::{decode_depth, decode_input, load_models, NodeCore};
+use dvl_gapfill_ros::pipeline::{decode_depth, decode_input, load_models, NodeCore, Outputs};
 
 use crate::bag::{Bag, McapBagWriter};
 
@@ -73,6 +74,44 @@ fn mask_ping(
     }
 }
 
+/// What answering a ping writes to: the core (for `/diagnostics`), the
+/// scorer, and the output bag with its channels.
+struct Ctx<'a, W: Write + Seek> {
+    core: &'a mut NodeCore,
+    scorer: Option<&'a mut Scorer>,
+    out: Option<&'a mut McapBagWriter<W>>,
+    channels: Option<&'a OutChannels>,
+}
+
+/// The node's `outputs` for `ping` (logged at `log_time_ns`): scored, summed
+/// up, written with `/diagnostics` when due, and kept as a record if asked.
+fn answer<W: Write + Seek>(
+    ctx: Ctx<'_, W>,
+    (ping, log_time_ns, outputs): (&MaskedPing, u64, Outputs),
+    (res, episode, last_diag): (&mut ReplayOutput, &mut Option<Episode>, &mut Option<f64>),
+    o: &ReplayOptions,
+) -> Result<(), ReplayError> {
+    if let Some(sc) = ctx.scorer {
+        sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);
+    }
+    let stamp = ping.decoded.header.stamp.to_secs_f64();
+    res.summary.on_sample(stamp, &outputs, episode);
+    if let (Some(w), Some(ch)) = (ctx.out, ctx.channels) {
+        let period = o.config.diagnostics_period_s.max(1e-3);
+        let due = last_diag.is_none_or(|t| stamp - t >= period || stamp < t);
+        let diagnostics = due.then(|| {
+            *last_diag = Some(stamp);
+            res.summary.diagnostics += 1;
+            ctx.core.diagnostics(Some(0.0))
+        });
+        write_outputs(w, ch, log_time_ns, &outputs, diagnostics.as_ref())?;
+    }
+    if o.keep_records {
+        res.records.push(SampleRecord { stamp, input_beams: ping.input_beams, masked: ping.masked, reference: ping.reference, outputs });
+    }
+    Ok(())
+}
+
 /// Replays `bag` through [`NodeCore`], writing inputs and outputs to `out` when given.
 pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>, o: &ReplayOptions) -> Result<ReplayOutput, ReplayError> {
     let cfg = &o.config;
@@ -87,8 +126,8 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
     let channels = out.as_deref_mut().map(|w| open_channels(w, bag, &topics, o)).transpose()?;
     let mut res = ReplayOutput::default();
     res.summary.dropped_topics = dropped_topics(bag, &topics, o);
-    let period = cfg.diagnostics_period_s.max(1e-3);
     let (mut last_diag, mut episode): (Option<f64>, Option<Episode>) = (None, None);
+    let (mut unanswered, mut last_log_time_ns): (VecDeque<MaskedPing>, u64) = (VecDeque::with_capacity(2), 0);
     let t0 = Instant::now();
     let mut progress = Progress { on: o.progress, total: bag.messages.len(), last: Instant::now() };
     for (k, msg) in bag.messages.iter().enumerate() {
@@ -119,30 +158,20 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         let ping = mask_ping(decoded, (&geometry, &cfg.engine, &mut residual), masker.as_mut());
         res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
         res.summary.references_skipped_flagged += u64::from(ping.flagged && masker.is_some());
-        let outputs = core.on_decoded(ping.decoded.clone());
-        if let Some(sc) = scorer.as_mut() {
-            sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);
+        let released = core.on_message(ping.decoded.clone());
+        // a held ping is answered with the next one (or at the end), first: answers keep their
+        // order, and are logged when they are released, as the node would publish them
+        unanswered.push_back(ping);
+        last_log_time_ns = msg.log_time_ns;
+        for outputs in released {
+            let Some(ping) = unanswered.pop_front() else { break };
+            let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out: out.as_deref_mut(), channels: channels.as_ref() };
+            answer(ctx, (&ping, msg.log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
         }
-        let stamp = ping.decoded.header.stamp.to_secs_f64();
-        res.summary.on_sample(stamp, &outputs, &mut episode);
-        if let (Some(w), Some(ch)) = (out.as_deref_mut(), channels.as_ref()) {
-            let due = last_diag.is_none_or(|t| stamp - t >= period || stamp < t);
-            let diagnostics = due.then(|| {
-                last_diag = Some(stamp);
-                res.summary.diagnostics += 1;
-                core.diagnostics(Some(0.0))
-            });
-            write_outputs(w, ch, msg.log_time_ns, &outputs, diagnostics.as_ref())?;
-        }
-        if o.keep_records {
-            res.records.push(SampleRecord {
-                stamp,
-                input_beams: ping.input_beams,
-                masked: ping.masked,
-                reference: ping.reference,
-                outputs,
-            });
-        }
+    }
+    if let (Some(outputs), Some(ping)) = (core.flush_held(), unanswered.pop_front()) {
+        let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out, channels: channels.as_ref() };
+        answer(ctx, (&ping, last_log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
     }
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
     if core.engine().self_scoring() {

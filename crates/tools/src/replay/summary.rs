@@ -45,6 +45,11 @@ pub struct Summary {
     pub excluded_samples: u64,
     /// Beams excluded as faulty, per beam (beam 1 first).
     pub excluded_beams: [u64; 4],
+    /// Suspect four-beam pings held for the next one and decided from both
+    /// sides where it came in time ([`dvl_gapfill_core::lookahead`]).
+    pub held_for_next: u64,
+    /// Held pings published with all four beams.
+    pub held_kept_four_beams: u64,
     /// With `--mask`: four-beam pings not used as a scoring reference because
     /// their beams are inconsistent (a faulty beam; the engine's own test).
     pub references_skipped_inconsistent: u64,
@@ -108,7 +113,10 @@ impl Summary {
             "fallbacks to hold: no_model {}, warmup {}, out_of_envelope {}, rate_mismatch {}, model_failed {}; model inputs clamped to the envelope: {}\n",
             self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3], self.fallbacks[4], self.envelope_clamped
         ));
-        s.push_str(&format!("faulty beams excluded: {} samples, per beam {:?}\n", self.excluded_samples, self.excluded_beams));
+        s.push_str(&format!(
+            "faulty beams excluded: {} samples, per beam {:?}; suspect pings held for the next one: {} ({} kept four beams)\n",
+            self.excluded_samples, self.excluded_beams, self.held_for_next, self.held_kept_four_beams
+        ));
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
             None => s.push_str("time span: (no samples)\n"),
@@ -195,6 +203,7 @@ impl Summary {
         self.envelope_clamped = c.model_envelope_clamped;
         self.excluded_samples = c.excluded_samples;
         self.excluded_beams = c.excluded_beams;
+        (self.held_for_next, self.held_kept_four_beams) = (c.held_for_next, c.held_kept_four_beams);
         self.wall_s = wall_s;
     }
 }
