@@ -8,7 +8,8 @@
 //! pattern paired in one weight sweep or not (the default is `Isa::pairs_pay_off`).
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
 //! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
-//! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz).
+//! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz);
+//! `…/model/full_hold_check` adds the node's per-ping faulty-beam hold check.
 //! `engine_outage*/…/outage_ping_8_10` times the partial pings of 10-ping m12
 //! outages between 8 full pings (they also fill the roll-outs they carry).
 //! Run: `cargo bench --bench engine_step` (RAYON_NUM_THREADS=1 is set here).
@@ -46,12 +47,14 @@ fn sample_at(ping: &SimPing, stamp: f64, hide: Pattern) -> DvlSample {
 }
 
 /// Benchmarks `id`: `engine`'s step on `pings` (one every `period_s`) with
-/// `hide`'s beams missing on every step, after six full pings fill the window.
+/// `hide`'s beams missing on every step, after six full pings fill the window;
+/// with `hold_check`, each ping is first asked [`Engine::holds_for_next`], as
+/// the node drives a 10 Hz DVL (the simulator's pings are clean: none is held).
 fn masked_steps(
     group: &mut BenchmarkGroup<'_, WallTime>,
     id: &str,
     mut engine: Engine,
-    (pings, period_s): (&[SimPing], f64),
+    (pings, period_s, hold_check): (&[SimPing], f64, bool),
     hide: Pattern,
 ) {
     for ping in &pings[..6] {
@@ -63,6 +66,9 @@ fn masked_steps(
             stamp += period_s;
             let s = sample_at(&pings[k % pings.len()], stamp, hide);
             k += 1;
+            if hold_check {
+                assert!(!engine.holds_for_next(black_box(&s)));
+            }
             black_box(engine.step(black_box(&s)).unwrap())
         })
     });
@@ -85,7 +91,7 @@ fn step_bench(c: &mut Criterion) {
                 cfg.self_score.tau_s = 0.0;
             }
             let engine = Engine::new(cfg, bank(backend)).unwrap();
-            masked_steps(&mut group, &format!("{name}/{}", p.name()), engine, (&pings, 1.0), p);
+            masked_steps(&mut group, &format!("{name}/{}", p.name()), engine, (&pings, 1.0, false), p);
         }
     }
     // the self-scoring's pass budget (engine.self_score_passes_per_ping) on the full ping
@@ -93,14 +99,14 @@ fn step_bench(c: &mut Criterion) {
         let mut cfg = EngineConfig { method: Method::Model, max_outage_s: 1e12, ..EngineConfig::default() };
         cfg.self_score.passes_per_ping = budget;
         let engine = Engine::new(cfg, bank(Backend::Fused)).unwrap();
-        masked_steps(&mut group, &format!("model_budget{budget}/full"), engine, (&pings, 1.0), Pattern::ALL_MEASURED);
+        masked_steps(&mut group, &format!("model_budget{budget}/full"), engine, (&pings, 1.0, false), Pattern::ALL_MEASURED);
     }
     // shadow and roll-out passes paired in one weight sweep, or not, whatever this CPU's default (`Isa::pairs_pay_off`)
     for (name, on) in [("model_paired", true), ("model_unpaired", false)] {
         let cfg = EngineConfig { method: Method::Model, max_outage_s: 1e12, ..EngineConfig::default() };
         let mut engine = Engine::new(cfg, bank(Backend::Fused)).unwrap();
         engine.set_pass_pairing(on);
-        masked_steps(&mut group, &format!("{name}/full"), engine, (&pings, 1.0), Pattern::ALL_MEASURED);
+        masked_steps(&mut group, &format!("{name}/full"), engine, (&pings, 1.0, false), Pattern::ALL_MEASURED);
     }
     group.finish();
     let mut group = c.benchmark_group("inference");
@@ -211,7 +217,11 @@ fn a50_bench(c: &mut Criterion) {
                 self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() },
                 ..EngineConfig::default()
             };
-            masked_steps(&mut group, &format!("{name}/{}", p.name()), Engine::new(cfg, bank.clone()).unwrap(), (&pings, 0.1), p);
+            if p == Pattern::ALL_MEASURED && tau_s > 0.0 {
+                let engine = Engine::new(cfg.clone(), bank.clone()).unwrap();
+                masked_steps(&mut group, &format!("{name}/full_hold_check"), engine, (&pings, 0.1, true), p);
+            }
+            masked_steps(&mut group, &format!("{name}/{}", p.name()), Engine::new(cfg, bank.clone()).unwrap(), (&pings, 0.1, false), p);
         }
     }
     group.finish();
