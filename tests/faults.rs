@@ -872,3 +872,31 @@ fn read_errors_and_incompatible_qos_raise_warn_in_diagnostics() {
     assert!(msg.contains("incompatible QoS") && msg.contains("Reliability"), "{msg}");
     assert_eq!(diag_value(&c, "incompatible QoS publishers"), "1");
 }
+
+#[test]
+fn a_suspect_ping_with_no_next_one_is_published_after_the_lookahead_limit() {
+    let _dds = dds_lock();
+    let domain = common::unique_domain();
+    let mut cfg = common::node_config(InputType::DvlBeams, domain);
+    // a 10 Hz DVL: a four-beam ping over the residual gate waits for the next one
+    cfg.engine.sample_period_s = 0.1;
+    let lossless = QosConfig { reliability: Reliability::Reliable, depth: 100 };
+    (cfg.qos_in, cfg.qos_out) = (lossless, lossless);
+    let handle = node::spawn(cfg.clone()).expect("node");
+    let msgs: Vec<DvlBeams> = (0..10)
+        .map(|k| {
+            let mut velocity = beams_at(0.0);
+            if k == 9 {
+                velocity[2] += 0.2; // the last ping: one beam 20 cm/s off, and then the DVL stops
+            }
+            DvlBeams { header: hdr(100.0 + 0.1 * k as f64), velocity, valid: [true; 4], ..Default::default() }
+        })
+        .collect();
+    let got = common::exchange(&cfg, msgs, Duration::from_millis(10), Duration::from_secs(30));
+    let report = handle.stop().expect("node stops");
+    assert_eq!(got.statuses.len(), 10, "every ping answered, the held one too (report {report:?})");
+    let last = got.statuses.last().unwrap();
+    assert_eq!(last.header.stamp, hdr(100.9).stamp, "answers in order, the held one with its own stamp");
+    assert_eq!(last.beam_source[2], GapFillStatus::SOURCE_EXCLUDED, "{:?}", last.beam_source);
+    assert_eq!((report.counters.held_for_next, report.twists_published), (1, 10));
+}
