@@ -1,13 +1,16 @@
 //! The engine: one DVL sample in → completed beams, velocity, covariance and
 //! status out. Plain synchronous Rust with no ROS in it; the live node, bag
-//! replay, evaluation and training all call [`Engine::step`].
+//! replay, evaluation and training all call [`Engine::step`] (the node and
+//! replay [`Engine::step_with_next`] for a suspect ping they held).
 //!
 //! One step, in order ([`Engine::step`]):
 //! 1. validate the sample ([`CleanSample::from_sample`]);
 //! 2. apply the time rules to its stamp (duplicate → error; a gap or a
 //!    backwards jump resets the history);
 //! 3. screen it for faulty beams ([`crate::faults`]: an excluded beam is
-//!    missing from here on, marked [`BeamSource::Excluded`]);
+//!    missing from here on, marked [`BeamSource::Excluded`]; a ping a driver
+//!    held for the next one, [`Engine::step_with_next`], from both sides:
+//!    [`crate::lookahead`]);
 //! 4. its outage age (time since the last solved, ≥ 3-beam, sample);
 //! 5. plan the fill ([`crate::calibration`]: method, covariance factors, guard);
 //! 6. fill ([`crate::estimator`]);
