@@ -41,6 +41,7 @@
 # lost 0.96 % of them, hence the default 3. Chosen by looking at the faulty-beam tool's scores
 # on the three shared recordings: at 3, 2 faulty pings of wl_dvl_fast_rectangle with a
 # residual of 0.020-0.024 m/s went unscreened (0.079 m/s there against 0.068 at 2).
+# If you set engine.beam_sigma_mps near the DVL's real noise, set this back to 3.
 /**:
   ros__parameters:
     input:
