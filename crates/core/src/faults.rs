@@ -113,8 +113,10 @@ pub struct FaultConfig {
     pub lookahead_max_s: f64,
     /// The residual gate, in beam σ, above which a four-beam ping is held for
     /// the next one and then decided from both sides; at most
-    /// `residual_gate_sigma`. Default 2: a held ping keeps its four-beam solve
-    /// among the candidates, so a lower gate costs latency, not exclusions.
+    /// `residual_gate_sigma`. Default 3, the one-sided gate: a held ping keeps
+    /// its four-beam solve among the candidates, but with the configured σ at
+    /// the DVL's real noise a 2σ hold still lost 0.96 % of clean pings' beams
+    /// in the simulator; lower it only where σ is conservative (A50 preset: 2).
     pub lookahead_gate_sigma: f64,
 }
 

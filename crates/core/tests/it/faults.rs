@@ -28,12 +28,18 @@ fn pings(seed: u64, noise_mps: f64, spikes: bool) -> Vec<SimPing> {
     Simulator::new(cfg, BeamGeometry::new(geometry()).unwrap()).take_pings(PINGS)
 }
 
-/// The engine's answers to `pings` (the default method and self-scoring, no
-/// model bank: the fills are the holds) with screening `fault`.
-fn run(pings: &[SimPing], fault: FaultConfig) -> Vec<StepOutput> {
+/// An engine with the default method and self-scoring and no model bank (the
+/// fills are the holds), screening `fault` with the innovation gate at 5σ when
+/// on, for a DVL announced at `sample_period_s`.
+fn engine(fault: FaultConfig, sample_period_s: f64) -> Engine {
     let fault = FaultConfig { innovation_gate_sigma: if fault.enabled { 5.0 } else { 0.0 }, ..fault };
-    let cfg = EngineConfig { geometry: geometry(), sample_period_s: 0.1, beam_sigma_mps: BEAM_SIGMA_MPS, fault, ..EngineConfig::default() };
-    let mut e = Engine::new(cfg, ModelBank::default()).unwrap();
+    let cfg = EngineConfig { geometry: geometry(), sample_period_s, beam_sigma_mps: BEAM_SIGMA_MPS, fault, ..EngineConfig::default() };
+    Engine::new(cfg, ModelBank::default()).unwrap()
+}
+
+/// The engine's answers to `pings` at 10 Hz with screening `fault` ([`engine`]).
+fn run(pings: &[SimPing], fault: FaultConfig) -> Vec<StepOutput> {
+    let mut e = engine(fault, 0.1);
     pings.iter().map(|p| e.step(&p.sample()).unwrap()).collect()
 }
 
@@ -177,9 +183,7 @@ fn four_beam_nees_with_and_without_rho(spiky: &[SimPing]) {
 /// (`dvl_gapfill_core::lookahead`): a ping the engine would hold is stepped
 /// with the next one, the last held one alone; `run`'s engine otherwise.
 fn run_looking_ahead(pings: &[SimPing], fault: FaultConfig, sample_period_s: f64) -> (Vec<StepOutput>, usize) {
-    let fault = FaultConfig { innovation_gate_sigma: if fault.enabled { 5.0 } else { 0.0 }, ..fault };
-    let cfg = EngineConfig { geometry: geometry(), sample_period_s, beam_sigma_mps: BEAM_SIGMA_MPS, fault, ..EngineConfig::default() };
-    let mut e = Engine::new(cfg, ModelBank::default()).unwrap();
+    let mut e = engine(fault, sample_period_s);
     let (mut out, mut held, mut holds) = (Vec::with_capacity(pings.len()), None::<DvlSample>, 0);
     for s in pings.iter().map(SimPing::sample) {
         if let Some(h) = held.take() {
@@ -287,9 +291,7 @@ fn a_dvl_slower_than_the_lookahead_limit_is_never_held() {
     // the same pings announced as a 1 Hz DVL: lookahead_max_s 0.25 < the period, so no hold
     let spiky = pings(1, BEAM_SIGMA_MPS, true);
     let (held_run, holds) = run_looking_ahead(&spiky, FaultConfig::default(), 1.0);
-    let cfg = EngineConfig { geometry: geometry(), sample_period_s: 1.0, beam_sigma_mps: BEAM_SIGMA_MPS, ..EngineConfig::default() };
-    let fault = FaultConfig { innovation_gate_sigma: 5.0, ..FaultConfig::default() };
-    let mut e = Engine::new(EngineConfig { fault, ..cfg }, ModelBank::default()).unwrap();
+    let mut e = engine(FaultConfig::default(), 1.0);
     let plain: Vec<StepOutput> = spiky.iter().map(|p| e.step(&p.sample()).unwrap()).collect();
     assert_eq!(holds, 0);
     assert_eq!(format!("{held_run:?}"), format!("{plain:?}"));

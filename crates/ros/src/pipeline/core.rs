@@ -235,8 +235,8 @@ impl NodeCore {
 
     /// One decoded input message, answered at once (no ping is held: the
     /// node and replay call [`NodeCore::on_message`]): the live geometry check
-    /// on a full ping that carries the DVL's own velocity, then
-    /// [`NodeCore::on_input`].
+    /// on a full ping that carries the DVL's own velocity, the engine step,
+    /// and the completed beams with the message's extras.
     pub fn on_decoded(&mut self, decoded: Decoded) -> Outputs {
         self.step_decoded(decoded, None)
     }
@@ -304,14 +304,12 @@ impl NodeCore {
         }
     }
 
-    /// One converted input sample (or the conversion error) with its header
-    /// (nothing passed through into the completed beams: [`NodeCore::on_decoded`] does).
+    /// One converted input sample (or the conversion error) with its header:
+    /// [`NodeCore::on_decoded`] without a device velocity or extras (nothing
+    /// passed through into the completed beams).
     pub fn on_input(&mut self, sample: Result<DvlSample, String>, in_header: &Header) -> Outputs {
-        let mut outputs = self.engine_input(sample, in_header, None);
-        if let Some(unit) = &self.beam_unit_vec {
-            outputs.beams = Some(completed_beams(outputs.step.as_ref(), outputs.status.header.clone(), unit, &BeamExtras::default()));
-        }
-        outputs
+        let decoded = Decoded { sample, header: in_header.clone(), device_velocity_mps: None, extras: BeamExtras::default() };
+        self.step_decoded(decoded, None)
     }
 
     /// The engine step of one input sample (with the sample after it, `next`,

@@ -4,6 +4,9 @@
 //! it together with the next message (the held ping first, so outputs keep
 //! their order), or at [`NodeCore::flush_held`] when no next ping came in time.
 
+use dvl_gapfill_core::engine::DvlSample;
+use dvl_gapfill_core::pattern::Pattern;
+
 use super::core::{NodeCore, Outputs};
 use super::input::Decoded;
 
@@ -43,9 +46,9 @@ impl NodeCore {
     }
 
     /// The held ping stepped with `next`, counted when it kept its four beams.
-    fn step_held(&mut self, held: Decoded, next: Option<&dvl_gapfill_core::engine::DvlSample>) -> Outputs {
+    fn step_held(&mut self, held: Decoded, next: Option<&DvlSample>) -> Outputs {
         let out = self.step_decoded(held, next);
-        if out.step.as_ref().is_some_and(|s| s.excluded.is_none() && s.pattern == dvl_gapfill_core::pattern::Pattern::ALL_MEASURED) {
+        if out.step.as_ref().is_some_and(|s| s.excluded.is_none() && s.pattern == Pattern::ALL_MEASURED) {
             self.counters_mut().held_kept_four_beams += 1;
         }
         out
@@ -54,7 +57,7 @@ impl NodeCore {
 
 #[cfg(test)]
 mod tests {
-    use dvl_gapfill_core::engine::{DvlSample, Engine};
+    use dvl_gapfill_core::engine::Engine;
     use dvl_gapfill_core::geometry::BeamGeometry;
     use dvl_gapfill_core::model::ModelBank;
     use dvl_gapfill_core::window::BeamSource;
