@@ -91,9 +91,11 @@ dvl_gapfill:
       # Model passes per full ping the self-scoring may spend (0..64; 0 = no budget, the default):
       # half (rounded up) on shadow fills, half (at least one) on roll-outs, never more than the
       # per-second rotation (one of each per ping at 10 Hz, ten each at 1 Hz). A budget cuts the
-      # cost of a 1 Hz DVL's full ping and slows each pattern's evidence by as much; the
-      # covariance factor then pools the evidence of the patterns with as many missing beams
-      # (docs/estimator.md). At 1 Hz a full ping without a budget costs about 50-80 us.
+      # cost of a 1 Hz DVL's full ping and slows each pattern's evidence by as much: the model's
+      # scores then forget at the share of its shadows that still runs, so the method choice
+      # switches later but still switches; the covariance factor pools the evidence of the
+      # patterns with as many missing beams (docs/estimator.md). At 1 Hz a full ping without a
+      # budget costs about 50-80 us; GapFillStatus.score_evidence shows what the choice stands on.
       self_score_passes_per_ping: 0
       # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online
       # self-scoring (method model) the covariance scales it by the running four-beam

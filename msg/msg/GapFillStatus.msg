@@ -58,7 +58,8 @@ bool outage_guard
 # Factor applied to the fill's covariance in the open directions [-]: 1 = the trained calibration; NaN when method is empty.
 float64 covariance_scale
 
-# Effective number of full pings behind this pattern's live scores [-]; 0 when method is empty.
+# Effective number of full pings behind the choice [-]: its paired test against the other
+# methods, counting only the pings both were scored on; 0 when method is empty.
 float64 score_evidence
 
 # Running RMS error of the chosen method's shadow fills on full pings [m/s]; NaN until scored.

@@ -202,7 +202,9 @@ pub struct LiveChoice {
     /// Factor applied to the fill's covariance in the open directions
     /// (single-ping scale × the roll-outs' outage scale; 1 = the trained calibration).
     pub covariance_scale: f64,
-    /// Effective number of full pings behind this pattern's scores.
+    /// Effective number of full pings behind the choice: its paired test
+    /// against the challengers, counting only the pings both were scored on
+    /// ([`crate::calibration::PatternReport::evidence`]).
     pub evidence: f64,
     /// Running RMS error of the chosen method's single-ping shadow fills, m/s
     /// (`None` until scored).

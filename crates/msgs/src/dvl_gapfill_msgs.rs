@@ -61,7 +61,8 @@ pub struct GapFillStatus {
     pub outage_guard: bool,
     /// Covariance factor in the open directions; NaN when `method` is empty.
     pub covariance_scale: f64,
-    /// Effective full pings behind the scores; 0 when `method` is empty.
+    /// Effective full pings behind the choice (its paired test, counting only the
+    /// pings the method and a challenger were both scored on); 0 when `method` is empty.
     pub score_evidence: f64,
     /// Running RMS error of the chosen method's shadow fills, m/s; NaN until scored.
     pub score_rms: f64,

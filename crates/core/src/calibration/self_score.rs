@@ -51,7 +51,19 @@
 //! * Model evidence: a pattern's model is shadow-scored in rotation, about
 //!   once per [`MODEL_SHADOW_CYCLE_S`] of DVL time ([`model_shadows_per_ping`]:
 //!   1 model per full ping at 10 Hz, 10 at 1 Hz), so a 1 Hz DVL reaches
-//!   [`MIN_EVIDENCE`] for its models within τ as a 10 Hz one does.
+//!   [`MIN_EVIDENCE`] for its models within τ as a 10 Hz one does. Under a
+//!   pass budget ([`SelfScoreConfig::passes_per_ping`]) fewer run; the
+//!   model's squared errors and the paired differences with it then forget
+//!   at the share that still runs (`model_rate`: ⅕ at 1 Hz with budget 4),
+//!   so the paired test keeps about the effective pings it has without a
+//!   budget, gathered over a longer time: a budget slows the choice, it does
+//!   not freeze it (forgetting in time, 17 effective pings per τ, under
+//!   [`MIN_EVIDENCE`], kept a model 11σ worse than the hold for good). The
+//!   NEES means forget in time (κ pools over the patterns of one size).
+//! * Evidence, as reported ([`PatternReport::evidence`], `score_evidence` in
+//!   `GapFillStatus`): the paired test's, the fewest effective pings over the
+//!   challengers of the method in use, counting only the pings both were
+//!   scored on; the test's z beside it ([`PatternReport::decision_z`]).
 //! * Prior (too little evidence): the pattern's model when one is loaded (it
 //!   passed the geometry, rate and window checks and was selected against the
 //!   hold offline), the plain hold otherwise; `κ = 1`.
@@ -187,19 +199,43 @@ fn pair_index(a: usize, b: usize) -> (usize, f64) {
 }
 
 impl PatternScore {
-    /// Evidence behind the scores: the effective count of the best-scored candidate.
-    fn n_eff(&self) -> f64 {
-        self.err.iter().map(Ew::n_eff).fold(0.0, f64::max)
+    /// The paired tests behind the choice `inc` (a slot): over the challengers
+    /// scored beside it, the fewest effective pings and the smallest z
+    /// (`mean/se` of e²_challenger − e²_chosen: positive when the chosen fills
+    /// better; 0 for a tie with no spread). Only pings where both were scored
+    /// count, so a model shadow-scored in rotation or under a pass budget
+    /// counts only its own pings. `None` when no challenger was scored beside it.
+    fn decision(&self, inc: usize) -> Option<(f64, f64)> {
+        (0..3)
+            .filter(|&c| c != inc && self.seen[c] && self.seen[inc])
+            .map(|c| {
+                let (mean, se, n) = self.paired(c, inc);
+                let z = match mean {
+                    _ if se > 0.0 => mean / se,
+                    m if m > 0.0 => f64::INFINITY,
+                    m if m < 0.0 => f64::NEG_INFINITY,
+                    _ => 0.0,
+                };
+                (n, z)
+            })
+            .reduce(|a, b| (a.0.min(b.0), a.1.min(b.1)))
     }
 
-    fn update(&mut self, stamp: f64, tau_s: f64, errs: &[Option<ShadowError>; 3]) {
+    /// Adds one full ping's errors. The model's squared errors and the paired
+    /// differences with it forget at `model_rate` times the holds' rate (1
+    /// without a pass budget; under one, the share of the budget-free model
+    /// shadows that still run), so they keep as many effective pings as
+    /// without a budget, over a longer time. The NEES means forget in time.
+    fn update(&mut self, stamp: f64, (tau_s, model_rate): (f64, f64), errs: &[Option<ShadowError>; 3]) {
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
+        let lambda_model = if model_rate < 1.0 { lambda.powf(model_rate) } else { lambda };
         for j in 0..3 {
-            self.err[j].decay(lambda);
+            // slot 2 is the model; pairs 1 and 2 are (hold, model) and (adaptive hold, model)
+            self.err[j].decay(if j == 2 { lambda_model } else { lambda });
             self.nees[j].decay(lambda);
             self.nees_long[j].decay(lambda_long);
-            self.pair[j].decay(lambda);
+            self.pair[j].decay(if j == 0 { lambda } else { lambda_model });
         }
         for (j, e) in errs.iter().enumerate() {
             let Some(e) = e else { continue };
@@ -262,8 +298,18 @@ pub struct PatternReport {
     /// The pattern.
     #[serde(serialize_with = "ser_pattern")]
     pub pattern: Pattern,
-    /// Effective number of full pings behind the scores.
+    /// Effective number of full pings behind the choice: of the paired tests
+    /// between the method in use and its challengers, the fewest (only pings
+    /// where both were scored count; a model shadow-scored in rotation or
+    /// under a pass budget adds only the pings it ran on). The method's own
+    /// scored pings when no challenger was scored beside it. The choice can
+    /// move only from [`MIN_EVIDENCE`] on.
     pub evidence: f64,
+    /// How firm the choice is: the smallest paired z of the method in use
+    /// against its challengers (`mean/se` of e²_challenger − e²_chosen, so
+    /// positive when the method in use fills better; a challenger replaces it
+    /// below −[`SWITCH_Z`]); `None` without a challenger scored beside it.
+    pub decision_z: Option<f64>,
     /// RMS error (√ mean squared error, m/s) per candidate in [`CANDIDATES`]
     /// order; `None` when not scored.
     pub rms: [Option<f64>; 3],
@@ -288,7 +334,8 @@ impl PatternReport {
     }
 
     /// One line for `/diagnostics` and replay's summary: evidence, RMS per
-    /// method, the method in use, the covariance factor.
+    /// method, the method in use and its lead over the challengers (z), the
+    /// covariance factor.
     pub fn text(&self) -> String {
         let rms: Vec<String> = CANDIDATES
             .iter()
@@ -296,11 +343,12 @@ impl PatternReport {
             .map(|(m, r)| format!("{} {}", m.name(), r.map(|x| Fixed(x, 4).to_string()).unwrap_or_else(|| "-".into())))
             .collect();
         format!(
-            "{} full pings; RMS [m/s] {}; using {}{}; cov x{} (raw NEES/dim {})",
+            "{} full pings; RMS [m/s] {}; using {}{} (lead z {}); cov x{} (raw NEES/dim {})",
             Fixed(self.evidence, 0),
             rms.join(", "),
             self.chosen.name(),
             if self.default_choice { " (prior)" } else { "" },
+            self.decision_z.map(|z| Fixed(z, 1).to_string()).unwrap_or_else(|| "-".into()),
             Fixed(self.kappa, 2),
             self.nees_per_dim.map(|x| Fixed(x, 2).to_string()).unwrap_or_else(|| "-".into())
         )
@@ -327,6 +375,9 @@ pub(crate) struct SelfScore {
     has_model: [bool; 16],
     /// Models shadow-scored per full ping ([`model_shadows_per_ping`]).
     model_shadows: u64,
+    /// `model_shadows` over the budget-free count: the model's evidence
+    /// forgets at this share of the rate in time (1 without a budget).
+    model_rate: f64,
 }
 
 /// The slot of method `m` in [`CANDIDATES`].
@@ -351,6 +402,7 @@ impl SelfScore {
             pooled: PooledNees::default(),
             has_model: hm,
             model_shadows: config.model_shadows(period_s),
+            model_rate: config.model_shadows(period_s) as f64 / model_shadows_per_ping(period_s) as f64,
         }
     }
 
@@ -413,7 +465,7 @@ impl SelfScore {
         }
         let default = self.default_slot(p);
         let s = &mut self.pats[p.bits() as usize];
-        s.update(stamp, self.config.tau_s, errs);
+        s.update(stamp, (self.config.tau_s, self.model_rate), errs);
         let inc = s.chosen.unwrap_or(default);
         s.decide(inc);
         for (j, e) in errs.iter().enumerate() {
@@ -480,9 +532,11 @@ impl SelfScore {
         let chosen = self.method(p, Method::Model);
         let j = slot(chosen).unwrap_or(0);
         let rms = std::array::from_fn(|c| (s.seen[c] && s.err[c].w > 0.0).then(|| s.err[c].mean().sqrt()));
+        let decision = s.decision(j);
         PatternReport {
             pattern: p,
-            evidence: s.n_eff(),
+            evidence: decision.map_or_else(|| s.err[j].n_eff(), |(n, _)| n),
+            decision_z: decision.map(|(_, z)| z),
             rms,
             chosen,
             default_choice: s.chosen.is_none(),
@@ -593,6 +647,50 @@ mod tests {
         assert_eq!(s.method(p, Method::Model), Method::Hold);
         let r = s.report().into_iter().find(|r| r.pattern == p).unwrap();
         assert!(!r.default_choice && r.evidence > MIN_EVIDENCE);
+    }
+
+    /// Two minutes (or `secs`) at 1 Hz of pattern m12 under `passes_per_ping`, the model
+    /// scored when due with `model_sq(t)`, the holds with their own; returns the scores.
+    fn run_budgeted(passes_per_ping: u32, secs: usize, model_sq: impl Fn(f64) -> f64) -> SelfScore {
+        let p = Pattern::from_missing(&[0, 1]);
+        let e = |x: f64| Some(ShadowError { sq_error: x, nees: None });
+        let mut s = SelfScore::new(SelfScoreConfig { passes_per_ping, ..SelfScoreConfig::default() }, 1.0, |_| true);
+        for t in 0..secs {
+            s.observe_residual(t as f64, 1.0);
+            let j = 1.0 + 0.5 * (t as f64 * 0.7).sin();
+            let model = s.candidates(p).any(|(_, m)| m == Method::Model).then(|| model_sq(t as f64));
+            s.update(p, t as f64, &[e(0.002 * j), e(0.0015 * j), model.and_then(e)]);
+        }
+        s
+    }
+
+    #[test]
+    fn the_evidence_is_the_choices_paired_pings_so_a_pass_budget_shows_in_it() {
+        let p = Pattern::from_missing(&[0, 1]);
+        // the model fills best (by 30–50 %), its scores vary from ping to ping
+        let model = |t: f64| 0.0010 * (1.0 + 0.5 * (t * 0.7).sin()) * (1.0 + 0.3 * t.cos());
+        // no budget: the model every 1.4 s, 86 pings in two minutes (the holds had 120)
+        let free = run_budgeted(0, 120, model).pattern_report(p);
+        assert!((50.0..86.0).contains(&free.evidence), "{free:?}");
+        assert!(free.decision_z.is_some_and(|z| z > SWITCH_Z), "{free:?}");
+        // budget 4: two model shadows a ping over 14 patterns, each model every 7 s: 17 pings
+        let budgeted = run_budgeted(4, 120, model).pattern_report(p);
+        assert!(budgeted.evidence <= 17.0 && budgeted.evidence > 10.0, "{budgeted:?}");
+        assert!(budgeted.decision_z.is_some_and(|z| z > 0.0 && z < free.decision_z.unwrap_or(0.0)), "{budgeted:?}");
+        assert_eq!(budgeted.chosen, Method::Model);
+    }
+
+    #[test]
+    fn under_a_pass_budget_a_model_worse_than_the_hold_is_still_replaced() {
+        let p = Pattern::from_missing(&[0, 1]);
+        // the model fills twice as badly as the plain hold; budget 4 at 1 Hz scores it every 7 s,
+        // about 17 paired pings per τ in time: its evidence forgets at a fifth of the rate, so
+        // it reaches MIN_EVIDENCE and the hold takes over (forgetting in time froze the choice)
+        let model = |t: f64| 0.004 * (1.0 + 0.5 * (t * 0.7).sin());
+        let s = run_budgeted(4, 600, model);
+        assert_eq!(s.method(p, Method::Model), Method::AdaptiveHold, "{:?}", s.pattern_report(p));
+        let r = s.pattern_report(p);
+        assert!(!r.default_choice && r.evidence >= MIN_EVIDENCE, "{r:?}");
     }
 
     #[test]

@@ -139,7 +139,7 @@ pub fn table() -> Vec<ParamSpec> {
             Int,
             ParamValue::Int(i64::from(e.self_score.passes_per_ping)),
             "passes",
-            "model passes per full ping the self-scoring may spend on shadow fills (half, rounded up) and roll-outs (half, at least one), on top of the per-second rotation (one model shadow and one roll-out per ping at 10 Hz, ten each at 1 Hz); 0 = no budget",
+            "model passes per full ping the self-scoring may spend on shadow fills (half, rounded up) and roll-outs (half, at least one), on top of the per-second rotation (one model shadow and one roll-out per ping at 10 Hz, ten each at 1 Hz); under a budget the model's scores forget at the share of its shadows that still runs (the choice switches later, not never); 0 = no budget",
             range = 0.0,
             64.0
         ),

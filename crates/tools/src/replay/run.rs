@@ -174,6 +174,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         answer(ctx, (&ping, last_log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
     }
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
+    res.summary.model_passes = core.engine().pass_counts();
     if core.engine().self_scoring() {
         res.summary.self_score = core.engine().self_score();
         res.summary.outage_scales = core.engine().outage_scales();

@@ -73,6 +73,9 @@ pub struct Summary {
     pub self_score: Vec<dvl_gapfill_core::calibration::PatternReport>,
     /// The outage covariance scales learnt by the shadow roll-outs at the end (empty when off).
     pub outage_scales: Vec<dvl_gapfill_core::calibration::OutageScaleReport>,
+    /// The model passes of the node's engine (fills, shadow fills, roll-outs;
+    /// not the `--mask` scorer's): the cost of the self-scoring, counted.
+    pub model_passes: dvl_gapfill_core::model::PassCounts,
     /// The engine's beam-noise ratio at the end ([`Engine::beam_noise_ratio`](dvl_gapfill_core::engine::Engine::beam_noise_ratio);
     /// with the default method's self-scoring only).
     pub beam_noise_ratio: Option<f64>,
@@ -121,6 +124,15 @@ impl Summary {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
             None => s.push_str("time span: (no samples)\n"),
         }
+        let m = &self.model_passes;
+        s.push_str(&format!(
+            "model passes: {} run ({:.2} per sample), {} answered from the memo, {} run paired ({} used)\n",
+            m.run,
+            m.run as f64 / n,
+            m.reused,
+            m.paired,
+            m.paired_used
+        ));
         if let Some(x) = self.beam_noise_ratio {
             s.push_str(&format!("beam variance factor in the covariance (four-beam residuals / configured sigma^2) at the end: {x:.3}\n"));
         }
