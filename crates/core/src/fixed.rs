@@ -6,7 +6,9 @@
 //! [`Fixed`] rounds `|x|·10^d` in `f64`; for `|x|·10^d < 2^40` that product is
 //! within `2^-14` of the exact decimal value, so away from a tie (fraction
 //! within `1e-3` of ½) its nearest integer is the exactly rounded one. Ties,
-//! large values, NaN and infinities go to the standard formatter.
+//! large values, NaN and infinities go to the standard formatter; the fast
+//! path writes its digits itself, in one `write_str` (about a tenth of a 1 Hz
+//! replay's time was the formatter's integer machinery).
 
 use std::fmt;
 
@@ -18,22 +20,49 @@ pub struct Fixed(pub f64, pub usize);
 const FAST_LIMIT: f64 = (1u64 << 40) as f64;
 /// Largest `decimals` the fast path takes.
 const FAST_DECIMALS: usize = 9;
+/// `10^d` for `d ≤ FAST_DECIMALS`, exact (as `10f64.powi(d)` gives them).
+const POW10: [f64; FAST_DECIMALS + 1] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
 
 impl fmt::Display for Fixed {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let Fixed(x, d) = *self;
-        if let Some(n) = fast_digits(x, d) {
-            let p = 10u64.pow(d as u32);
-            let sign = if x.is_sign_negative() { "-" } else { "" };
-            if d == 0 {
-                write!(f, "{sign}{n}")
-            } else {
-                write!(f, "{sign}{}.{:0d$}", n / p, n % p)
-            }
-        } else {
-            write!(f, "{x:.d$}")
+        match fast_digits(x, d) {
+            Some(n) => f.write_str(digits(&mut [0u8; DIGITS_BUF], x.is_sign_negative(), n, d)),
+            None => write!(f, "{x:.d$}"),
         }
     }
+}
+
+/// Bytes [`digits`] may need: a sign, 13 integer digits (`< 2^40`), a point, 9 decimals.
+const DIGITS_BUF: usize = 32;
+
+/// `n` (the value times `10^d`) as text with `d` decimals, written backwards
+/// into the end of `buf`, without the standard formatter's machinery.
+fn digits(buf: &mut [u8; DIGITS_BUF], negative: bool, mut n: u64, d: usize) -> &str {
+    let mut i = buf.len();
+    let mut put = |b: u8| {
+        i -= 1;
+        buf[i] = b;
+    };
+    for _ in 0..d {
+        put(b'0' + (n % 10) as u8);
+        n /= 10;
+    }
+    if d > 0 {
+        put(b'.');
+    }
+    loop {
+        put(b'0' + (n % 10) as u8);
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    if negative {
+        put(b'-');
+    }
+    // ASCII digits, a point and a sign only
+    std::str::from_utf8(&buf[i..]).unwrap_or("?")
 }
 
 /// `round(|x|·10^d)` when that is exactly the decimal rounding, else `None`.
@@ -41,7 +70,7 @@ fn fast_digits(x: f64, d: usize) -> Option<u64> {
     if d > FAST_DECIMALS || !x.is_finite() {
         return None;
     }
-    let scaled = x.abs() * 10f64.powi(d as i32);
+    let scaled = x.abs() * POW10[d];
     if scaled >= FAST_LIMIT {
         return None;
     }
@@ -97,6 +126,13 @@ mod tests {
             let exponent = ((state % 23) as i32) - 9;
             let sign = if state & 1 == 0 { 1.0 } else { -1.0 };
             same(sign * mantissa * 10f64.powi(exponent), (state >> 5) as usize % 8);
+        }
+    }
+
+    #[test]
+    fn the_powers_of_ten_table_is_what_powi_gives() {
+        for (d, p) in POW10.iter().enumerate() {
+            assert_eq!(p.to_bits(), 10f64.powi(d as i32).to_bits(), "{d}");
         }
     }
 

@@ -547,21 +547,28 @@ impl Rollouts {
 impl OutageScaleReport {
     /// One line for `/diagnostics` and replay's summary.
     pub fn text(&self) -> String {
-        format!(
-            "{} missing, {}, age {}-{} s: {} scores, raw NEES/dim {}, cov x{}{}",
+        use std::fmt::Write as _;
+        // one buffer: the diagnostics write 24 of these every period
+        let mut s = String::with_capacity(96);
+        let _ = write!(
+            s,
+            "{} missing, {}, age {}-{} s: {} scores, raw NEES/dim ",
             self.missing,
             self.method.name(),
             Fixed(self.age_from_s, 2),
             Fixed(self.age_to_s, 0),
-            Fixed(self.evidence, 0),
-            self.nees_per_dim.map(|x| Fixed(x, 2).to_string()).unwrap_or_else(|| "-".into()),
-            Fixed(self.scale, 2),
-            if self.hold_instead.is_empty() {
-                String::new()
-            } else {
-                format!(", worse than the hold, hold fills {}", self.hold_instead.join(" "))
-            }
-        )
+            Fixed(self.evidence, 0)
+        );
+        match self.nees_per_dim {
+            Some(x) => drop(write!(s, "{}", Fixed(x, 2))),
+            None => s.push('-'),
+        }
+        let _ = write!(s, ", cov x{}", Fixed(self.scale, 2));
+        if !self.hold_instead.is_empty() {
+            s.push_str(", worse than the hold, hold fills ");
+            s.push_str(&self.hold_instead.join(" "));
+        }
+        s
     }
 }
 

@@ -337,21 +337,28 @@ impl PatternReport {
     /// method, the method in use and its lead over the challengers (z), the
     /// covariance factor.
     pub fn text(&self) -> String {
-        let rms: Vec<String> = CANDIDATES
-            .iter()
-            .zip(&self.rms)
-            .map(|(m, r)| format!("{} {}", m.name(), r.map(|x| Fixed(x, 4).to_string()).unwrap_or_else(|| "-".into())))
-            .collect();
-        format!(
-            "{} full pings; RMS [m/s] {}; using {}{} (lead z {}); cov x{} (raw NEES/dim {})",
-            Fixed(self.evidence, 0),
-            rms.join(", "),
-            self.chosen.name(),
-            if self.default_choice { " (prior)" } else { "" },
-            self.decision_z.map(|z| Fixed(z, 1).to_string()).unwrap_or_else(|| "-".into()),
-            Fixed(self.kappa, 2),
-            self.nees_per_dim.map(|x| Fixed(x, 2).to_string()).unwrap_or_else(|| "-".into())
-        )
+        use std::fmt::Write as _;
+        // one buffer: the diagnostics write this for 14 patterns every period
+        let mut s = String::with_capacity(160);
+        let opt = |s: &mut String, x: Option<f64>, d: usize| match x {
+            Some(x) => drop(write!(s, "{}", Fixed(x, d))),
+            None => s.push('-'),
+        };
+        let _ = write!(s, "{} full pings; RMS [m/s] ", Fixed(self.evidence, 0));
+        for (k, (m, r)) in CANDIDATES.iter().zip(&self.rms).enumerate() {
+            if k > 0 {
+                s.push_str(", ");
+            }
+            s.push_str(m.name());
+            s.push(' ');
+            opt(&mut s, *r, 4);
+        }
+        let _ = write!(s, "; using {}{} (lead z ", self.chosen.name(), if self.default_choice { " (prior)" } else { "" });
+        opt(&mut s, self.decision_z, 1);
+        let _ = write!(s, "); cov x{} (raw NEES/dim ", Fixed(self.kappa, 2));
+        opt(&mut s, self.nees_per_dim, 2);
+        s.push(')');
+        s
     }
 }
 
