@@ -6,7 +6,7 @@
 //! where `θ` is the beam tilt from the DVL's z axis, `ψ_i` the beam azimuth and
 //! `s = ±1` the maker's sign convention. Stacking the rows gives `y = A·v`.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::pattern::Pattern;
@@ -70,6 +70,9 @@ pub struct BeamGeometry {
     /// (`None`: no beam measured, or the SVD failed); computed once here, used
     /// by [`BeamGeometry::minimal_correction`] on every fill.
     measured_pinv: Vec<Option<DMatrix<f64>>>,
+    /// The left null vector of `A` ([`BeamGeometry::left_null_vector`]),
+    /// computed once here: [`BeamGeometry::error_velocity`] runs on every fill.
+    null_vector: [f64; BEAMS],
 }
 
 impl BeamGeometry {
@@ -93,11 +96,12 @@ impl BeamGeometry {
             let p = psi.to_radians();
             *row = s * Vector3::new(p.cos() * th.sin(), p.sin() * th.sin(), th.cos());
         }
-        let mut g = BeamGeometry { config, rows, measured_pinv: Vec::new() };
+        let mut g = BeamGeometry { config, rows, measured_pinv: Vec::new(), null_vector: [0.0; BEAMS] };
         let ata: Matrix3<f64> = g.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]);
         if ata.determinant().abs() < 1e-9 {
             return Err(GeometryError::Degenerate);
         }
+        g.null_vector = g.left_null_vector();
         g.measured_pinv = (0u8..16).map(|bits| Pattern::from_bits(bits).and_then(|p| g.measured_pseudo_inverse(p))).collect();
         Ok(g)
     }
@@ -158,7 +162,7 @@ impl BeamGeometry {
         let v = self.solve_all(beams);
         let fit = self.beams_from_velocity(&v);
         let r: Vec<f64> = (0..BEAMS).map(|i| beams[i] - fit[i]).collect();
-        let nvec = self.left_null_vector();
+        let nvec = self.null_vector;
         let dot: f64 = (0..BEAMS).map(|i| r[i] * nvec[i]).sum();
         dot / (2.0 * self.config.tilt_deg.to_radians().sin())
     }
@@ -241,8 +245,15 @@ impl BeamGeometry {
         let Some(Some(pinv)) = self.measured_pinv.get(usize::from(pattern.bits())) else {
             return *prior;
         };
-        let resid = DVector::from_iterator(pinv.ncols(), pattern.measured_beams().map(|i| beams[i] - self.rows[i].dot(prior)));
-        let dv = pinv * resid;
+        // pinv · residual, summed over the measured beams in order (as the
+        // matrix-vector product sums its columns), without a heap vector
+        let mut dv = [0.0; 3];
+        for (j, i) in pattern.measured_beams().enumerate() {
+            let r = beams[i] - self.rows[i].dot(prior);
+            for (k, d) in dv.iter_mut().enumerate() {
+                *d = if j == 0 { pinv[(k, j)] * r } else { *d + pinv[(k, j)] * r };
+            }
+        }
         prior + Vector3::new(dv[0], dv[1], dv[2])
     }
 
