@@ -33,6 +33,17 @@ impl fmt::Display for Fixed {
     }
 }
 
+/// Appends `x` with `decimals` digits ([`Fixed`]) to `s`, or `-` for `None`:
+/// the texts' way of writing a value that may not be known yet.
+pub(crate) fn push_fixed_or_dash(s: &mut String, x: Option<f64>, decimals: usize) {
+    use std::fmt::Write as _;
+    match x {
+        // writing to a String cannot fail
+        Some(x) => drop(write!(s, "{}", Fixed(x, decimals))),
+        None => s.push('-'),
+    }
+}
+
 /// Bytes [`digits`] may need: a sign, 13 integer digits (`< 2^40`), a point, 9 decimals.
 const DIGITS_BUF: usize = 32;
 

@@ -161,7 +161,7 @@ impl BeamGeometry {
     pub fn error_velocity(&self, beams: &[f64; BEAMS]) -> f64 {
         let v = self.solve_all(beams);
         let fit = self.beams_from_velocity(&v);
-        let r: Vec<f64> = (0..BEAMS).map(|i| beams[i] - fit[i]).collect();
+        let r: [f64; BEAMS] = std::array::from_fn(|i| beams[i] - fit[i]);
         let nvec = self.null_vector;
         let dot: f64 = (0..BEAMS).map(|i| r[i] * nvec[i]).sum();
         dot / (2.0 * self.config.tilt_deg.to_radians().sin())

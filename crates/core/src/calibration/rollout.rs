@@ -95,7 +95,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
 use super::self_score::{slot, SelfScoreConfig, CANDIDATES};
-use crate::fixed::Fixed;
+use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 use crate::window::Window;
@@ -559,10 +559,7 @@ impl OutageScaleReport {
             Fixed(self.age_to_s, 0),
             Fixed(self.evidence, 0)
         );
-        match self.nees_per_dim {
-            Some(x) => drop(write!(s, "{}", Fixed(x, 2))),
-            None => s.push('-'),
-        }
+        push_fixed_or_dash(&mut s, self.nees_per_dim, 2);
         let _ = write!(s, ", cov x{}", Fixed(self.scale, 2));
         if !self.hold_instead.is_empty() {
             s.push_str(", worse than the hold, hold fills ");

@@ -76,7 +76,7 @@
 
 use super::evidence::{forgetting, scale_of_memories, Ew, KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
 use super::pooled::PooledNees;
-use crate::fixed::Fixed;
+use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 
@@ -206,10 +206,8 @@ impl PatternScore {
     /// count, so a model shadow-scored in rotation or under a pass budget
     /// counts only its own pings. `None` when no challenger was scored beside it.
     fn decision(&self, inc: usize) -> Option<(f64, f64)> {
-        (0..3)
-            .filter(|&c| c != inc && self.seen[c] && self.seen[inc])
-            .map(|c| {
-                let (mean, se, n) = self.paired(c, inc);
+        self.challengers(inc)
+            .map(|(_, (mean, se, n))| {
                 let z = match mean {
                     _ if se > 0.0 => mean / se,
                     m if m > 0.0 => f64::INFINITY,
@@ -263,11 +261,17 @@ impl PatternScore {
         (sign * mean, se, p.n_eff())
     }
 
+    /// The challengers of slot `inc` scored beside it, each with its paired
+    /// mean, standard error and effective count of e²_challenger − e²_inc
+    /// ([`PatternScore::paired`]).
+    fn challengers(&self, inc: usize) -> impl Iterator<Item = (usize, (f64, f64, f64))> + '_ {
+        (0..3).filter(move |&c| c != inc && self.seen[c] && self.seen[inc]).map(move |c| (c, self.paired(c, inc)))
+    }
+
     /// Re-decides the choice from the incumbent `inc`.
     fn decide(&mut self, inc: usize) {
         let mut best: Option<(usize, f64)> = None;
-        for c in (0..3).filter(|&c| c != inc && self.seen[c] && self.seen[inc]) {
-            let (mean, se, n) = self.paired(c, inc);
+        for (c, (mean, se, n)) in self.challengers(inc) {
             if n >= MIN_EVIDENCE && mean + SWITCH_Z * se < 0.0 && best.is_none_or(|(_, m)| mean < m) {
                 best = Some((c, mean));
             }
@@ -340,10 +344,6 @@ impl PatternReport {
         use std::fmt::Write as _;
         // one buffer: the diagnostics write this for 14 patterns every period
         let mut s = String::with_capacity(160);
-        let opt = |s: &mut String, x: Option<f64>, d: usize| match x {
-            Some(x) => drop(write!(s, "{}", Fixed(x, d))),
-            None => s.push('-'),
-        };
         let _ = write!(s, "{} full pings; RMS [m/s] ", Fixed(self.evidence, 0));
         for (k, (m, r)) in CANDIDATES.iter().zip(&self.rms).enumerate() {
             if k > 0 {
@@ -351,12 +351,12 @@ impl PatternReport {
             }
             s.push_str(m.name());
             s.push(' ');
-            opt(&mut s, *r, 4);
+            push_fixed_or_dash(&mut s, *r, 4);
         }
         let _ = write!(s, "; using {}{} (lead z ", self.chosen.name(), if self.default_choice { " (prior)" } else { "" });
-        opt(&mut s, self.decision_z, 1);
+        push_fixed_or_dash(&mut s, self.decision_z, 1);
         let _ = write!(s, "); cov x{} (raw NEES/dim ", Fixed(self.kappa, 2));
-        opt(&mut s, self.nees_per_dim, 2);
+        push_fixed_or_dash(&mut s, self.nees_per_dim, 2);
         s.push(')');
         s
     }
@@ -396,6 +396,7 @@ impl SelfScore {
     /// Empty scores for a DVL pinging every `period_s` seconds; `has_model(p)`
     /// tells which patterns have a loaded model.
     pub fn new(config: SelfScoreConfig, period_s: f64, has_model: impl Fn(Pattern) -> bool) -> Self {
+        let model_shadows = config.model_shadows(period_s);
         let mut hm = [false; 16];
         for p in Pattern::partial() {
             hm[p.bits() as usize] = has_model(p);
@@ -408,8 +409,8 @@ impl SelfScore {
             pats: vec![PatternScore::default(); 16],
             pooled: PooledNees::default(),
             has_model: hm,
-            model_shadows: config.model_shadows(period_s),
-            model_rate: config.model_shadows(period_s) as f64 / model_shadows_per_ping(period_s) as f64,
+            model_shadows,
+            model_rate: model_shadows as f64 / model_shadows_per_ping(period_s) as f64,
         }
     }
 
