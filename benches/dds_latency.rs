@@ -8,7 +8,7 @@
 use std::time::{Duration, Instant};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_ros::fake;

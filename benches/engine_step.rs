@@ -9,7 +9,7 @@
 //! `engine_step_a50_10hz/*` is the Water Linked A50 preset at its own rate (22.5°,
 //! 10 Hz, the shipped `models/water_linked_a50` bank): there one model shadow and
 //! one roll-out run per full ping (the same budget per second of DVL time as at 1 Hz);
-//! `…/model/full_hold_check` adds the node's per-ping faulty-beam hold check.
+//! `…/model/full_hold_check` adds the node's per-ping check whether to defer a suspect ping.
 //! `engine_outage*/…/outage_ping_8_10` times the partial pings of 10-ping m12
 //! outages between 8 full pings (they also fill the roll-outs they carry).
 //! Run: `cargo bench --bench engine_step` (RAYON_NUM_THREADS=1 is set here).
@@ -19,12 +19,12 @@ use std::time::{Duration, Instant};
 
 use criterion::measurement::WallTime;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkGroup, Criterion};
-use dvl_gapfill_core::calibration::SelfScoreConfig;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, Isa, ModelBank, Scratch};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 fn bank(backend: Backend) -> ModelBank {
     let e = Expectation { geometry: GeometryConfig::missbeamnet(), window_len: 6, sample_period_s: Some(1.0) };
@@ -48,8 +48,8 @@ fn sample_at(ping: &SimPing, stamp: f64, hide: Pattern) -> DvlSample {
 
 /// Benchmarks `id`: `engine`'s step on `pings` (one every `period_s`) with
 /// `hide`'s beams missing on every step, after six full pings fill the window;
-/// with `hold_check`, each ping is first asked [`Engine::holds_for_next`], as
-/// the node drives a 10 Hz DVL (the simulator's pings are clean: none is held).
+/// with `hold_check`, each ping is first asked [`Engine::defers`], as
+/// the node drives a 10 Hz DVL (the simulator's pings are clean: none is deferred).
 fn masked_steps(
     group: &mut BenchmarkGroup<'_, WallTime>,
     id: &str,
@@ -67,7 +67,7 @@ fn masked_steps(
             let s = sample_at(&pings[k % pings.len()], stamp, hide);
             k += 1;
             if hold_check {
-                assert!(!engine.holds_for_next(black_box(&s)));
+                assert!(!engine.defers(black_box(&s)));
             }
             black_box(engine.step(black_box(&s)).unwrap())
         })
@@ -157,7 +157,7 @@ fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig
     let mut group = c.benchmark_group(group_name);
     for (name, tau_s) in [("model", 60.0), ("model_no_shadow", 0.0)] {
         let mut engine =
-            Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() }, ..cfg.clone() }, bank.clone())
+            Engine::new(EngineConfig { self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() }, ..cfg.clone() }, bank.clone())
                 .unwrap();
         let (mut k, mut stamp) = (0usize, pings[0].stamp);
         let mut step = |engine: &mut Engine| -> (bool, DvlSample) {
@@ -214,7 +214,7 @@ fn a50_bench(c: &mut Criterion) {
                 geometry: geometry.clone(),
                 sample_period_s: 0.1,
                 max_outage_s: 1e12,
-                self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() },
+                self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() },
                 ..EngineConfig::default()
             };
             if p == Pattern::ALL_MEASURED && tau_s > 0.0 {

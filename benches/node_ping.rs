@@ -14,7 +14,7 @@ use dvl_gapfill_core::engine::{Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::std_msgs::Header;

@@ -94,8 +94,8 @@ dvl_gapfill:
       # cost of a 1 Hz DVL's full ping and slows each pattern's evidence by as much: the model's
       # scores then forget at the share of its shadows that still runs, so the method choice
       # switches later but still switches; the covariance factor pools the evidence of the
-      # patterns with as many missing beams (docs/estimator.md). At 1 Hz a full ping without a
-      # budget costs about 50-80 us; GapFillStatus.score_evidence shows what the choice stands on.
+      # patterns with as many missing beams (docs/estimator.md; what a full ping costs:
+      # docs/performance.md). GapFillStatus.score_evidence shows what the choice stands on.
       self_score_passes_per_ping: 0
       # Beam noise sigma when the message gives none, m/s. Default 0.01. With the online
       # self-scoring (method model) the covariance scales it by the running four-beam
@@ -114,7 +114,7 @@ dvl_gapfill:
       # DVL measures it. Set per DVL: the A50 preset's cites its source.
       min_sigma_mps: 0.0
     fault:
-      # Faulty-beam screening (docs/estimator.md, "Faulty beams"). A measured beam that is
+      # Faulty-beam screening (docs/faults.md, "Faulty beams"). A measured beam that is
       # inconsistent with the others (four beams) or far outside the prediction (three beams)
       # is excluded: filled like a missing beam, GapFillStatus beam_source EXCLUDED, counted
       # per beam in /diagnostics. Default true; false uses every valid beam as measured.
@@ -131,8 +131,8 @@ dvl_gapfill:
       # innovation's sigma (the innovation scale learnt on clean four-beam pings, the hold
       # sigma until learnt, times the periods since the last ping, plus the beam's; 0..100). 0 = off,
       # the default: at 6 the MissBeamNet test split's one-missing fills excluded good beams
-      # of real manoeuvres (velocity RMSE 1e-7 -> 0.018 m/s). 5 catches 5-30 cm/s spikes on
-      # three-beam pings of a smooth 10 Hz vehicle (crates/core/tests/it/faults.rs).
+      # of real manoeuvres. 5 catches spikes of centimetres per second on three-beam pings of a
+      # smooth 10 Hz vehicle in the simulator (crates/core/tests/it/faults.rs).
       innovation_gate_sigma: 0.0
       # The DVL's own ping validity flag (dvl_msgs/DVL velocity_valid; the other inputs have
       # none): ignore | evidence (default: a flagged four-beam ping is gated at
@@ -149,18 +149,18 @@ dvl_gapfill:
       # name its faulty beam from both neighbours (crates/core/src/lookahead.rs): the prediction is
       # the interpolation between the previous velocity and the next ping's four-beam solve, and
       # the four-beam solve stays a candidate. On only when engine.sample_period_s is at most this.
-      # Default 0.25: a 10 Hz DVL's suspect pings (2-7 % on the A50) are published one period late
+      # Default 0.25: a 10 Hz DVL's suspect pings are published one period late
       # with their own stamp (robot_localization: smooth_lagged_data: true fuses them at it); a
-      # 1 Hz DVL's never wait. On the shared A50 recordings (A50 preset) it cut the error at faulty
-      # pings from 0.060 / 0.089 / 0.069 to 0.041 / 0.068 / 0.036 m/s (docs/estimator.md).
+      # 1 Hz DVL's never wait. What it changes at the A50's faulty pings: docs/evaluation.md,
+      # "Faulty beams on the A50 recordings".
       lookahead_max_s: 0.25
       # The residual gate over which a ping is held, in beam sigmas (0.5..100, at most
       # residual_gate_sigma). Default 3, the one-sided gate. A held ping keeps its four-beam solve
       # among the candidates, but between two noisy neighbours a three-beam solve can still land
-      # nearer: in the simulator a 2-sigma hold lost 0.96 % of clean pings' beams with the
-      # configured sigma equal to the real one, none with it twice the real one. Lower it only
-      # where engine.beam_sigma_mps (or the message's sigma) is well above the DVL's real noise,
-      # as the A50 preset does (2; its source there).
+      # nearer: in the simulator a 2-sigma hold lost clean pings' beams with the configured sigma
+      # equal to the real one, none with it twice the real one (docs/journal.md, 2026-12-25).
+      # Lower it only where engine.beam_sigma_mps (or the message's sigma) is well above the
+      # DVL's real noise, as the A50 preset does (2; its source there).
       lookahead_gate_sigma: 3.0
     geometry:
       # Beam tilt from the DVL z axis, deg (1..89). Default 30 (Teledyne RDI Workhorse / MissBeamNet).

@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::encode;
 use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
 use dvl_gapfill_msgs::std_msgs::Float64;

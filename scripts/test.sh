@@ -17,7 +17,9 @@
 #    unprivileged user namespaces), brings up lo with multicast routed on it,
 #    refuses to go on if any other interface is visible, builds the tests
 #    (`cargo test --locked --workspace --features security --no-run`), runs them,
-#    and prints one timing line: setup, build and test seconds.
+#    and prints one timing line: setup, build and test seconds. Before the build it runs
+#    scripts/test_house_check.py (the house checker's own tests, a few seconds); a failure
+#    there fails the script too, after the cargo tests have run.
 #    DVL_GAPFILL_TEST_FEATURES="" builds without the feature (tests/it/security.rs is
 #    then compiled out); DVL_GAPFILL_TEST_PACKAGES="a b" tests those packages only.
 # Usage: scripts/test.sh [extra cargo test args]   the whole suite
@@ -143,6 +145,9 @@ if [ "${1:-}" = "--quick" ]; then
 else
   run_tests() { cargo test --locked "${scope[@]}" "${feat[@]}" "$@"; }
 fi
+# the house checker's own tests (fixture trees, the circle of 7f6428c; no cargo)
+house=0
+python3 scripts/test_house_check.py || house=$?
 # build first, then run, so the timing line tells the two apart
 t_build=$SECONDS
 run_tests --no-run "$@"
@@ -151,4 +156,8 @@ t_tests=$SECONDS
 status=0
 run_tests "$@" || status=$?
 say "timing: setup ${DVL_GAPFILL_SETUP_S:-0} s, build ${build_s} s, tests $((SECONDS - t_tests)) s (exit ${status})"
+if [ "$house" != "0" ]; then
+  say "scripts/test_house_check.py failed (exit ${house})"
+  if [ "$status" = "0" ]; then status=$house; fi
+fi
 exit "$status"

@@ -898,5 +898,5 @@ fn a_suspect_ping_with_no_next_one_is_published_after_the_lookahead_limit() {
     let last = got.statuses.last().unwrap();
     assert_eq!(last.header.stamp, hdr(100.9).stamp, "answers in order, the held one with its own stamp");
     assert_eq!(last.beam_source[2], GapFillStatus::SOURCE_EXCLUDED, "{:?}", last.beam_source);
-    assert_eq!((report.counters.held_for_next, report.twists_published), (1, 10));
+    assert_eq!((report.counters.deferred, report.twists_published), (1, 10));
 }

@@ -20,7 +20,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;

@@ -12,11 +12,10 @@
 # Fitted per recording: id 0 at azimuth 133.3..134.1 deg, id 1 at 223.3..224.0,
 # id 2 at 314.2..319.9, id 3 at 44.2..46.0; tilt 22.0..24.6 deg (mean 22.6); every beam's
 # vector has +z, so all signs +1 (positive beam velocity = DVL moving along the beam
-# vector). Beam residual RMS 0.0025..0.0071 m/s. The rounded values below were verified
-# with shared/tools/a50_geometry_check.py (node velocity vs the DVL's own velocity on full
-# pings): RMS x/y/z <= 0.0076/0.0077/0.0024 m/s on all three recordings, the same as with
-# the unrounded fit, so rounding costs nothing. The earlier
-# [45, 135, 225, 315] (every beam 90 deg off) rotated the published velocity by 90 deg;
+# vector). The rounded values below were verified with shared/tools/a50_geometry_check.py
+# (node velocity vs the DVL's own velocity on full pings): on all three recordings the same
+# as with the unrounded fit, so rounding costs nothing (docs/evaluation.md, A50 section).
+# The earlier [45, 135, 225, 315] (every beam 90 deg off) rotated the published velocity by 90 deg;
 # the error velocity cannot see such a rotation, so re-fit if you change driver or mount.
 # Water Linked DVLs ping several times a second (these recordings: 8-10 Hz); the engine
 # keeps every ping in its history (native rate), so engine.sample_period_s is the DVL's
@@ -34,13 +33,13 @@
 # fault.lookahead_gate_sigma 2 (default 3): a four-beam ping whose residual is over 2 beam
 # sigmas is held for the next ping (fault.lookahead_max_s, default 0.25 s: one 0.1 s period)
 # and its faulty beam named from both neighbours, the four-beam solve kept as a candidate
-# (docs/estimator.md, "Faulty beams"). Source: this preset leaves engine.beam_sigma_mps at
+# (docs/faults.md, "Faulty beams"). Source: this preset leaves engine.beam_sigma_mps at
 # its default 0.01 m/s, 2-4x the A50's own per-beam sigma above, so 2 configured sigmas are
 # 4-8 of the DVL's. In the simulator, with the configured sigma twice the real one, the
 # 2-sigma hold lost no clean beams (crates/core/tests/it/faults.rs); with an honest sigma it
-# lost 0.96 % of them, hence the default 3. Chosen by looking at the faulty-beam tool's scores
-# on the three shared recordings: at 3, 2 faulty pings of wl_dvl_fast_rectangle with a
-# residual of 0.020-0.024 m/s went unscreened (0.079 m/s there against 0.068 at 2).
+# lost some (docs/journal.md, 2026-12-25), hence the default 3. Chosen by looking at the
+# faulty-beam tool's scores on the three shared recordings (a selection on them, not an
+# independent score: docs/evaluation.md, "Faulty beams on the A50 recordings").
 # If you set engine.beam_sigma_mps near the DVL's real noise, set this back to 3.
 /**:
   ros__parameters:

@@ -13,7 +13,7 @@ use ros2_client::{NodeName, NodeOptions};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_ros::fake;

@@ -68,7 +68,7 @@ pub struct EvalArgs {
     pub self_score: bool,
     /// With --self-score: model passes per full ping for the shadow fills and
     /// roll-outs together, as `engine.self_score_passes_per_ping` (0 = no budget).
-    #[arg(long, default_value_t = dvl_gapfill_core::calibration::DEFAULT_PASSES_PER_PING)]
+    #[arg(long, default_value_t = dvl_gapfill_core::engine::DEFAULT_PASSES_PER_PING)]
     pub self_score_passes: u32,
     /// Also score a recording (repeatable; `.mcap`, `.db3` or a bag folder) by
     /// masked replay through the node pipeline with --config (random:0.3 with

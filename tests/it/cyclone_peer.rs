@@ -12,7 +12,7 @@ use std::process::Command;
 
 use dvl_gapfill_core::engine::{DvlSample, Engine};
 use dvl_gapfill_core::model::ModelBank;
-use dvl_gapfill_core::sim::SimPing;
+use dvl_gapfill_sim::SimPing;
 use dvl_gapfill_msgs::RosMessage;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node;

@@ -5,7 +5,7 @@ use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, EngineError, Fal
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_core::window::{BeamSource, TimeEvent};
 use nalgebra::Vector3;
 

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_tools::bag::{read_bag, write_mcap};
 use dvl_gapfill_tools::replay::pings_bag;
 

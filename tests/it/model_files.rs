@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use dvl_gapfill_core::calibration::SelfScoreConfig;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Fallback, Fill, StepOutput};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{
@@ -319,7 +319,7 @@ fn shipped_models_give_the_same_output_through_candle_nn() {
 /// What an engine with `bank` (default method, self-scoring off) publishes
 /// for an m12 ping of velocity `truth` after full pings of `track`.
 fn m12_step_after(bank: ModelBank, track: &[Vector3<f64>], truth: Vector3<f64>) -> StepOutput {
-    let cfg = EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, ..EngineConfig::default() };
+    let cfg = EngineConfig { self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, ..EngineConfig::default() };
     let g = BeamGeometry::new(cfg.geometry.clone()).unwrap();
     let mut e = Engine::new(cfg, bank).unwrap();
     let beams = |v: &Vector3<f64>, p: Pattern| {

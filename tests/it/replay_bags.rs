@@ -135,7 +135,7 @@ fn corrupt_and_wrong_bags_are_errors_naming_the_file() {
 #[test]
 fn csv_input_with_mask_json_and_report_through_the_cli() {
     use dvl_gapfill_core::geometry::BeamGeometry;
-    use dvl_gapfill_core::sim::{SimConfig, Simulator};
+    use dvl_gapfill_sim::{SimConfig, Simulator};
     let g = BeamGeometry::new(Default::default()).unwrap();
     let pings =
         Simulator::new(SimConfig { seed: 2, single_dropout_prob: 0.0, outage_rate_per_s: 0.0, ..SimConfig::default() }, g).take_pings(120);
@@ -187,7 +187,7 @@ fn csv_input_with_mask_json_and_report_through_the_cli() {
 #[test]
 fn a_corrupt_message_inside_a_good_bag_is_counted_not_a_panic() {
     use dvl_gapfill_core::geometry::BeamGeometry;
-    use dvl_gapfill_core::sim::{SimConfig, Simulator};
+    use dvl_gapfill_sim::{SimConfig, Simulator};
     use dvl_gapfill_tools::replay::pings_bag;
     let pings = Simulator::new(SimConfig::default(), BeamGeometry::new(Default::default()).unwrap()).take_pings(30);
     let mut bag = pings_bag(&pings, "/dvl/beams").unwrap();
@@ -203,7 +203,7 @@ fn a_corrupt_message_inside_a_good_bag_is_counted_not_a_panic() {
 /// Three synthetic recordings (different seeds, with dropouts) as MCAP files in `dir`.
 fn synthetic_recordings(dir: &Path) -> Vec<PathBuf> {
     use dvl_gapfill_core::geometry::BeamGeometry;
-    use dvl_gapfill_core::sim::{SimConfig, Simulator};
+    use dvl_gapfill_sim::{SimConfig, Simulator};
     (1..=3)
         .map(|seed| {
             let sim = SimConfig { seed, single_dropout_prob: 0.05, outage_rate_per_s: 0.02, ..SimConfig::default() };

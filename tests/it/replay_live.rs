@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator, SpikeConfig};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_core::window::BeamSource;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::{decode, encode};
@@ -43,8 +43,8 @@ fn live_node_and_offline_replay_give_bit_identical_twists() {
 
 #[test]
 fn a_suspect_ping_held_for_the_next_one_reaches_the_live_node_as_in_replay() {
-    // a 10 Hz DVL with spikes (held pings, released by the next message) and a spiked last
-    // ping (released by the node's lookahead timer, by replay's end)
+    // a 10 Hz DVL with spikes (deferred pings, released by the next message) and a spiked last
+    // ping (released by the node's deferral timer, by replay's end)
     let spike = SpikeConfig { rate_per_beam: 0.02, ..SpikeConfig::default() };
     let sim = SimConfig { seed: 22, rate_hz: 10.0, single_dropout_prob: 0.05, beam_noise_mps: 0.005, spike, ..SimConfig::default() };
     let mut pings = Simulator::new(sim, BeamGeometry::new(Default::default()).unwrap()).take_pings(150);
@@ -52,7 +52,7 @@ fn a_suspect_ping_held_for_the_next_one_reaches_the_live_node_as_in_replay() {
     last.pattern = Pattern::ALL_MEASURED;
     last.beams[1] += 0.2;
     let offline = assert_live_matches_replay(&pings, |c| c.engine.sample_period_s = 0.1);
-    let held = offline.summary.held_for_next;
+    let held = offline.summary.deferred;
     assert!(held >= 3 && offline.summary.excluded_samples >= 3, "the run must hold and exclude: {}", offline.summary.text());
     let last = offline.records.last().unwrap().outputs.step.clone().unwrap();
     assert_eq!(last.source[1], BeamSource::Excluded, "the held last ping is answered, its spike excluded: {:?}", last.source);

@@ -7,7 +7,7 @@ use dvl_gapfill_core::engine::Method;
 use dvl_gapfill_core::geometry::BeamGeometry;
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_ros::params::{NodeConfig, RosEnv};
 use dvl_gapfill_tools::data::Record;
 use dvl_gapfill_tools::eval::{self, EvalOptions};
@@ -24,7 +24,7 @@ fn config() -> NodeConfig {
     c
 }
 
-fn clean_pings(n: usize, seed: u64) -> Vec<dvl_gapfill_core::sim::SimPing> {
+fn clean_pings(n: usize, seed: u64) -> Vec<dvl_gapfill_sim::SimPing> {
     let cfg = SimConfig {
         seed,
         rate_hz: 1.0,

@@ -9,7 +9,7 @@ use std::process::{Command, Stdio};
 
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 
 fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

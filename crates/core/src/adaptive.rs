@@ -23,12 +23,12 @@ use crate::pattern::Pattern;
 
 /// Fewest window samples for which ρ is computed (two lag pairs); with fewer
 /// the reference is the last sample (α = 0).
-pub const MIN_SAMPLES: usize = 4;
+pub(crate) const MIN_SAMPLES: usize = 4;
 
 /// The reference velocity and its blend weight α for a window track (oldest
 /// first) and the last velocity the hold would start from (`last` itself, α = 0,
 /// when the track is too short or shows no noise).
-pub fn reference(track: &[Vector3<f64>], last: &Vector3<f64>) -> (Vector3<f64>, f64) {
+pub(crate) fn reference(track: &[Vector3<f64>], last: &Vector3<f64>) -> (Vector3<f64>, f64) {
     let alpha = blend_weight(track);
     if alpha <= 0.0 {
         // also every track shorter than MIN_SAMPLES, the empty one included
@@ -48,7 +48,7 @@ pub fn hold(g: &BeamGeometry, p: Pattern, beams: &[f64; BEAMS], track: &[Vector3
 
 /// α = clamp(−2ρ, 0, 1) for the track's velocity changes (0 when the track is
 /// shorter than [`MIN_SAMPLES`], constant, or not finite).
-pub fn blend_weight(track: &[Vector3<f64>]) -> f64 {
+pub(crate) fn blend_weight(track: &[Vector3<f64>]) -> f64 {
     if track.len() < MIN_SAMPLES {
         return 0.0;
     }

@@ -26,7 +26,7 @@ use crate::pattern::Pattern;
 /// the beams measured (the others filled or excluded), `measured_var_mps2`
 /// their variance (read only where measured), `unfloored` and `published`
 /// the velocity covariance before and after the σ floor.
-pub fn completed_beam_covariance(
+pub(crate) fn completed_beam_covariance(
     geometry: &BeamGeometry,
     measured: Pattern,
     measured_var_mps2: &[f64; BEAMS],

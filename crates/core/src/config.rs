@@ -3,7 +3,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::SelfScoreConfig;
 use crate::faults::FaultConfig;
 use crate::geometry::GeometryConfig;
 use crate::outcome::Method;
@@ -41,8 +40,10 @@ pub struct EngineConfig {
     pub min_sigma_mps: f64,
     /// Fill method.
     pub method: Method,
-    /// Online self-scoring of the default method ([`crate::calibration`]).
-    pub self_score: SelfScoreConfig,
+    /// The online calibration of the default method: its self-scoring,
+    /// roll-outs and outage guard ([`crate::calibration`]). Its parameters
+    /// keep their names, `engine.self_score_*`.
+    pub self_score: CalibrationConfig,
     /// Faulty-beam screening ([`crate::faults`]).
     pub fault: FaultConfig,
 }
@@ -60,7 +61,7 @@ impl Default for EngineConfig {
             hold_sigma_mps: DEFAULT_HOLD_SIGMA_MPS,
             min_sigma_mps: 0.0,
             method: Method::Model,
-            self_score: SelfScoreConfig::default(),
+            self_score: CalibrationConfig::default(),
             fault: FaultConfig::default(),
         }
     }
@@ -68,4 +69,30 @@ impl Default for EngineConfig {
 
 /// Default hold σ (m/s per open direction at age one period), from the hold's
 /// residual on the MissBeamNet validation rows (see `models/REPORT.md`).
-pub const DEFAULT_HOLD_SIGMA_MPS: f64 = 0.06;
+pub(crate) const DEFAULT_HOLD_SIGMA_MPS: f64 = 0.06;
+
+/// Default forgetting time constant of the online calibration, s.
+pub(crate) const DEFAULT_TAU_S: f64 = 60.0;
+
+/// Default [`CalibrationConfig::passes_per_ping`]: no budget.
+pub const DEFAULT_PASSES_PER_PING: u32 = 0;
+
+/// The online calibration's parameters ([`crate::calibration`]): one time
+/// constant for the self-scores, the roll-outs and the outage guard, and the
+/// model-pass budget they share.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Forgetting time constant, s; 0 turns the calibration off (the
+    /// configured method and the static covariance always apply).
+    pub tau_s: f64,
+    /// Model passes per full ping for the shadow fills and the roll-outs
+    /// together; 0 = no budget (the per-second rotation alone).
+    pub passes_per_ping: u32,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        CalibrationConfig { tau_s: DEFAULT_TAU_S, passes_per_ping: DEFAULT_PASSES_PER_PING }
+    }
+}

@@ -31,7 +31,7 @@ pub fn open_nees(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>) ->
 /// when `Sₒ` is singular. Runs on every shadow fill of every full ping, so it
 /// works on fixed-size matrices (no allocation; the same arithmetic as the
 /// dynamic form, pinned bit for bit by a unit test).
-pub fn open_nees_debiased(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> (f64, usize) {
+pub(crate) fn open_nees_debiased(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> (f64, usize) {
     macro_rules! fixed {
         ($k:literal) => {{
             let o = SMatrix::<f64, 3, $k>::from_fn(|r, c| open[(r, c)]);

@@ -1,7 +1,7 @@
 //! The engine: one DVL sample in → completed beams, velocity, covariance and
 //! status out. Plain synchronous Rust with no ROS in it; the live node, bag
 //! replay, evaluation and training all call [`Engine::step`] (the node and
-//! replay [`Engine::step_with_next`] for a suspect ping they held).
+//! replay [`Engine::step_with_next`] for a suspect ping they deferred).
 //!
 //! One step, in order ([`Engine::step`]):
 //! 1. validate the sample ([`CleanSample::from_sample`]);
@@ -9,8 +9,8 @@
 //!    backwards jump resets the history);
 //! 3. screen it for faulty beams ([`crate::faults`]: an excluded beam is
 //!    missing from here on, marked [`BeamSource::Excluded`]; a ping a driver
-//!    held for the next one, [`Engine::step_with_next`], from both sides:
-//!    [`crate::lookahead`]);
+//!    deferred to the next one, [`Engine::step_with_next`], from both sides:
+//!    [`crate::defer`]);
 //! 4. its outage age (time since the last solved, ≥ 3-beam, sample);
 //! 5. plan the fill ([`crate::calibration`]: method, covariance factors, guard);
 //! 6. fill ([`crate::estimator`]);
@@ -22,7 +22,7 @@
 //! The types a driver hands in and gets back are re-exported here
 //! (`engine::{Engine, EngineConfig, DvlSample, StepOutput, …}`).
 
-pub use crate::config::{EngineConfig, DEFAULT_HOLD_SIGMA_MPS};
+pub use crate::config::{CalibrationConfig, EngineConfig, DEFAULT_PASSES_PER_PING};
 pub use crate::error::EngineError;
 pub use crate::estimator::PERIOD_TOLERANCE;
 pub use crate::outcome::{Estimate, Fallback, Fill, LiveChoice, Method, StepOutput, UnknownMethod, Withheld};
@@ -31,13 +31,13 @@ pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINE
 use crate::beam_covariance::completed_beam_covariance;
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
 use crate::estimator::{window_entry, Estimator, FillPlan};
-use crate::faults::{self, DeviceAgreement, InnovationScale, Prediction, ResidualScale, Screened};
+use crate::defer::{self, NeighbourSolve};
+use crate::faults::{self, Prediction, ResidualContext, Screened, Screener};
 use crate::geometry::{BeamGeometry, BEAMS};
-use crate::lookahead::{self, NextSolve};
 use crate::model::{ModelBank, PassCounts};
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
-use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix4};
 
 /// The gap-filling engine: the fill maths, the window, the outage clock and
 /// the online calibration.
@@ -48,12 +48,29 @@ pub struct Engine {
     /// Stamp of the last solved (≥ 3-beam) sample: where outage ages count from.
     last_solved_stamp: Option<f64>,
     calib: Calibrator,
-    /// How far clean beams stray from the prediction (the screening's three-beam gate).
-    innovation: InnovationScale,
-    /// How the DVL's own velocity agrees with the four-beam solve (the screening's second prediction).
-    device_agreement: DeviceAgreement,
-    /// How much noisier the beams are than configured (the screening's four-beam gate).
-    residual: ResidualScale,
+    /// The faulty-beam screening and what it has learnt.
+    screener: Screener,
+}
+
+/// What the engine publishes for a sample before it is recorded
+/// ([`Engine::plan_and_fill`]).
+struct Planned {
+    /// The fill, with the published covariance.
+    estimate: Estimate,
+    /// The self-scored choice, for the status.
+    live: Option<LiveChoice>,
+    /// The completed beams' 4 × 4 covariance.
+    beam_covariance: Option<Matrix4<f64>>,
+}
+
+/// How a step went besides its fill, for [`Engine::answer`].
+struct StepFacts {
+    /// What the time rules said of the stamp.
+    time_event: TimeEvent,
+    /// Outage age, s (∞ without an earlier solved sample).
+    age_s: f64,
+    /// The four-beam error velocity as measured, m/s.
+    error_velocity: Option<f64>,
 }
 
 impl Engine {
@@ -61,19 +78,11 @@ impl Engine {
     pub fn new(config: EngineConfig, bank: ModelBank) -> Result<Self, EngineError> {
         let geometry = BeamGeometry::new(config.geometry.clone())?;
         check_config(&config)?;
-        let calib =
-            Calibrator::new((config.self_score, config.method), (config.sample_period_s, config.max_outage_s), |p| bank.get(p).is_some());
+        let calib = Calibrator::new(&config, |p| bank.get(p).is_some());
         let window = Window::new(config.window);
+        let screener = Screener::new(config.fault);
         let est = Estimator::new(config, geometry, bank);
-        Ok(Engine {
-            window,
-            est,
-            last_solved_stamp: None,
-            calib,
-            innovation: InnovationScale::default(),
-            device_agreement: DeviceAgreement::default(),
-            residual: ResidualScale::default(),
-        })
+        Ok(Engine { window, est, last_solved_stamp: None, calib, screener })
     }
 
     /// One step: validate, apply the time rules, plan, fill, learn, record,
@@ -82,37 +91,32 @@ impl Engine {
         self.step_with_next(s, None)
     }
 
-    /// [`Engine::step`] for a ping a driver held ([`Engine::holds_for_next`])
+    /// [`Engine::step`] for a ping a driver deferred ([`Engine::defers`])
     /// with the ping that came after it, `next` (not stepped yet): a consistent
     /// four-beam `next` at most `fault.lookahead_max_s` later makes the
-    /// faulty-beam screening two-sided ([`crate::lookahead`]); any other
+    /// faulty-beam screening two-sided ([`crate::defer`]); any other
     /// `next`, or `None`, gives exactly [`Engine::step`].
     pub fn step_with_next(&mut self, s: &DvlSample, next: Option<&DvlSample>) -> Result<StepOutput, EngineError> {
         let clean = self.est.clean(s)?;
         let next = next.and_then(|n| self.next_solve(clean.stamp, n));
-        let ev = self.admit(clean.stamp)?;
+        let time_event = self.admit(clean.stamp)?;
         let error_velocity = self.error_velocity(&clean);
         let (screened, prediction) = self.screen(clean, s, next.as_ref());
-        if let Some(x) = screened.chi2 {
-            self.residual.observe(x);
-        }
-        // the innovation scale feeds only the (optional) two-/three-beam gate, and learns one-sided innovations
-        let gate_on = self.est.config().fault.innovation_gate_sigma > 0.0;
-        if let Some(p) = prediction.as_ref().filter(|p| gate_on && !p.two_sided) {
-            self.innovation.observe(self.est.geometry(), &screened, p);
-        }
+        self.screener.learn(self.est.geometry(), &screened, prediction.as_ref());
         let clean = &screened.sample;
-        let age = self.outage_age(clean, ev);
-        let (est, live, beam_cov) = self.publish(&screened, age);
+        let age_s = self.outage_age(clean, time_event);
+        let planned = self.plan_and_fill(&screened, age_s);
+        let est = &planned.estimate;
         let flagged = faults::flag_distrusts(&self.est.config().fault, s.device_valid);
-        self.learn_device_agreement(&screened, &est, s);
-        let ping = Ping { clean, published: &est, time_ok: ev == TimeEvent::Ok, last_solved_stamp: self.last_solved_stamp, flagged };
+        self.screener.learn_device_agreement(&screened, est.velocity.as_ref().ok(), s);
+        let time_ok = time_event == TimeEvent::Ok;
+        let ping = Ping { clean, published: est, time_ok, last_solved_stamp: self.last_solved_stamp, flagged };
         self.calib.observe(&mut self.est, &self.window, &ping);
-        self.record(clean, &est, age);
+        self.record(clean, est, age_s);
         if ping.is_reference() {
             self.calib.start_rollouts(clean.stamp, &self.window);
         }
-        Ok(self.answer(&screened, (est, beam_cov), (ev, age, error_velocity), live))
+        Ok(self.answer(&screened, planned, StepFacts { time_event, age_s, error_velocity }))
     }
 
     /// What [`Engine::step`] would publish for `s` now, without recording
@@ -129,7 +133,7 @@ impl Engine {
         if !matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
             let screened = self.screen(clean, s, None).0;
             let age = self.outage_age(&screened.sample, ev);
-            return Ok(self.publish(&screened, age).0);
+            return Ok(self.plan_and_fill(&screened, age).estimate);
         }
         // the step would start from an empty window (and, going backwards, a fresh calibration)
         let empty = Window::new(*self.window.config());
@@ -141,7 +145,7 @@ impl Engine {
         });
         let screened = self.screen(clean, s, None).0;
         let age = self.outage_age(&screened.sample, ev);
-        let (est, _, _) = self.publish(&screened, age);
+        let est = self.plan_and_fill(&screened, age).estimate;
         self.window = saved_window;
         if let Some(calib) = saved_calib {
             self.calib = calib;
@@ -194,71 +198,49 @@ impl Engine {
         (clean.pattern == Pattern::ALL_MEASURED).then(|| self.est.geometry().error_velocity(&clean.beams))
     }
 
-    /// True when a driver that may publish late should hold `s` for the next
-    /// ping and then call [`Engine::step_with_next`] ([`crate::lookahead`]): a
+    /// True when a driver that may publish late should defer `s` to the next
+    /// ping and then call [`Engine::step_with_next`] ([`crate::defer`]): a
     /// four-beam ping over `fault.lookahead_gate_sigma` (or trusted-flagged),
     /// with a window to predict from and no time reset, on a DVL whose period
     /// is at most `fault.lookahead_max_s`. Changes nothing.
-    pub fn holds_for_next(&self, s: &DvlSample) -> bool {
+    pub fn defers(&self, s: &DvlSample) -> bool {
         let cfg = self.est.config();
-        if !cfg.fault.looks_ahead(cfg.sample_period_s) || self.window.last().is_none() {
+        if !cfg.fault.defers_at(cfg.sample_period_s) || self.window.last().is_none() {
             return false;
         }
         let Ok(clean) = self.est.clean(s) else { return false };
-        self.window.check(clean.stamp) == TimeEvent::Ok && faults::is_suspect(&cfg.fault, self.est.geometry(), &clean, self.noise(s))
+        defer::should_defer(cfg, &self.window, &self.screener, self.est.geometry(), &clean, self.context(s))
     }
 
     /// The four-beam solve of `next` when it can be the far side of a
-    /// two-sided prediction for the ping at `stamp`: at most
-    /// `fault.lookahead_max_s` later, four beams, consistent.
-    fn next_solve(&self, stamp: f64, next: &DvlSample) -> Option<NextSolve> {
-        let cfg = self.est.config();
-        let dt = next.stamp - stamp;
-        if !(cfg.fault.looks_ahead(cfg.sample_period_s) && dt > 0.0 && dt <= cfg.fault.lookahead_max_s) {
-            return None;
-        }
+    /// two-sided prediction for the ping at `stamp` ([`defer::next_solve`]).
+    fn next_solve(&self, stamp: f64, next: &DvlSample) -> Option<NeighbourSolve> {
         let c = self.est.clean(next).ok()?;
-        if c.pattern != Pattern::ALL_MEASURED || faults::is_inconsistent(&cfg.fault, self.est.geometry(), &c, self.noise(next)) {
-            return None;
-        }
-        let velocity = self.est.geometry().solve(c.pattern, &c.beams, &c.weights)?;
-        Some(NextSolve { stamp: c.stamp, velocity })
+        defer::next_solve(self.est.config(), &self.screener, self.est.geometry(), stamp, &c, self.context(next))
     }
 
-    /// The DVL's flag of `s` and the noise ratio its residual is judged at:
-    /// the larger of ρ and the running residual median ([`faults::screen`]).
-    fn noise(&self, s: &DvlSample) -> (Option<bool>, f64) {
-        (s.device_valid, self.calib.beam_noise_ratio().max(self.residual.ratio()))
+    /// What the residual of `s` is judged with ([`Screener::context`]).
+    fn context(&self, s: &DvlSample) -> ResidualContext {
+        self.screener.context(s.device_valid, self.calib.beam_noise_ratio())
     }
 
     /// Screens `clean` for faulty beams ([`crate::faults`]) against the
     /// window's last velocity, whose beam variance is the learnt innovation
     /// scale (the hold's σ until learnt) times the periods since that entry
     /// (at least one), or, with the `next` ping's solve, against the
-    /// interpolation between the two ([`lookahead::two_sided`]); with the
+    /// interpolation between the two ([`defer::two_sided`]); with the
     /// prediction it used.
-    fn screen(&self, clean: CleanSample, s: &DvlSample, next: Option<&NextSolve>) -> (Screened, Option<Prediction>) {
+    fn screen(&self, clean: CleanSample, s: &DvlSample, next: Option<&NeighbourSolve>) -> (Screened, Option<Prediction>) {
         let cfg = self.est.config();
-        let device = if cfg.fault.device_velocity { self.device_agreement.prediction(s.device_velocity_mps) } else { None };
-        let per_period = self.innovation.var_per_period(cfg.hold_sigma_mps.powi(2));
+        let per_period = self.screener.var_per_period(cfg.hold_sigma_mps.powi(2));
         let prediction = self.window.last().map(|last| match next {
-            Some(n) => lookahead::two_sided((last.stamp, last.velocity), n, clean.stamp, per_period, cfg.sample_period_s),
-            None => {
-                let periods = ((clean.stamp - last.stamp) / cfg.sample_period_s).max(1.0);
-                Prediction { velocity: last.velocity, beam_var_mps2: per_period * periods, periods, device, two_sided: false }
+            Some(n) => {
+                let last = NeighbourSolve { stamp: last.stamp, velocity: last.velocity };
+                defer::two_sided(&last, n, clean.stamp, per_period, cfg.sample_period_s)
             }
+            None => self.screener.one_sided(last, s, clean.stamp, per_period, cfg.sample_period_s),
         });
-        (faults::screen(&cfg.fault, self.est.geometry(), clean, self.noise(s), prediction.as_ref()), prediction)
-    }
-
-    /// Learns how the DVL's own velocity agrees with the four-beam solve
-    /// `est` on a consistent four-beam ping the DVL did not flag.
-    fn learn_device_agreement(&mut self, screened: &Screened, est: &Estimate, s: &DvlSample) {
-        let four_beam = screened.sample.pattern == Pattern::ALL_MEASURED && screened.why.is_none();
-        let usable = self.est.config().fault.device_velocity && s.device_valid != Some(false);
-        if let (true, true, Some(d), Ok(v)) = (four_beam, usable, s.device_velocity_mps, est.velocity.as_ref()) {
-            self.device_agreement.observe(&Vector3::from(d), v);
-        }
+        (self.screener.screen(self.est.geometry(), clean, self.context(s), prediction.as_ref()), prediction)
     }
 
     /// The outage age of `clean` (0 with ≥ 3 beams; ∞ with no earlier
@@ -273,9 +255,10 @@ impl Engine {
         }
     }
 
-    /// The estimate the engine publishes for `clean` at outage age `age`: the
-    /// calibrator's plan, filled against the engine's window.
-    fn publish(&mut self, screened: &Screened, age: f64) -> (Estimate, Option<LiveChoice>, Option<Matrix4<f64>>) {
+    /// What the engine publishes for `screened` at outage age `age`: the
+    /// calibrator's plan, filled against the engine's window, the covariance
+    /// floored and widened by the exclusion's ambiguity.
+    fn plan_and_fill(&mut self, screened: &Screened, age: f64) -> Planned {
         let clean = &screened.sample;
         let (plan, live) = self.calib.plan(clean.pattern, age);
         let mut est = self.est.fill(clean, age, &self.window, &plan);
@@ -303,7 +286,7 @@ impl Engine {
         {
             est.fallback = Some(Fallback::NoModel);
         }
-        (est, live, beam_cov)
+        Planned { estimate: est, live, beam_covariance: beam_cov }
     }
 
     /// Records `clean` (estimated as `est` at outage age `age`): the outage
@@ -318,14 +301,10 @@ impl Engine {
         }
     }
 
-    /// The answer for `clean`, estimated as `est`, with its time event and outage age.
-    fn answer(
-        &self,
-        screened: &Screened,
-        (est, beam_cov): (Estimate, Option<Matrix4<f64>>),
-        (ev, age, error_velocity): (TimeEvent, f64, Option<f64>),
-        live: Option<LiveChoice>,
-    ) -> StepOutput {
+    /// The answer for `screened`, published as `planned`, with the step's `facts`.
+    fn answer(&self, screened: &Screened, planned: Planned, facts: StepFacts) -> StepOutput {
+        let Planned { estimate: est, live, beam_covariance: beam_cov } = planned;
+        let StepFacts { time_event: ev, age_s: age, error_velocity } = facts;
         let ok = est.velocity.is_ok();
         let clean = &screened.sample;
         StepOutput {

@@ -193,7 +193,7 @@ impl BeamGeometry {
     }
 
     /// `A` as a dynamic 4×3 matrix.
-    pub fn matrix(&self) -> DMatrix<f64> {
+    pub(crate) fn matrix(&self) -> DMatrix<f64> {
         DMatrix::from_fn(BEAMS, 3, |i, j| self.rows[i][j])
     }
 

@@ -2,7 +2,7 @@
 //! A dropped beam is encoded the way each message type marks it (`valid =
 //! false`; NaN velocity for `marine_acoustic_msgs/Dvl`, which has no per-beam flag).
 
-use dvl_gapfill_core::sim::SimPing;
+use dvl_gapfill_sim::SimPing;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::std_msgs::Header;

@@ -191,24 +191,7 @@ pub fn read_bag(path: &Path) -> Result<Bag, BagError> {
 fn read_dir(dir: &Path) -> Result<Bag, BagError> {
     let meta = dir.join("metadata.yaml");
     let text = std::fs::read_to_string(&meta).map_err(|e| BagError::io(&meta, e))?;
-    let bad = |reason: String| BagError::Metadata { file: meta.clone(), reason };
-    let y: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| bad(format!("not YAML: {e}")))?;
-    let info = y.get("rosbag2_bagfile_information").ok_or_else(|| bad("no `rosbag2_bagfile_information` key".into()))?;
-    let files: Vec<String> = info
-        .get("relative_file_paths")
-        .and_then(|v| v.as_sequence())
-        .ok_or_else(|| bad("no `relative_file_paths` list".into()))?
-        .iter()
-        .filter_map(|v| v.as_str().map(String::from))
-        .collect();
-    if files.is_empty() {
-        return Err(bad("`relative_file_paths` is empty".into()));
-    }
-    if let Some(c) = info.get("compression_format").and_then(|v| v.as_str()) {
-        if !c.is_empty() {
-            return Err(bad(format!("compressed bags (`{c}`) are not supported: decompress with `ros2 bag decompress`")));
-        }
-    }
+    let files = metadata_files(&meta, &text)?;
     let mut bag = Bag::default();
     for f in files {
         let p = dir.join(&f);
@@ -220,6 +203,45 @@ fn read_dir(dir: &Path) -> Result<Bag, BagError> {
         bag.merge(part);
     }
     Ok(bag)
+}
+
+/// The storage files a rosbag2 `metadata.yaml` (text of `meta`) lists, in order;
+/// an error if it lists none or the bag is compressed.
+fn metadata_files(meta: &Path, text: &str) -> Result<Vec<String>, BagError> {
+    use saphyr::{LoadableYamlNode, Yaml};
+    /// The node under any local tags (as serde_yaml's accessors looked through them).
+    fn untag<'a, 'y>(y: &'a Yaml<'y>) -> &'a Yaml<'y> {
+        match y {
+            Yaml::Tagged(_, inner) => untag(inner),
+            other => other,
+        }
+    }
+    let bad = |reason: String| BagError::Metadata { file: meta.to_path_buf(), reason };
+    let docs = Yaml::load_from_str(text).map_err(|e| bad(format!("not YAML: {e}")))?;
+    if docs.len() > 1 {
+        return Err(bad("not YAML: more than one YAML document (a second `---`) is not supported".into()));
+    }
+    let info = docs
+        .first()
+        .and_then(|y| untag(y).as_mapping_get("rosbag2_bagfile_information"))
+        .ok_or_else(|| bad("no `rosbag2_bagfile_information` key".into()))?;
+    let info = untag(info);
+    let files: Vec<String> = info
+        .as_mapping_get("relative_file_paths")
+        .and_then(|v| untag(v).as_vec())
+        .ok_or_else(|| bad("no `relative_file_paths` list".into()))?
+        .iter()
+        .filter_map(|v| untag(v).as_str().map(String::from))
+        .collect();
+    if files.is_empty() {
+        return Err(bad("`relative_file_paths` is empty".into()));
+    }
+    if let Some(c) = info.as_mapping_get("compression_format").and_then(|v| untag(v).as_str()) {
+        if !c.is_empty() {
+            return Err(bad(format!("compressed bags (`{c}`) are not supported: decompress with `ros2 bag decompress`")));
+        }
+    }
+    Ok(files)
 }
 
 /// The `offered_qos_profiles` string rosbag2 writes for a reliable, volatile,
@@ -238,4 +260,42 @@ pub fn write_mcap(bag: &Bag, path: &Path) -> Result<(), BagError> {
         w.write(c, m.log_time_ns, &m.data)?;
     }
     w.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn files(text: &str) -> Result<Vec<String>, String> {
+        metadata_files(Path::new("rec/metadata.yaml"), text).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn metadata_lists_the_storage_files() {
+        // as rosbag2 (Humble) writes it
+        let humble = "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  duration:\n    nanoseconds: 1000\n  relative_file_paths:\n    - rec_0.mcap\n    - rec_1.mcap\n  compression_format: \"\"\n  compression_mode: \"\"\n  topics_with_message_count:\n    - topic_metadata:\n        name: /dvl/beams\n        offered_qos_profiles: \"- history: 3\\n  depth: 0\"\n      message_count: 20\n";
+        assert_eq!(files(humble), Ok(vec!["rec_0.mcap".to_string(), "rec_1.mcap".to_string()]));
+        let flow = "rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: [rec_0.mcap]\n";
+        assert_eq!(files(flow), Ok(vec!["rec_0.mcap".to_string()]));
+        let anchored = "a: &f rec_0.db3\nrosbag2_bagfile_information:\n  relative_file_paths: [*f, 'rec_1.db3']\n";
+        assert_eq!(files(anchored), Ok(vec!["rec_0.db3".to_string(), "rec_1.db3".to_string()]));
+    }
+
+    #[test]
+    fn bad_metadata_is_an_error_naming_the_file() {
+        for (text, why) in [
+            ("", "no `rosbag2_bagfile_information` key"),
+            ("other: 1\n", "no `rosbag2_bagfile_information` key"),
+            ("rosbag2_bagfile_information: {}\n", "no `relative_file_paths` list"),
+            ("rosbag2_bagfile_information:\n  relative_file_paths: rec_0.mcap\n", "no `relative_file_paths` list"),
+            ("rosbag2_bagfile_information:\n  relative_file_paths: []\n", "`relative_file_paths` is empty"),
+            ("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n  compression_format: zstd\n", "compressed bags (`zstd`)"),
+            ("rosbag2_bagfile_information: [1\n", "not YAML: "),
+            ("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n---\nx: 1\n", "not YAML: "),
+            ("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n  relative_file_paths: [b.mcap]\n", "not YAML: "),
+        ] {
+            let e = files(text).expect_err(text);
+            assert!(e.starts_with("rec/metadata.yaml") && e.contains(why), "{text:?}: {e}");
+        }
+    }
 }

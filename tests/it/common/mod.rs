@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::Duration;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_msgs::RosMessage;

@@ -19,13 +19,13 @@ use super::MAX_PLAUSIBLE_SPEED_MPS;
 #[derive(Debug, Clone, PartialEq)]
 pub struct BeamFit {
     /// Least-squares beam vectors as fitted (beam velocity per device velocity, unitless).
-    pub beam_vectors: [Vector3<f64>; BEAMS],
+    pub(crate) beam_vectors: [Vector3<f64>; BEAMS],
     /// Length of each fitted vector; a consistent DVL gives ≈ 1.
-    pub vector_norms: [f64; BEAMS],
+    pub(crate) vector_norms: [f64; BEAMS],
     /// Tilt of each beam from the z axis, degrees.
     pub tilt_deg: [f64; BEAMS],
     /// Mean of [`BeamFit::tilt_deg`], degrees.
-    pub mean_tilt_deg: f64,
+    pub(crate) mean_tilt_deg: f64,
     /// Azimuth of each beam, degrees in [0, 360), from +x towards +y.
     pub azimuth_deg: [f64; BEAMS],
     /// Sign of each beam, ±1 (sign of the fitted vector's z component).
@@ -37,9 +37,9 @@ pub struct BeamFit {
     /// standard deviation of the fitted vector (heteroscedasticity-robust sandwich
     /// estimate `M⁻¹ (Σ r² v vᵀ) M⁻¹`, `M = Σ v vᵀ`) over its length. Small = well
     /// determined; the azimuth alone is uncertain by about this over sin(tilt).
-    pub direction_se_deg: [f64; BEAMS],
+    pub(crate) direction_se_deg: [f64; BEAMS],
     /// RMS device velocity along the least-excited direction, m/s.
-    pub weakest_axis_rms_mps: f64,
+    pub(crate) weakest_axis_rms_mps: f64,
     /// Number of pings used.
     pub count: usize,
 }
@@ -127,7 +127,7 @@ impl BeamFit {
     /// [`COMMON_TILTS_DEG`] if within [`TILT_SNAP_DEG`] (else rounded to 0.1°),
     /// each azimuth snapped to the nearest multiple of 45° if within
     /// [`AZIMUTH_SNAP_DEG`] (else rounded to 0.1°), and the fitted signs.
-    pub fn to_config(&self) -> GeometryConfig {
+    pub(crate) fn to_config(&self) -> GeometryConfig {
         snap_config(&GeometryConfig { tilt_deg: self.mean_tilt_deg, azimuths_deg: self.azimuth_deg, signs: self.signs })
     }
 

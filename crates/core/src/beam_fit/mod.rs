@@ -37,53 +37,53 @@ pub type PingPair = ([f64; BEAMS], Vector3<f64>);
 
 /// Fewest usable pings [`fit_beam_directions`] accepts (3 parameters per beam
 /// plus enough residual degrees of freedom to estimate the noise).
-pub const MIN_FIT_PINGS: usize = 10;
+pub(crate) const MIN_FIT_PINGS: usize = 10;
 
 /// Smallest RMS device velocity along the least-excited direction (m/s) for which
 /// a fit is attempted. Below it the device velocity's own noise (errors in the
 /// regressor) dominates and the fit is meaningless, so the motion counts as degenerate.
-pub const MIN_EXCITATION_RMS_MPS: f64 = 0.005;
+pub(crate) const MIN_EXCITATION_RMS_MPS: f64 = 0.005;
 
 /// Values whose magnitude exceeds this (m/s) are treated as garbage, not as a ping.
-pub const MAX_PLAUSIBLE_SPEED_MPS: f64 = 100.0;
+pub(crate) const MAX_PLAUSIBLE_SPEED_MPS: f64 = 100.0;
 
 /// Number of most recent full pings [`GeometryCheck`] keeps (its whole memory).
-pub const CHECK_WINDOW_PINGS: usize = 50;
+pub(crate) const CHECK_WINDOW_PINGS: usize = 50;
 
 /// Fewest usable pings in the window before [`GeometryCheck`] decides anything.
-pub const CHECK_MIN_PINGS: usize = 20;
+pub(crate) const CHECK_MIN_PINGS: usize = 20;
 
 /// Floor of the per-beam noise estimate (m/s): keeps a nearly noise-free stream
 /// from flagging sub-degree rounding of the preset as a mismatch.
-pub const NOISE_FLOOR_MPS: f64 = 0.001;
+pub(crate) const NOISE_FLOOR_MPS: f64 = 0.001;
 
 /// A beam is mismatched when the configured geometry's extra residual (RMS over
 /// the window, m/s) exceeds this many times the beam's measured noise
 /// (the free fit's residual), i.e. the geometry error is clearly larger than the noise.
-pub const MISMATCH_NOISE_FACTOR: f64 = 2.0;
+pub(crate) const MISMATCH_NOISE_FACTOR: f64 = 2.0;
 
 /// ...and the extra residual sum of squares in units of the noise variance
 /// (χ² with 3 degrees of freedom under a correct geometry) exceeds this
 /// (p ≈ 1e-6), so a short unlucky stretch does not fire.
-pub const MISMATCH_CHI2: f64 = 30.0;
+pub(crate) const MISMATCH_CHI2: f64 = 30.0;
 
 /// [`GeometryCheck`] decides only when the window pins every beam direction down
 /// to this standard error (degrees, [`BeamFit::direction_se_deg`], at least
 /// [`NOISE_FLOOR_MPS`] / √(smallest eigenvalue of Σ v vᵀ)), i.e. when the motion
 /// is large against the measured noise on all three axes. This is what keeps a
 /// stationary (or one-axis) vehicle `Pending`.
-pub const MAX_DIRECTION_SE_DEG: f64 = 3.0;
+pub(crate) const MAX_DIRECTION_SE_DEG: f64 = 3.0;
 
 /// [`BeamFit::to_config`] snaps an azimuth to the nearest multiple of 45° when
 /// it is within this many degrees of it.
-pub const AZIMUTH_SNAP_DEG: f64 = 10.0;
+pub(crate) const AZIMUTH_SNAP_DEG: f64 = 10.0;
 
 /// Beam tilts of common DVLs (degrees) that [`BeamFit::to_config`] snaps to.
-pub const COMMON_TILTS_DEG: [f64; 5] = [15.0, 20.0, 22.5, 25.0, 30.0];
+pub(crate) const COMMON_TILTS_DEG: [f64; 5] = [15.0, 20.0, 22.5, 25.0, 30.0];
 
 /// [`BeamFit::to_config`] snaps the mean tilt to the nearest of
 /// [`COMMON_TILTS_DEG`] when it is within this many degrees of it.
-pub const TILT_SNAP_DEG: f64 = 1.5;
+pub(crate) const TILT_SNAP_DEG: f64 = 1.5;
 
 /// Why a fit (or a check) could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

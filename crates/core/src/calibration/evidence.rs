@@ -10,13 +10,13 @@ pub const MIN_EVIDENCE: f64 = 30.0;
 pub const SWITCH_Z: f64 = 3.0;
 /// The covariance scale's second memory, in units of τ: the scale shrinks
 /// only as fast as this longer mean allows (widening follows τ).
-pub const KAPPA_LONG_MEMORY: f64 = 10.0;
+pub(crate) const KAPPA_LONG_MEMORY: f64 = 10.0;
 /// z of the upper confidence limit a covariance shrink stops at ([`scale_from`]).
-pub const SHRINK_Z: f64 = 1.0;
+pub(super) const SHRINK_Z: f64 = 1.0;
 /// Smallest covariance scale applied.
-pub const KAPPA_MIN: f64 = 0.01;
+pub(crate) const KAPPA_MIN: f64 = 0.01;
 /// Largest covariance scale applied.
-pub const KAPPA_MAX: f64 = 100.0;
+pub(crate) const KAPPA_MAX: f64 = 100.0;
 
 /// Exponentially forgetting sums of one quantity: Σw·x, Σw·x², Σw, Σw².
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -22,16 +22,21 @@ mod pooled;
 mod rollout;
 mod self_score;
 
-pub use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
-pub use rollout::{OutageScaleReport, AGE_EDGES_S, ROLLOUT_MAX_S};
-pub use self_score::{
-    model_shadows_per_ping, PatternReport, SelfScoreConfig, CANDIDATES, DEFAULT_PASSES_PER_PING, DEFAULT_TAU_S, MODEL_SHADOW_CYCLE_S,
-};
+pub use evidence::{MIN_EVIDENCE, SWITCH_Z};
+pub use rollout::OutageScaleReport;
+pub use self_score::PatternReport;
+#[allow(unused_imports)] // the constants the module docs and the engine's tests name
+pub(crate) use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN};
+#[allow(unused_imports)]
+pub(crate) use rollout::{AGE_EDGES_S, ROLLOUT_MAX_S};
+#[allow(unused_imports)]
+pub(crate) use self_score::{model_shadows_per_ping, CANDIDATES, MODEL_SHADOW_CYCLE_S};
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::config::EngineConfig;
 use crate::estimator::{window_entry, Estimator, FillPlan, HoldStart};
-use crate::geometry::BEAMS;
+use crate::faults::residual_chi2;
 use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
@@ -74,17 +79,15 @@ pub(crate) struct Calibrator {
 }
 
 impl Calibrator {
-    /// Empty scores for a DVL pinging every `period_s` seconds with `configured`
-    /// as the method; `has_model(p)` tells which patterns have a loaded model.
-    pub(crate) fn new(
-        (config, configured): (SelfScoreConfig, Method),
-        (period_s, max_outage_s): (f64, f64),
-        has_model: impl Fn(Pattern) -> bool,
-    ) -> Self {
+    /// Empty scores for the engine configured as `config` (its calibration
+    /// parameters, method, ping period and outage limit); `has_model(p)` tells
+    /// which patterns have a loaded model.
+    pub(crate) fn new(config: &EngineConfig, has_model: impl Fn(Pattern) -> bool) -> Self {
+        let (calibration, period_s) = (config.self_score, config.sample_period_s);
         Calibrator {
-            configured,
-            score: SelfScore::new(config, period_s, has_model),
-            rollouts: Rollouts::new(config, period_s, max_outage_s),
+            configured: config.method,
+            score: SelfScore::new(calibration, period_s, has_model),
+            rollouts: Rollouts::new(calibration, period_s, config.max_outage_s),
         }
     }
 
@@ -186,11 +189,10 @@ impl Calibrator {
         }
     }
 
-    /// The four-beam residual χ² (1 dof) of `c` against its solve `v`: the beam
+    /// The four-beam residual χ² (1 dof, [`residual_chi2`]) of `c` against its solve `v`: the beam
     /// noise against the configured σ; returns the running ratio ρ.
     fn observe_residual(&mut self, est: &Estimator, c: &CleanSample, v: &Vector3<f64>) -> f64 {
-        let chi2: f64 = (0..BEAMS).map(|i| c.weights[i] * (c.beams[i] - est.geometry().row(i).dot(v)).powi(2)).sum();
-        self.score.observe_residual(c.stamp, chi2)
+        self.score.observe_residual(c.stamp, residual_chi2(est.geometry(), c, v))
     }
 
     /// Runs the model pass of each running model roll-out's next step on the

@@ -3,7 +3,7 @@
 //!
 //! A pattern's own scale needs [`MIN_EVIDENCE`] effective pings of its own
 //! model shadows. The models are shadow-scored in rotation (and fewer per ping
-//! under a pass budget, [`super::SelfScoreConfig::passes_per_ping`]), so a
+//! under a pass budget, [`super::CalibrationConfig::passes_per_ping`]), so a
 //! pattern's own evidence comes slowly: at 1 Hz with a budget of 4 passes a
 //! pattern is scored every 5 s and its τ mean holds about 24 effective pings,
 //! under the 30 needed, for good. What makes a bank over- or underconfident on
@@ -14,8 +14,8 @@
 //! evidence as fast as all its patterns together. It may widen a pattern's
 //! covariance but not shrink it: the patterns of a group differ (a group's
 //! shrink applied to the patterns short of their own evidence made the A50
-//! bank's 2-missing fills overconfident at 10 Hz, full-state NEES 1.10 → 2.16,
-//! docs/journal.md 2026-12-24), and a shrink waits for the pattern's own evidence.
+//! bank's 2-missing fills overconfident at 10 Hz, docs/journal.md 2026-12-24),
+//! and a shrink waits for the pattern's own evidence.
 
 use super::evidence::{forgetting, scale_from, scale_of_memories, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
 

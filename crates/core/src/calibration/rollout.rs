@@ -4,8 +4,9 @@
 //! after a full ping: they calibrate the first outage ping, not the tenth. In
 //! a sustained outage the engine feeds its window with its own fills, and how
 //! fast the error then grows depends on the vehicle's dynamics, which no
-//! training set fixes for every vehicle (the trained growth `s(age)` was 2–3×
-//! too cautious on unseen Snapir missions and too confident on the A50).
+//! training set fixes for every vehicle (the trained growth `s(age)` was too
+//! cautious on unseen Snapir missions and too confident on the A50; see
+//! docs/journal.md, 2026-12-25).
 //!
 //! A roll-out replays such an outage on pings whose truth is known. On a full
 //! (four-beam) ping it starts for one pattern with one or two measured beams,
@@ -84,26 +85,27 @@
 //! # Cost
 //! As many roll-outs run at once as models are shadow-scored per full ping
 //! ([`super::self_score::model_shadows_per_ping`], at most the 10 patterns;
-//! fewer under a pass budget, [`SelfScoreConfig::rollouts_at_once`]):
+//! fewer under a pass budget, [`CalibrationConfig::rollouts_at_once`]):
 //! one at 10 Hz, all ten at 1 Hz, so the cost per second of DVL time is the
 //! same at any rate: one extra fill per roll-out and full ping, plus one hold
-//! fill (under 1 µs) for the guard. In the first 16 s of an outage each
+//! fill (far cheaper than a model pass) for the guard. In the first 16 s of an outage each
 //! partial ping also fills the roll-outs it carries (its mirror and the
 //! regular ones whose pattern hides more beams), with their hold tracks.
 
 use nalgebra::{Matrix3, Vector3};
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
-use super::self_score::{slot, SelfScoreConfig, CANDIDATES};
+use super::self_score::{slot, CANDIDATES};
+use crate::config::CalibrationConfig;
 use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 use crate::window::Window;
 
 /// Longest roll-out, s of DVL time.
-pub const ROLLOUT_MAX_S: f64 = 16.0;
+pub(crate) const ROLLOUT_MAX_S: f64 = 16.0;
 /// Upper edges of the age buckets, s (the first starts at 1.5 sample periods).
-pub const AGE_EDGES_S: [f64; 4] = [2.0, 4.0, 8.0, 16.0];
+pub(crate) const AGE_EDGES_S: [f64; 4] = [2.0, 4.0, 8.0, 16.0];
 const BUCKETS: usize = AGE_EDGES_S.len();
 /// The one- and two-beam patterns roll-outs run for.
 const OUTAGE_PATTERNS: usize = 10;
@@ -270,7 +272,7 @@ pub(crate) struct Rollouts {
 impl Rollouts {
     /// No roll-outs yet, for a DVL pinging every `period_s` whose engine
     /// withholds outages older than `max_outage_s`.
-    pub fn new(config: SelfScoreConfig, period_s: f64, max_outage_s: f64) -> Self {
+    pub(super) fn new(config: CalibrationConfig, period_s: f64, max_outage_s: f64) -> Self {
         let patterns: Vec<Pattern> = outage_patterns().collect();
         let mut pattern_slot = [None; 16];
         for (i, p) in patterns.iter().enumerate() {
@@ -302,18 +304,18 @@ impl Rollouts {
     }
 
     /// The running roll-outs.
-    pub fn active(&self) -> &[Rollout] {
+    pub(super) fn active(&self) -> &[Rollout] {
         &self.active
     }
 
     /// The running roll-outs, to advance.
-    pub fn active_mut(&mut self) -> &mut [Rollout] {
+    pub(super) fn active_mut(&mut self) -> &mut [Rollout] {
         &mut self.active
     }
 
     /// Ends every running roll-out (a ping without truth, a time reset),
     /// keeping what they scored.
-    pub fn abort(&mut self) {
+    pub(super) fn abort(&mut self) {
         self.end_where(|_| true);
     }
 
@@ -321,13 +323,13 @@ impl Rollouts {
     /// `stamp` with pattern `ping`: those that need a beam it lacks, and
     /// those that reached their length. The others go on (the engine fills
     /// them on this ping, unscored: it has no truth for their hidden beams).
-    pub fn keep_through(&mut self, stamp: f64, ping: Pattern) {
+    pub(super) fn keep_through(&mut self, stamp: f64, ping: Pattern) {
         let max_age = self.max_age_s;
         self.end_where(|r| ping.bits() & !r.pattern.bits() != 0 || stamp - r.start_stamp >= max_age);
     }
 
     /// Ends the roll-outs with these ids (their fill failed).
-    pub fn end_failed(&mut self, ids: &[u64]) {
+    pub(super) fn end_failed(&mut self, ids: &[u64]) {
         if !ids.is_empty() {
             self.end_where(|r| ids.contains(&r.id));
         }
@@ -359,7 +361,7 @@ impl Rollouts {
     }
 
     /// Forgets everything.
-    pub fn reset(&mut self) {
+    pub(super) fn reset(&mut self) {
         self.active.clear();
         self.next = 0;
         self.last_stamp = None;
@@ -370,7 +372,7 @@ impl Rollouts {
     /// Adds the scores of one full ping at `stamp` (one per running roll-out
     /// at most) and ends the roll-outs that reached their length, whose fill
     /// failed (`failed` ids) or that mirror an outage and were scored.
-    pub fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[u64]) {
+    pub(super) fn record(&mut self, stamp: f64, scores: &[RolloutScore], failed: &[u64]) {
         let lambda = forgetting(&mut self.last_stamp, stamp, self.tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         for m in self.nees.iter_mut().chain(self.vs_hold.iter_mut()).flatten().flatten() {
@@ -404,7 +406,7 @@ impl Rollouts {
     /// `window`) until [`Self::concurrent`] run (mirrors of real outages not
     /// counted), in rotation over the patterns; `method_of` gives the method
     /// the engine would fill with.
-    pub fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
+    pub(super) fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
         let n = self.patterns.len();
         let mut tries = 0;
         while self.active.iter().filter(|r| !r.mirror).count() < self.concurrent && tries < n {
@@ -428,7 +430,7 @@ impl Rollouts {
     /// roll-out from a full ping can use. Nothing when `p` is not rolled out,
     /// the outage at `stamp` is older than a roll-out's length, or a roll-out
     /// of `p` from that ping already runs (it is the same one).
-    pub fn mirror_outage(&mut self, p: Pattern, (stamp, last_solved_stamp): (f64, f64), window: &Window, method: Method) {
+    pub(super) fn mirror_outage(&mut self, p: Pattern, (stamp, last_solved_stamp): (f64, f64), window: &Window, method: Method) {
         let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_solved_stamp);
         if self.pattern_index(p).is_some() && !running && stamp - last_solved_stamp < self.max_age_s {
             self.push(p, method, last_solved_stamp, window, true);
@@ -453,14 +455,14 @@ impl Rollouts {
     /// The learnt `γ` of pattern `p` filled by `method` at outage age `age_s`
     /// when roll-outs have evidence for that age (or a younger one); `None`
     /// below 1.5 periods or without evidence.
-    pub fn learnt_scale(&self, p: Pattern, method: Method, age_s: f64) -> Option<f64> {
+    pub(super) fn learnt_scale(&self, p: Pattern, method: Method, age_s: f64) -> Option<f64> {
         let (Some(g), Some(b), Some(j)) = (group(p), self.bucket(age_s), slot(method)) else { return None };
         self.learnt_in(g, b, j)
     }
 
     /// True when `age_s` is an outage age the roll-outs learn (past 1.5
     /// periods: older than the one-ping shadow calibration).
-    pub fn is_outage_age(&self, age_s: f64) -> bool {
+    pub(super) fn is_outage_age(&self, age_s: f64) -> bool {
         self.bucket(age_s).is_some()
     }
 
@@ -483,7 +485,7 @@ impl Rollouts {
     /// hold for pattern `p` at outage age `age_s` (see the module docs): the
     /// engine then fills with the hold. False below 1.5
     /// periods, without evidence, and for the hold itself.
-    pub fn hold_is_better(&self, p: Pattern, method: Method, age_s: f64) -> bool {
+    pub(super) fn hold_is_better(&self, p: Pattern, method: Method, age_s: f64) -> bool {
         let (Some(i), Some(b), Some(j)) = (self.pattern_index(p), self.bucket(age_s), slot(method)) else { return false };
         method != Method::Hold && self.worse_in(i, b, j)
     }
@@ -517,7 +519,7 @@ impl Rollouts {
     }
 
     /// The learnt scales of every missing count, scored method and bucket.
-    pub fn report(&self) -> Vec<OutageScaleReport> {
+    pub(super) fn report(&self) -> Vec<OutageScaleReport> {
         let mut out = Vec::new();
         for g in 0..2 {
             for (j, &m) in CANDIDATES.iter().enumerate() {
@@ -633,7 +635,7 @@ mod tests {
 
     #[test]
     fn the_guard_picks_the_hold_only_where_the_method_is_measurably_worse_in_outages() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed_pair(&mut r, 4e-4, 1e-4, 20);
         assert!(!r.hold_is_better(m12(), Method::Model, 3.0), "20 roll-outs are too few");
         fed_pair(&mut r, 4e-4, 1e-4, 40);
@@ -645,17 +647,17 @@ mod tests {
         assert!(line.contains("hold fills"), "{line}");
         // the hold track's NEES is evidence for the hold's own outage scale
         assert!(r.report().iter().any(|x| x.method == Method::Hold && x.evidence >= MIN_EVIDENCE));
-        let mut better = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut better = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed_pair(&mut better, 1e-4, 4e-4, 100);
         assert!(!better.hold_is_better(m12(), Method::Model, 3.0), "a method better than the hold keeps filling");
-        let mut level = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut level = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed_pair(&mut level, 1e-4, 1e-4, 100);
         assert!(!level.hold_is_better(m12(), Method::Model, 3.0), "level with the hold (within the spread): no switch");
     }
 
     #[test]
     fn scale_is_one_until_evidence_then_the_mean_nees() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed(&mut r, 0.4, &[3.0, 3.5, 4.0], 20);
         assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0, "20 roll-outs are too few (one value each per bucket)");
         fed(&mut r, 0.4, &[3.0], 200);
@@ -668,7 +670,7 @@ mod tests {
 
     #[test]
     fn older_ages_carry_the_youngest_evidence_forward_and_younger_ones_do_not() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed(&mut r, 3.0, &[3.0], 200);
         assert!((r.scale(m12(), Method::Model, 12.0) - 3.0).abs() < 1e-9);
         assert!((r.scale(m12(), Method::Model, 40.0) - 3.0).abs() < 1e-9);
@@ -677,7 +679,7 @@ mod tests {
 
     #[test]
     fn a_consistent_fill_keeps_scale_one() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         fed(&mut r, 1.0, &[3.0, 6.0], 100);
         assert_eq!(r.scale(m12(), Method::Model, 3.0), 1.0);
     }
@@ -689,7 +691,7 @@ mod tests {
 
     #[test]
     fn a_mirror_of_a_real_outage_is_scored_once_on_the_full_ping_that_ends_it() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
         r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
         r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
@@ -712,7 +714,7 @@ mod tests {
 
     #[test]
     fn partial_pings_end_only_the_roll_outs_that_need_a_beam_they_lack() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
         r.start(0.0, &w, |_| Method::Model);
         r.keep_through(1.0, m12());
@@ -725,7 +727,7 @@ mod tests {
 
     #[test]
     fn roll_outs_rotate_end_at_their_length_and_abort() {
-        let mut r = Rollouts::new(SelfScoreConfig::default(), 1.0, 30.0);
+        let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
         r.start(0.0, &w, |_| Method::Model);
         assert_eq!(r.active_mut().len(), 10, "1 Hz: all ten one-/two-beam patterns at once");
@@ -733,7 +735,7 @@ mod tests {
         assert_eq!(r.active_mut().len(), 10);
         r.record(ROLLOUT_MAX_S, &[], &[]);
         assert!(r.active_mut().is_empty(), "ended at the roll-out length");
-        let mut fast = Rollouts::new(SelfScoreConfig::default(), 0.1, 30.0);
+        let mut fast = Rollouts::new(CalibrationConfig::default(), 0.1, 30.0);
         fast.start(0.0, &w, |_| Method::Model);
         fast.record(0.1, &[], &[]);
         fast.start(0.1, &w, |_| Method::Model);

@@ -18,8 +18,8 @@
 //!
 //! # The statistics and their constants
 //! Each score is an exponentially forgetting mean: a full ping at `t` weighs
-//! `exp(−(t_now − t)/τ)`. `τ` ([`SelfScoreConfig::tau_s`], default
-//! [`DEFAULT_TAU_S`] = 60 s) is chosen from the time scales, not from a score:
+//! `exp(−(t_now − t)/τ)`. `τ` ([`CalibrationConfig::tau_s`], default
+//! [`DEFAULT_TAU_S`](crate::config::DEFAULT_TAU_S) = 60 s) is chosen from the time scales, not from a score:
 //! long enough for ≥ [`MIN_EVIDENCE`] effective pings at 1 Hz (an exponential
 //! window holds `n_eff ≈ 2τ/Δt` pings: 120 at 1 Hz, 1200 at 10 Hz), short
 //! enough that a change of dynamics (a new survey leg, another seabed) is
@@ -46,19 +46,20 @@
 //!   scale, the larger applies: the scale widens within τ when fills turn
 //!   overconfident but shrinks only as fast as the long memory (a calm
 //!   minute says little about the next manoeuvre; with one memory the scale
-//!   collapsed on calm legs and the manoeuvres after them gave mean NEES/dim
-//!   of 3–12 on the MissBeamNet test split with 96 % inside).
+//!   collapsed on calm legs and the manoeuvres after them were overconfident
+//!   on the MissBeamNet test split; docs/journal.md, 2026-12-25).
 //! * Model evidence: a pattern's model is shadow-scored in rotation, about
 //!   once per [`MODEL_SHADOW_CYCLE_S`] of DVL time ([`model_shadows_per_ping`]:
 //!   1 model per full ping at 10 Hz, 10 at 1 Hz), so a 1 Hz DVL reaches
 //!   [`MIN_EVIDENCE`] for its models within τ as a 10 Hz one does. Under a
-//!   pass budget ([`SelfScoreConfig::passes_per_ping`]) fewer run; the
+//!   pass budget ([`CalibrationConfig::passes_per_ping`]) fewer run; the
 //!   model's squared errors and the paired differences with it then forget
 //!   at the share that still runs (`model_rate`: ⅕ at 1 Hz with budget 4),
 //!   so the paired test keeps about the effective pings it has without a
 //!   budget, gathered over a longer time: a budget slows the choice, it does
-//!   not freeze it (forgetting in time, 17 effective pings per τ, under
-//!   [`MIN_EVIDENCE`], kept a model 11σ worse than the hold for good). The
+//!   not freeze it (forgetting in time kept the paired test under
+//!   [`MIN_EVIDENCE`] and a model far worse than the hold for good;
+//!   docs/journal.md, 2026-12-25). The
 //!   NEES means forget in time (κ pools over the patterns of one size).
 //! * Evidence, as reported ([`PatternReport::evidence`], `score_evidence` in
 //!   `GapFillStatus`): the paired test's, the fewest effective pings over the
@@ -69,30 +70,28 @@
 //!   hold offline), the plain hold otherwise; `κ = 1`.
 //!
 //! The four-beam reference carries its own noise; for a DVL whose beam noise
-//! is small against the fill error (the A50: 0.0024 m/s median residual against
-//! ≈ 0.04 m/s hold error) it adds little to the scores and to NEES. The same
+//! is small against the fill error (as the A50's is; docs/journal.md,
+//! 2026-12-25) it adds little to the scores and to NEES. The same
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
 use super::evidence::{forgetting, scale_of_memories, Ew, KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
 use super::pooled::PooledNees;
+use crate::config::CalibrationConfig;
 use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 
-/// Default forgetting time constant, s.
-pub const DEFAULT_TAU_S: f64 = 60.0;
-
 /// Every pattern's model is shadow-scored about once per this many seconds of
 /// full pings (in rotation over the 14 patterns): the cost budget is set per
 /// second of DVL time, not per ping, so a 1 Hz DVL gathers as much model
-/// evidence per [`DEFAULT_TAU_S`] as a 10 Hz one (about `2τ/1.4 s` ≈ 86
+/// evidence per [`DEFAULT_TAU_S`](crate::config::DEFAULT_TAU_S) as a 10 Hz one (about `2τ/1.4 s` ≈ 86
 /// effective pings per pattern, over [`MIN_EVIDENCE`]).
-pub const MODEL_SHADOW_CYCLE_S: f64 = 1.4;
+pub(crate) const MODEL_SHADOW_CYCLE_S: f64 = 1.4;
 
 /// Models shadow-scored per full ping at ping period `period_s`:
 /// `⌈14·period/`[`MODEL_SHADOW_CYCLE_S`]`⌉` within 1..=14 (1 at 10 Hz, 10 at 1 Hz).
-pub fn model_shadows_per_ping(period_s: f64) -> u64 {
+pub(crate) fn model_shadows_per_ping(period_s: f64) -> u64 {
     let k = (14.0 * period_s / MODEL_SHADOW_CYCLE_S - 1e-9).ceil();
     if k.is_finite() {
         (k as u64).clamp(1, 14)
@@ -102,34 +101,12 @@ pub fn model_shadows_per_ping(period_s: f64) -> u64 {
 }
 
 /// The methods the self-scoring chooses among, in slot order.
-pub const CANDIDATES: [Method; 3] = [Method::Hold, Method::AdaptiveHold, Method::Model];
+pub(crate) const CANDIDATES: [Method; 3] = [Method::Hold, Method::AdaptiveHold, Method::Model];
 
-/// Self-scoring parameters.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct SelfScoreConfig {
-    /// Forgetting time constant, s; 0 turns self-scoring off (the configured
-    /// method and the static calibration always apply).
-    pub tau_s: f64,
-    /// Model passes per full ping for the shadow fills and the roll-outs
-    /// together ([`SelfScoreConfig::model_shadows`], [`SelfScoreConfig::rollouts_at_once`]);
-    /// 0 = no budget (the per-second rotation of [`model_shadows_per_ping`] alone).
-    pub passes_per_ping: u32,
-}
-
-impl Default for SelfScoreConfig {
-    fn default() -> Self {
-        SelfScoreConfig { tau_s: DEFAULT_TAU_S, passes_per_ping: DEFAULT_PASSES_PER_PING }
-    }
-}
-
-/// Default [`SelfScoreConfig::passes_per_ping`].
-pub const DEFAULT_PASSES_PER_PING: u32 = 0;
-
-impl SelfScoreConfig {
+impl CalibrationConfig {
     /// Models shadow-scored per full ping at ping period `period_s`:
     /// [`model_shadows_per_ping`], at most half the pass budget (rounded up).
-    pub fn model_shadows(&self, period_s: f64) -> u64 {
+    pub(crate) fn model_shadows(&self, period_s: f64) -> u64 {
         let rotation = model_shadows_per_ping(period_s);
         match self.passes_per_ping {
             0 => rotation,
@@ -140,7 +117,7 @@ impl SelfScoreConfig {
     /// Roll-outs running at once (each a model pass per full ping): as many as
     /// models are shadow-scored per ping without a budget, at most half the
     /// budget (rounded down, at least one).
-    pub fn rollouts_at_once(&self, period_s: f64) -> usize {
+    pub(crate) fn rollouts_at_once(&self, period_s: f64) -> usize {
         let rotation = model_shadows_per_ping(period_s) as usize;
         match self.passes_per_ping {
             0 => rotation,
@@ -369,7 +346,7 @@ fn ser_pattern<S: serde::Serializer>(p: &Pattern, s: S) -> Result<S::Ok, S::Erro
 /// The per-pattern self-scores of one engine.
 #[derive(Debug, Clone)]
 pub(crate) struct SelfScore {
-    config: SelfScoreConfig,
+    config: CalibrationConfig,
     /// The four-beam residual χ² (1 dof) over full pings, and its weights.
     residual: Ew,
     residual_stamp: Option<f64>,
@@ -395,7 +372,7 @@ pub(crate) fn slot(m: Method) -> Option<usize> {
 impl SelfScore {
     /// Empty scores for a DVL pinging every `period_s` seconds; `has_model(p)`
     /// tells which patterns have a loaded model.
-    pub fn new(config: SelfScoreConfig, period_s: f64, has_model: impl Fn(Pattern) -> bool) -> Self {
+    pub(super) fn new(config: CalibrationConfig, period_s: f64, has_model: impl Fn(Pattern) -> bool) -> Self {
         let model_shadows = config.model_shadows(period_s);
         let mut hm = [false; 16];
         for p in Pattern::partial() {
@@ -421,7 +398,7 @@ impl SelfScore {
     /// covariance when its noise is taken out of the shadow NEES, and on the
     /// measured beams' variance in the published covariance
     /// ([`crate::engine::Engine::beam_noise_ratio`]).
-    pub fn observe_residual(&mut self, stamp: f64, chi2: f64) -> f64 {
+    pub(super) fn observe_residual(&mut self, stamp: f64, chi2: f64) -> f64 {
         if chi2.is_finite() && stamp.is_finite() {
             let lambda = forgetting(&mut self.residual_stamp, stamp, self.config.tau_s);
             self.residual.decay(lambda);
@@ -432,7 +409,7 @@ impl SelfScore {
     }
 
     /// The running beam-noise variance ratio (see [`SelfScore::observe_residual`]).
-    pub fn noise_ratio(&self) -> f64 {
+    pub(super) fn noise_ratio(&self) -> f64 {
         if self.residual.n_eff() < MIN_EVIDENCE {
             return 1.0;
         }
@@ -440,15 +417,15 @@ impl SelfScore {
     }
 
     /// True when self-scoring runs (`tau_s > 0`).
-    pub fn enabled(&self) -> bool {
+    pub(super) fn enabled(&self) -> bool {
         self.config.tau_s.is_finite() && self.config.tau_s > 0.0
     }
 
     /// The candidates to score for `p` on the current full ping: the holds
-    /// always; the model where one is loaded, for [`SelfScoreConfig::model_shadows`]
-    /// patterns per full ping in rotation (an LSTM pass costs ~3 µs in the
-    /// AVX-512 build, ~6 µs in the AVX2 one; the holds well under 1 µs).
-    pub fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
+    /// always; the model where one is loaded, for [`CalibrationConfig::model_shadows`]
+    /// patterns per full ping in rotation (an LSTM pass costs far more than a
+    /// hold fill; the measured costs are in docs/performance.md).
+    pub(super) fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
         let turn = Pattern::partial().iter().position(|&q| q == p).unwrap_or(0) as u64;
         let rotation = (self.full_pings.saturating_sub(1) * self.model_shadows) % 14;
         let due = (turn + 14 - rotation) % 14 < self.model_shadows;
@@ -467,7 +444,7 @@ impl SelfScore {
 
     /// Adds one full ping's shadow errors for `p` (in [`CANDIDATES`] order)
     /// and re-decides the choice.
-    pub fn update(&mut self, p: Pattern, stamp: f64, errs: &[Option<ShadowError>; 3]) {
+    pub(super) fn update(&mut self, p: Pattern, stamp: f64, errs: &[Option<ShadowError>; 3]) {
         if !self.enabled() || !p.is_partial() || !stamp.is_finite() {
             return;
         }
@@ -485,7 +462,7 @@ impl SelfScore {
 
     /// The method for `p` when the configured method is `configured`: the
     /// self-scored choice for the default `model`, the configured one otherwise.
-    pub fn method(&self, p: Pattern, configured: Method) -> Method {
+    pub(super) fn method(&self, p: Pattern, configured: Method) -> Method {
         if configured != Method::Model || !self.enabled() || !p.is_partial() {
             return configured;
         }
@@ -498,16 +475,16 @@ impl SelfScore {
     /// always 1 for an explicitly configured method: only the default method
     /// self-calibrates). Where the pattern's own shadows are short of evidence
     /// its group's pooled ones stand in ([`PooledNees`]).
-    pub fn kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
+    pub(super) fn kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
         self.kappa_from(p, m, configured, Some(&self.pooled))
     }
 
     /// The scale `κ` under the outage scale `γ` (roll-outs, outage ages):
     /// the pattern's own evidence only, as `γ` was learnt on top of it. (The
     /// pooled one-ping scale there made the MissBeamNet test's outages with
-    /// short full stretches between them overconfident, NEES/dim 1.1–1.5 →
-    /// 2.3–5.7 under a pass budget, docs/journal.md 2026-12-24.)
-    pub fn outage_kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
+    /// short full stretches between them overconfident under a pass budget,
+    /// docs/journal.md 2026-12-24.)
+    pub(super) fn outage_kappa(&self, p: Pattern, m: Method, configured: Method) -> f64 {
         self.kappa_from(p, m, configured, None)
     }
 
@@ -521,7 +498,7 @@ impl SelfScore {
     }
 
     /// Forgets everything (after a time reset).
-    pub fn reset(&mut self) {
+    pub(super) fn reset(&mut self) {
         self.pats = vec![PatternScore::default(); 16];
         self.pooled = PooledNees::default();
         self.residual = Ew::default();
@@ -530,12 +507,12 @@ impl SelfScore {
     }
 
     /// The live scores of the 14 partial patterns.
-    pub fn report(&self) -> Vec<PatternReport> {
+    pub(super) fn report(&self) -> Vec<PatternReport> {
         Pattern::partial().into_iter().map(|p| self.pattern_report(p)).collect()
     }
 
     /// The live scores of partial pattern `p` (all empty for another pattern).
-    pub fn pattern_report(&self, p: Pattern) -> PatternReport {
+    pub(super) fn pattern_report(&self, p: Pattern) -> PatternReport {
         let s = &self.pats[p.bits() as usize & 15];
         let chosen = self.method(p, Method::Model);
         let j = slot(chosen).unwrap_or(0);
@@ -570,7 +547,7 @@ mod tests {
         assert_eq!(model_shadows_per_ping(5.0), 14);
         assert_eq!(model_shadows_per_ping(f64::NAN), 1);
         for (period_s, full_pings) in [(1.0, 14u64), (0.1, 140)] {
-            let mut s = SelfScore::new(SelfScoreConfig::default(), period_s, |_| true);
+            let mut s = SelfScore::new(CalibrationConfig::default(), period_s, |_| true);
             let mut scored = [0u64; 16];
             for _ in 0..full_pings {
                 s.observe_residual(0.0, 1.0);
@@ -589,7 +566,7 @@ mod tests {
     fn kappa_widens_within_tau_but_shrinks_only_as_the_long_memory_allows() {
         let p = Pattern::from_missing(&[0, 1]);
         let nees = |x: f64| Some(ShadowError { sq_error: 0.001, nees: Some((2.0 * x, 2)) });
-        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
+        let mut s = SelfScore::new(CalibrationConfig::default(), 1.0, |_| false);
         // 5 minutes of fills 4× overconfident (a manoeuvring stretch), 1 Hz
         for k in 0..300 {
             s.update(p, k as f64, &[nees(4.0), nees(4.0), None]);
@@ -603,7 +580,7 @@ mod tests {
         let after_calm = s.kappa(p, Method::Hold, Method::Model);
         assert!(after_calm > 1.0, "shrank too soon: {after_calm}");
         // a fresh score that only saw the calm stretch shrinks
-        let mut fresh = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
+        let mut fresh = SelfScore::new(CalibrationConfig::default(), 1.0, |_| false);
         for k in 0..600 {
             fresh.update(p, k as f64, &[nees(0.1), nees(0.1), None]);
         }
@@ -615,7 +592,7 @@ mod tests {
     fn under_a_budget_a_pattern_short_of_its_own_evidence_widens_with_its_group() {
         // 1 Hz, budget 4: two model shadows per full ping, each model every 5 s; every
         // model's fills 3× overconfident, the holds' consistent
-        let config = SelfScoreConfig { passes_per_ping: 4, ..SelfScoreConfig::default() };
+        let config = CalibrationConfig { passes_per_ping: 4, ..CalibrationConfig::default() };
         let mut s = SelfScore::new(config, 1.0, |_| true);
         let shadow = |x: f64, k: usize| Some(ShadowError { sq_error: 0.001, nees: Some((x * k as f64, k)) });
         for t in 0..120 {
@@ -641,7 +618,7 @@ mod tests {
     #[test]
     fn prior_until_evidence_then_the_significant_winner() {
         let p = Pattern::from_missing(&[0, 1]);
-        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| true);
+        let mut s = SelfScore::new(CalibrationConfig::default(), 1.0, |_| true);
         assert_eq!(s.method(p, Method::Model), Method::Model);
         assert_eq!(s.method(p, Method::Hold), Method::Hold);
         // the model is clearly worse than the hold: after enough pings the hold takes over
@@ -662,7 +639,7 @@ mod tests {
     fn run_budgeted(passes_per_ping: u32, secs: usize, model_sq: impl Fn(f64) -> f64) -> SelfScore {
         let p = Pattern::from_missing(&[0, 1]);
         let e = |x: f64| Some(ShadowError { sq_error: x, nees: None });
-        let mut s = SelfScore::new(SelfScoreConfig { passes_per_ping, ..SelfScoreConfig::default() }, 1.0, |_| true);
+        let mut s = SelfScore::new(CalibrationConfig { passes_per_ping, ..CalibrationConfig::default() }, 1.0, |_| true);
         for t in 0..secs {
             s.observe_residual(t as f64, 1.0);
             let j = 1.0 + 0.5 * (t as f64 * 0.7).sin();
@@ -704,7 +681,7 @@ mod tests {
     #[test]
     fn no_switch_on_a_tie_and_kappa_one_when_consistent() {
         let p = Pattern::from_missing(&[2]);
-        let mut s = SelfScore::new(SelfScoreConfig::default(), 1.0, |_| false);
+        let mut s = SelfScore::new(CalibrationConfig::default(), 1.0, |_| false);
         for k in 0..500 {
             let e = if k % 2 == 0 { 0.02 } else { 0.0 };
             // hold and adaptive hold alternate being better: no significant winner
@@ -718,7 +695,7 @@ mod tests {
     #[test]
     fn off_means_the_configured_method() {
         let p = Pattern::from_missing(&[0]);
-        let mut s = SelfScore::new(SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, 1.0, |_| false);
+        let mut s = SelfScore::new(CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, 1.0, |_| false);
         for k in 0..100 {
             s.update(p, k as f64, &[err(1.0), err(0.0), None]);
         }

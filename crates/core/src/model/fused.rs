@@ -30,7 +30,7 @@ pub struct LstmWeights {
 }
 
 /// Name of the optional linear skip tensor ([`LstmWeights::skip_w`]).
-pub const SKIP_TENSOR: &str = "skip.weight";
+pub(crate) const SKIP_TENSOR: &str = "skip.weight";
 
 /// Tensor names in the file.
 pub const TENSOR_NAMES: [&str; 6] =
@@ -42,14 +42,14 @@ pub const TENSOR_NAMES: [&str; 6] =
 /// build sums [`WIDE_GATE_BLOCK`] lanes at a time where it can. Each lane's sum
 /// keeps the order bias, input, hidden whatever the block, so every build
 /// gives the same bits.
-pub const GATE_BLOCK: usize = 64;
+pub(crate) const GATE_BLOCK: usize = 64;
 
 /// Lanes per block in the AVX-512 build (sixteen vectors of sixteen f32: the
 /// add latency is hidden behind that many independent sums).
-pub const WIDE_GATE_BLOCK: usize = 256;
+pub(crate) const WIDE_GATE_BLOCK: usize = 256;
 
 /// Environment variable naming the [`Isa`] build to run ([`Isa::best`]).
-pub const ISA_ENV: &str = "DVL_GAPFILL_ISA";
+pub(crate) const ISA_ENV: &str = "DVL_GAPFILL_ISA";
 
 /// Instruction sets the fused pass is built for. Every build does the same
 /// f32 operations in the same order (no fused multiply-add), so all give the
@@ -82,12 +82,12 @@ impl Isa {
     }
 
     /// The widest build this CPU runs.
-    pub fn widest() -> Isa {
+    pub(crate) fn widest() -> Isa {
         Isa::ALL.into_iter().rev().find(|isa| isa.available()).unwrap_or(Isa::Portable)
     }
 
     /// The build with this [`Isa::name`], if any.
-    pub fn from_name(name: &str) -> Option<Isa> {
+    pub(crate) fn from_name(name: &str) -> Option<Isa> {
         Isa::ALL.into_iter().find(|isa| isa.name() == name)
     }
 
@@ -106,10 +106,10 @@ impl Isa {
 
     /// True when two passes of one model in one weight sweep
     /// ([`FusedLstm::forward_pair`]) cost clearly less than two passes, so the
-    /// engine pairs them: the portable and AVX2 builds (pair 1.16× and 1.42×
-    /// faster than two passes; the full ping 8 % and 19 % cheaper), not the
-    /// AVX-512 one (1.03×, which the extra input building of a pair outweighs:
-    /// its full ping 5 % dearer). Measured 2026-12-24, `docs/performance.md`.
+    /// engine pairs them: the portable and AVX2 builds (a pair clearly faster
+    /// than two passes, the full ping cheaper), not the AVX-512 one (where the
+    /// extra input building of a pair outweighs the saving: its full ping
+    /// dearer). Measured in `docs/performance.md`; docs/journal.md, 2026-12-25.
     pub fn pairs_pay_off(self) -> bool {
         self != Isa::Avx512
     }
@@ -157,7 +157,7 @@ pub struct Scratch {
 /// within a few ulp of `f32::tanh`; pinned by a unit test), so the gate loops vectorize.
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // the published coefficients, as written
-pub fn fast_tanh(x: f32) -> f32 {
+pub(crate) fn fast_tanh(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     const A1: f32 = 4.893_524_6e-3;
     const A3: f32 = 6.372_619_3e-4;
@@ -184,7 +184,7 @@ pub fn fast_tanh(x: f32) -> f32 {
 
 /// The logistic function through [`fast_tanh`]: σ(x) = ½·tanh(x/2) + ½.
 #[inline(always)]
-pub fn fast_sigmoid(x: f32) -> f32 {
+pub(crate) fn fast_sigmoid(x: f32) -> f32 {
     0.5 * fast_tanh(0.5 * x) + 0.5
 }
 
@@ -201,7 +201,7 @@ impl LstmWeights {
 
     /// Inputs per output of the linear skip path (sequence length × features);
     /// 0 when there is none.
-    pub fn skip_inputs(&self) -> usize {
+    pub(crate) fn skip_inputs(&self) -> usize {
         self.skip_w.len() / self.output.max(1)
     }
 
@@ -488,11 +488,6 @@ impl FusedLstm {
         let [o0, o1] = out;
         self.head(seqs[0], &s0.h, o0);
         self.head(seqs[1], &s1.h, o1);
-    }
-
-    /// Input features per step.
-    pub fn input_size(&self) -> usize {
-        self.input
     }
 
     /// Number of outputs.

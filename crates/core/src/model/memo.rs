@@ -82,7 +82,7 @@ impl Default for PassMemo {
 impl PassMemo {
     /// Turns reuse on (the default) or off (every pass runs: the reference
     /// the reuse is checked and measured against); off forgets what is kept.
-    pub fn set_reuse(&mut self, on: bool) {
+    pub(crate) fn set_reuse(&mut self, on: bool) {
         self.reuse = on;
         if !on {
             self.slots = Default::default();
@@ -127,7 +127,7 @@ impl PassMemo {
     }
 
     /// [`PassMemo::put`] for a pass run in a pair ahead of the fill that will ask for it.
-    pub fn put_paired(&mut self, p: Pattern, seq: &[f32], ok: bool, out: &[f64; 3]) {
+    pub(crate) fn put_paired(&mut self, p: Pattern, seq: &[f32], ok: bool, out: &[f64; 3]) {
         self.put(p, seq, ok, out);
         self.counts.paired += 1;
         if self.reuse {
@@ -137,7 +137,7 @@ impl PassMemo {
     }
 
     /// True when kept passes are reused ([`PassMemo::set_reuse`]).
-    pub fn reuses(&self) -> bool {
+    pub(crate) fn reuses(&self) -> bool {
         self.reuse
     }
 

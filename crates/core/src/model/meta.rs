@@ -17,7 +17,7 @@ use crate::pattern::Pattern;
 pub const FORMAT: &str = "dvl_gapfill/lstm-v1";
 
 /// Feature names a model may ask for, per window step.
-pub const KNOWN_FEATURES: &[&str] = &["vx", "vy", "vz", "altitude", "depth", "filled_fraction", "outage_age", "dvx", "dvy", "dvz"];
+pub(crate) const KNOWN_FEATURES: &[&str] = &["vx", "vy", "vz", "altitude", "depth", "filled_fraction", "outage_age", "dvx", "dvy", "dvz"];
 
 /// What the model output means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -255,7 +255,7 @@ impl ModelMeta {
 }
 
 /// Piecewise-linear lookup over `(x, y)` knots, extrapolating the last segment.
-pub fn scale_at(knots: &[[f64; 2]], x: f64) -> f64 {
+pub(crate) fn scale_at(knots: &[[f64; 2]], x: f64) -> f64 {
     match knots.len() {
         0 => 1.0,
         1 => knots[0][1],

@@ -31,10 +31,16 @@ pub use bank::{ModelBank, ModelProblem, ProblemKind};
 pub use candle::CandleLstm;
 pub use error::ModelError;
 pub use file::{file_stem, from_bytes, load, load_as_trained, save, to_bytes, write_atomic, Expectation};
-pub use fused::{fast_sigmoid, fast_tanh, FusedLstm, Isa, LstmWeights, Scratch, ISA_ENV, SKIP_TENSOR, TENSOR_NAMES};
+pub use fused::{FusedLstm, Isa, LstmWeights, Scratch, TENSOR_NAMES};
+#[cfg(test)]
+use fused::{fast_sigmoid, fast_tanh};
+#[allow(unused_imports)] // named by the tools' docs
+pub(crate) use fused::{ISA_ENV, SKIP_TENSOR};
 pub use gap_model::{Backend, GapModel};
 pub use memo::{PassCounts, PassMemo};
-pub use meta::{scale_at, HeldOut, HoldBase, ModelMeta, TargetKind, TrainingInfo, FORMAT, KNOWN_FEATURES};
+pub use meta::{HeldOut, HoldBase, ModelMeta, TargetKind, TrainingInfo, FORMAT};
+#[cfg(test)]
+use meta::scale_at;
 
 #[cfg(test)]
 mod tests {

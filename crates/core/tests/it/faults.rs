@@ -3,12 +3,12 @@
 //! screened with the defaults plus the two-/three-beam innovation gate at 5σ
 //! (off by default, see `FaultConfig::innovation_gate_sigma`).
 
-use dvl_gapfill_core::calibration::SelfScoreConfig;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, StepOutput};
 use dvl_gapfill_core::faults::FaultConfig;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator, SpikeConfig};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_core::window::BeamSource;
 use nalgebra::Vector3;
 
@@ -144,7 +144,7 @@ fn four_beam_covariance_takes_in_the_faults_the_gate_lets_through() {
 /// with the learnt beam-noise ratio ρ and overconfident with ρ = 1.
 fn four_beam_nees_with_and_without_rho(spiky: &[SimPing]) {
     let nees_per_dim = |tau_s: f64| {
-        let self_score = SelfScoreConfig { tau_s, ..SelfScoreConfig::default() };
+        let self_score = CalibrationConfig { tau_s, ..CalibrationConfig::default() };
         let cfg = EngineConfig {
             geometry: geometry(),
             sample_period_s: 0.1,
@@ -189,7 +189,7 @@ fn run_looking_ahead(pings: &[SimPing], fault: FaultConfig, sample_period_s: f64
         if let Some(h) = held.take() {
             out.push(e.step_with_next(&h, Some(&s)).unwrap());
         }
-        if e.holds_for_next(&s) {
+        if e.defers(&s) {
             holds += 1;
             held = Some(s);
         } else {
@@ -245,7 +245,7 @@ fn in_a_hard_turn_the_next_ping_names_the_faulty_beam_the_last_one_misses() {
                 two.step(&ping(k as f64, None)).unwrap();
             }
             let faulty = ping(10.0, Some((beam, 0.08 * sign)));
-            assert!(two.holds_for_next(&faulty), "beam {beam} {sign}");
+            assert!(two.defers(&faulty), "beam {beam} {sign}");
             let decided = two.step_with_next(&faulty, Some(&ping(11.0, None))).unwrap();
             assert_eq!(decided.source[beam], BeamSource::Excluded, "beam {beam} {sign}: {:?}", decided.source);
             let err = (decided.velocity.unwrap() - v(10.0)).norm();

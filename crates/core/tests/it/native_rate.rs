@@ -7,7 +7,7 @@ use dvl_gapfill_core::engine::{Engine, EngineConfig, Fallback};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, Simulator};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 
 fn shipped() -> ModelBank {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models");

@@ -2,13 +2,14 @@
 
 use std::path::PathBuf;
 
-use dvl_gapfill_core::calibration::{SelfScoreConfig, MIN_EVIDENCE};
+use dvl_gapfill_core::calibration::MIN_EVIDENCE;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::consistency::open_nees;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, GapModel, LstmWeights, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_core::sim::{SimConfig, SimPing, Simulator};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 fn shipped() -> ModelBank {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models");
@@ -51,7 +52,7 @@ fn run(engine: &mut Engine, pings: &[SimPing], hide: Pattern, skip: usize) -> Ve
 
 fn engine(method: Method, bank: ModelBank, tau_s: f64) -> Engine {
     Engine::new(
-        EngineConfig { method, self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() }, ..EngineConfig::default() },
+        EngineConfig { method, self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() }, ..EngineConfig::default() },
         bank,
     )
     .unwrap()
@@ -221,7 +222,7 @@ fn mis_sized_hold_engines() -> Vec<(f64, Pattern, Engine, Engine)> {
             let cfg = |tau_s: f64| EngineConfig {
                 method: Method::Model,
                 hold_sigma_mps: EngineConfig::default().hold_sigma_mps * factor,
-                self_score: SelfScoreConfig { tau_s, ..SelfScoreConfig::default() },
+                self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() },
                 ..EngineConfig::default()
             };
             out.push((
@@ -373,7 +374,7 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     let mut guarded = Engine::new(cfg(Method::Model), bad.clone()).unwrap();
     let gu = outage_errors_from(&mut guarded, &data, (hide, 30, 100), 12_000, 2.2);
     let mut forced =
-        Engine::new(EngineConfig { self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() }, ..cfg(Method::Model) }, bad)
+        Engine::new(EngineConfig { self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, ..cfg(Method::Model) }, bad)
             .unwrap();
     let fo = outage_errors_from(&mut forced, &data, (hide, 30, 100), 12_000, 2.2);
     let hold = outage_errors_from(&mut Engine::new(cfg(Method::Hold), ModelBank::empty()).unwrap(), &data, (hide, 30, 100), 12_000, 2.2);
@@ -391,7 +392,7 @@ fn a_covariance_shrink_learnt_on_single_pings_is_not_carried_into_outage_ages_th
     let ps = pings_10hz(5, 0.002, 400);
     let cfg = EngineConfig {
         sample_period_s: 0.1,
-        self_score: SelfScoreConfig { tau_s: 60.0, ..SelfScoreConfig::default() },
+        self_score: CalibrationConfig { tau_s: 60.0, ..CalibrationConfig::default() },
         ..EngineConfig::default()
     };
     let mut e = Engine::new(cfg, ModelBank::empty()).unwrap();
@@ -421,7 +422,7 @@ fn under_a_pass_budget_the_covariance_still_calibrates_at_eight_times_the_noise(
     // At eight times the training noise the static covariance is overconfident.
     let data = pings(0.08, 1500, 9);
     let budget = |passes: u32| {
-        let self_score = SelfScoreConfig { tau_s: 60.0, passes_per_ping: passes };
+        let self_score = CalibrationConfig { tau_s: 60.0, passes_per_ping: passes };
         Engine::new(EngineConfig { method: Method::Model, self_score, ..EngineConfig::default() }, shipped()).unwrap()
     };
     for hide in [Pattern::from_missing(&[0, 1]), Pattern::from_missing(&[1, 2, 3])] {

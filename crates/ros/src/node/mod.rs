@@ -409,8 +409,8 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
         let mut diag_timer = tokio::time::interval(Duration::from_secs_f64(config.diagnostics_period_s));
         diag_timer.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         let mut last_input: Option<Instant> = None;
-        let hold_for = Duration::from_secs_f64(config.engine.fault.lookahead_max_s.clamp(0.0, 10.0));
-        let mut held_until: Option<tokio::time::Instant> = None;
+        let max_deferral = core.max_deferral();
+        let mut deferred_until: Option<tokio::time::Instant> = None;
         let spin = spin.fuse();
         let shutdown = shutdown.fuse();
         futures::pin_mut!(spin, shutdown);
@@ -431,14 +431,14 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                             for out in core.on_message(decoded) {
                                 pubs.publish(out, &mut report).await;
                             }
-                            // a held ping waits for the next one at most fault.lookahead_max_s
-                            held_until = core.holding().then(|| tokio::time::Instant::now() + hold_for);
+                            // a deferred ping waits for the next one at most fault.lookahead_max_s
+                            deferred_until = core.is_deferring().then(|| tokio::time::Instant::now() + max_deferral);
                         }
                     }
                 }
-                _ = tokio::time::sleep_until(held_until.unwrap_or_else(tokio::time::Instant::now)), if held_until.is_some() => {
-                    held_until = None;
-                    if let Some(out) = core.flush_held() {
+                _ = tokio::time::sleep_until(deferred_until.unwrap_or_else(tokio::time::Instant::now)), if deferred_until.is_some() => {
+                    deferred_until = None;
+                    if let Some(out) = core.flush_deferred() {
                         pubs.publish(out, &mut report).await;
                     }
                 }
@@ -459,7 +459,7 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
             }
         }
         // a ping still held when the inputs end or the node stops is published, decided from one side
-        if let Some(out) = core.flush_held() {
+        if let Some(out) = core.flush_deferred() {
             pubs.publish(out, &mut report).await;
         }
         // lines logged while stopping

@@ -7,7 +7,7 @@
 
 use std::path::PathBuf;
 
-use dvl_gapfill_core::calibration::SelfScoreConfig;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{EngineConfig, Method};
 use dvl_gapfill_core::faults::{DeviceFlag, FaultConfig};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
@@ -352,7 +352,7 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
         hold_sigma_mps: t.f64("engine.hold_sigma_mps")?,
         min_sigma_mps: t.f64("engine.min_sigma_mps")?,
         method: t.parse::<Method>("engine.method")?,
-        self_score: SelfScoreConfig {
+        self_score: CalibrationConfig {
             tau_s: t.f64("engine.self_score_tau_s")?,
             passes_per_ping: t.i64("engine.self_score_passes_per_ping")? as u32,
         },

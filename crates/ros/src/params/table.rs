@@ -3,7 +3,11 @@
 
 use super::*;
 
+// One parameter a line: `p!(name, kind, default, unit, [range = lo, hi,] description)`.
 macro_rules! p {
+    ($name:expr, $kind:ident, $default:expr, $unit:expr, range = $lo:expr, $hi:expr, $desc:expr) => {
+        ParamSpec { range: Some(($lo, $hi)), ..p!($name, $kind, $default, $unit, $desc) }
+    };
     ($name:expr, $kind:ident, $default:expr, $unit:expr, $desc:expr) => {
         ParamSpec {
             name: $name,
@@ -15,9 +19,6 @@ macro_rules! p {
             choices: &[],
             len: None,
         }
-    };
-    ($name:expr, $kind:ident, $default:expr, $unit:expr, $desc:expr, range = $lo:expr, $hi:expr) => {
-        ParamSpec { range: Some(($lo, $hi)), ..p!($name, $kind, $default, $unit, $desc) }
     };
 }
 
@@ -41,233 +42,67 @@ pub fn table() -> Vec<ParamSpec> {
         },
         ParamSpec {
             choices: &["best_effort", "reliable"],
-            ..p!(
-                "input.qos.reliability",
-                Str,
-                s("best_effort"),
-                "",
-                "subscription reliability (best_effort matches both best-effort and reliable publishers)"
-            )
+            ..p!("input.qos.reliability", Str, s("best_effort"), "", "subscription reliability (best_effort matches both best-effort and reliable publishers)")
         },
-        p!("input.qos.depth", Int, ParamValue::Int(10), "samples", "subscription keep-last depth", range = 1.0, 1000.0),
+        p!("input.qos.depth", Int, ParamValue::Int(10), "samples", range = 1.0, 1000.0, "subscription keep-last depth"),
         ParamSpec {
             choices: &DepthSource::NAMES,
             ..p!("depth.source", Str, s("none"), "", "depth input: sensor_msgs/FluidPressure, std_msgs/Float64 depth, or none")
         },
         p!("depth.topic", Str, s("pressure"), "", "depth or pressure input topic"),
-        p!("depth.rho_kg_m3", Double, d(1025.0), "kg/m^3", "water density for pressure to depth", range = 900.0, 1100.0),
-        p!(
-            "depth.p_atm_pa",
-            Double,
-            d(101_325.0),
-            "Pa",
-            "atmospheric pressure subtracted before pressure to depth",
-            range = 0.0,
-            200_000.0
-        ),
-        p!("depth.gravity_mps2", Double, d(9.80665), "m/s^2", "gravity for pressure to depth", range = 9.7, 9.9),
-        p!(
-            "depth.timeout_s",
-            Double,
-            d(2.0),
-            "s",
-            "a depth whose stamp is older than this versus the DVL stamp is stale and not used",
-            range = 0.0,
-            3600.0
-        ),
+        p!("depth.rho_kg_m3", Double, d(1025.0), "kg/m^3", range = 900.0, 1100.0, "water density for pressure to depth"),
+        p!("depth.p_atm_pa", Double, d(101_325.0), "Pa", range = 0.0, 200_000.0, "atmospheric pressure subtracted before pressure to depth"),
+        p!("depth.gravity_mps2", Double, d(9.80665), "m/s^2", range = 9.7, 9.9, "gravity for pressure to depth"),
+        p!("depth.timeout_s", Double, d(2.0), "s", range = 0.0, 3600.0, "a depth whose stamp is older than this versus the DVL stamp is stale and not used"),
         p!("output.twist_topic", Str, s("dvl/twist"), "", "geometry_msgs/TwistWithCovarianceStamped output topic"),
         p!("output.status_topic", Str, s("dvl/gapfill_status"), "", "dvl_gapfill_msgs/GapFillStatus output topic (one per input sample)"),
-        p!(
-            "output.beams_topic",
-            Str,
-            s("dvl/beams_completed"),
-            "",
-            "marine_acoustic_msgs/Dvl completed-beams output topic (one per input sample); empty switches it off"
-        ),
+        p!("output.beams_topic", Str, s("dvl/beams_completed"), "", "marine_acoustic_msgs/Dvl completed-beams output topic (one per input sample); empty switches it off"),
         p!("output.diagnostics_topic", Str, s("/diagnostics"), "", "diagnostic_msgs/DiagnosticArray topic"),
         p!("output.frame_id", Str, s(""), "", "frame_id of the outputs; empty copies the input header's frame_id"),
-        p!(
-            "output.angular_variance",
-            Double,
-            d(1.0e6),
-            "rad^2/s^2",
-            "variance on the (unknown) angular diagonal of the twist covariance",
-            range = 1.0,
-            1.0e12
-        ),
+        p!("output.angular_variance", Double, d(1.0e6), "rad^2/s^2", range = 1.0, 1.0e12, "variance on the (unknown) angular diagonal of the twist covariance"),
         ParamSpec {
             choices: &["best_effort", "reliable"],
             ..p!("output.qos.reliability", Str, s("reliable"), "", "publication reliability")
         },
-        p!("output.qos.depth", Int, ParamValue::Int(10), "samples", "publication keep-last depth", range = 1.0, 1000.0),
-        p!("diagnostics.period_s", Double, d(1.0), "s", "diagnostics publication period (header-stamp time)", range = 0.1, 60.0),
-        p!(
-            "diagnostics.max_error_velocity_mps",
-            Double,
-            d(0.2),
-            "m/s",
-            "median |error velocity| above this warns: wrong preset (tilt/azimuths/signs)?",
-            range = 0.0,
-            10.0
-        ),
+        p!("output.qos.depth", Int, ParamValue::Int(10), "samples", range = 1.0, 1000.0, "publication keep-last depth"),
+        p!("diagnostics.period_s", Double, d(1.0), "s", range = 0.1, 60.0, "diagnostics publication period (header-stamp time)"),
+        p!("diagnostics.max_error_velocity_mps", Double, d(0.2), "m/s", range = 0.0, 10.0, "median |error velocity| above this warns: wrong preset (tilt/azimuths/signs)?"),
         p!("model_dir", Str, s("shipped"), "", "directory with lstm_<pattern>.safetensors; `shipped` = the models shipped with dvl_gapfill (found beside the binary), `shipped/<bank>` = a bank shipped beside them (e.g. shipped/water_linked_a50), empty = physics hold only"),
         ParamSpec { choices: &["fused", "candle"], ..p!("model.backend", Str, s("fused"), "", "model forward pass") },
         ParamSpec {
             choices: &Method::NAMES,
             ..p!("engine.method", Str, s(e.method.name()), "", "fill method")
         },
-        p!(
-            "engine.sample_period_s",
-            Double,
-            d(e.sample_period_s),
-            "s",
-            "the DVL's nominal ping period (default 1 s = MissBeamNet; 0.1 for a 10 Hz DVL); the history keeps every ping, models must declare this period within ±50 % (checked at load and against the stamps)",
-            range = 0.001,
-            60.0
-        ),
-        p!(
-            "engine.self_score_tau_s",
-            Double,
-            d(e.self_score.tau_s),
-            "s",
-            "forgetting time constant of the online shadow-fill scores that choose the default method's fill and scale its covariance per pattern, and of the shadow roll-outs that scale it in sustained outages per age and switch an outage to the plain hold where the chosen method is measurably worse; 0 = off",
-            range = 0.0,
-            86400.0
-        ),
-        p!(
-            "engine.self_score_passes_per_ping",
-            Int,
-            ParamValue::Int(i64::from(e.self_score.passes_per_ping)),
-            "passes",
-            "model passes per full ping the self-scoring may spend on shadow fills (half, rounded up) and roll-outs (half, at least one), on top of the per-second rotation (one model shadow and one roll-out per ping at 10 Hz, ten each at 1 Hz); under a budget the model's scores forget at the share of its shadows that still runs (the choice switches later, not never); 0 = no budget",
-            range = 0.0,
-            64.0
-        ),
-        p!("engine.beam_sigma_mps", Double, d(e.beam_sigma_mps), "m/s", "beam noise sigma when the message gives none", range = 1e-6, 10.0),
-        p!("engine.max_beam_mps", Double, d(e.max_beam_mps), "m/s", "a beam with |value| above this is invalid", range = 0.01, 100.0),
-        p!("engine.max_speed_mps", Double, d(e.max_speed_mps), "m/s", "a completed velocity above this is withheld", range = 0.01, 100.0),
-        p!(
-            "engine.max_outage_s",
-            Double,
-            d(e.max_outage_s),
-            "s",
-            "no velocity after this long with fewer than 3 beams",
-            range = 0.001,
-            3600.0
-        ),
-        p!(
-            "engine.hold_sigma_mps",
-            Double,
-            d(e.hold_sigma_mps),
-            "m/s",
-            "physics-hold sigma per open direction after one period",
-            range = 1e-6,
-            10.0
-        ),
-        p!(
-            "engine.min_sigma_mps",
-            Double,
-            d(e.min_sigma_mps),
-            "m/s",
-            "floor on the published sigma in every direction (0 = none): no calibration factor makes the node claim a velocity better than the DVL measures it; per preset",
-            range = 0.0,
-            10.0
-        ),
-        p!(
-            "fault.enabled",
-            Bool,
-            ParamValue::Bool(e.fault.enabled),
-            "",
-            "screen every ping for faulty beams: a beam inconsistent with the others (four beams) or far from the prediction (three) is excluded and filled"
-        ),
-        p!(
-            "fault.residual_gate_sigma",
-            Double,
-            d(e.fault.residual_gate_sigma),
-            "sigma",
-            "a four-beam ping whose least-squares residual exceeds this many beam sigmas (the message's, else engine.beam_sigma_mps) is inconsistent: the beam furthest from the prediction is excluded",
-            range = 0.5,
-            100.0
-        ),
-        p!(
-            "fault.flagged_residual_gate_sigma",
-            Double,
-            d(e.fault.flagged_residual_gate_sigma),
-            "sigma",
-            "the residual gate for a four-beam ping the DVL flagged invalid (fault.device_flag evidence or trust); at most fault.residual_gate_sigma",
-            range = 0.5,
-            100.0
-        ),
-        p!(
-            "fault.innovation_gate_sigma",
-            Double,
-            d(e.fault.innovation_gate_sigma),
-            "sigma",
-            "on a two- or three-beam ping, a beam whose innovation against the previous velocity exceeds this many of its sigmas (innovation scale learnt on clean four-beam pings, plus beam noise) is excluded; 0 = off (default: on real 1 Hz motion it excluded good beams of manoeuvres)",
-            range = 0.0,
-            100.0
-        ),
+        p!("engine.sample_period_s", Double, d(e.sample_period_s), "s", range = 0.001, 60.0, "the DVL's nominal ping period (default 1 s = MissBeamNet; 0.1 for a 10 Hz DVL); the history keeps every ping, models must declare this period within ±50 % (checked at load and against the stamps)"),
+        p!("engine.self_score_tau_s", Double, d(e.self_score.tau_s), "s", range = 0.0, 86400.0, "forgetting time constant of the online shadow-fill scores that choose the default method's fill and scale its covariance per pattern, and of the shadow roll-outs that scale it in sustained outages per age and switch an outage to the plain hold where the chosen method is measurably worse; 0 = off"),
+        p!("engine.self_score_passes_per_ping", Int, ParamValue::Int(i64::from(e.self_score.passes_per_ping)), "passes", range = 0.0, 64.0, "model passes per full ping the self-scoring may spend on shadow fills (half, rounded up) and roll-outs (half, at least one), on top of the per-second rotation (one model shadow and one roll-out per ping at 10 Hz, ten each at 1 Hz); under a budget the model's scores forget at the share of its shadows that still runs (the choice switches later, not never); 0 = no budget"),
+        p!("engine.beam_sigma_mps", Double, d(e.beam_sigma_mps), "m/s", range = 1e-6, 10.0, "beam noise sigma when the message gives none"),
+        p!("engine.max_beam_mps", Double, d(e.max_beam_mps), "m/s", range = 0.01, 100.0, "a beam with |value| above this is invalid"),
+        p!("engine.max_speed_mps", Double, d(e.max_speed_mps), "m/s", range = 0.01, 100.0, "a completed velocity above this is withheld"),
+        p!("engine.max_outage_s", Double, d(e.max_outage_s), "s", range = 0.001, 3600.0, "no velocity after this long with fewer than 3 beams"),
+        p!("engine.hold_sigma_mps", Double, d(e.hold_sigma_mps), "m/s", range = 1e-6, 10.0, "physics-hold sigma per open direction after one period"),
+        p!("engine.min_sigma_mps", Double, d(e.min_sigma_mps), "m/s", range = 0.0, 10.0, "floor on the published sigma in every direction (0 = none): no calibration factor makes the node claim a velocity better than the DVL measures it; per preset"),
+        p!("fault.enabled", Bool, ParamValue::Bool(e.fault.enabled), "", "screen every ping for faulty beams: a beam inconsistent with the others (four beams) or far from the prediction (three) is excluded and filled"),
+        p!("fault.residual_gate_sigma", Double, d(e.fault.residual_gate_sigma), "sigma", range = 0.5, 100.0, "a four-beam ping whose least-squares residual exceeds this many beam sigmas (the message's, else engine.beam_sigma_mps) is inconsistent: the beam furthest from the prediction is excluded"),
+        p!("fault.flagged_residual_gate_sigma", Double, d(e.fault.flagged_residual_gate_sigma), "sigma", range = 0.5, 100.0, "the residual gate for a four-beam ping the DVL flagged invalid (fault.device_flag evidence or trust); at most fault.residual_gate_sigma"),
+        p!("fault.innovation_gate_sigma", Double, d(e.fault.innovation_gate_sigma), "sigma", range = 0.0, 100.0, "on a two- or three-beam ping, a beam whose innovation against the previous velocity exceeds this many of its sigmas (innovation scale learnt on clean four-beam pings, plus beam noise) is excluded; 0 = off (default: on real 1 Hz motion it excluded good beams of manoeuvres)"),
         ParamSpec {
             choices: &DeviceFlag::NAMES,
-            ..p!(
-                "fault.device_flag",
-                Str,
-                s("evidence"),
-                "",
-                "the DVL's own ping validity flag (dvl_msgs/DVL velocity_valid): ignore | evidence (a flagged four-beam ping is gated at fault.flagged_residual_gate_sigma) | trust (also exclude a beam on every flagged four-beam ping)"
-            )
+            ..p!("fault.device_flag", Str, s("evidence"), "", "the DVL's own ping validity flag (dvl_msgs/DVL velocity_valid): ignore | evidence (a flagged four-beam ping is gated at fault.flagged_residual_gate_sigma) | trust (also exclude a beam on every flagged four-beam ping)")
         },
-        p!(
-            "fault.device_velocity",
-            Bool,
-            ParamValue::Bool(e.fault.device_velocity),
-            "",
-            "use the DVL's own velocity solution (dvl_msgs/DVL and marine_acoustic_msgs/Dvl velocity) as a second prediction when naming the faulty beam of an inconsistent four-beam ping; it counts only after it has agreed with the node's four-beam solve on clean pings"
-        ),
-        p!(
-            "fault.lookahead_max_s",
-            Double,
-            d(e.fault.lookahead_max_s),
-            "s",
-            "hold a suspect four-beam ping (residual over fault.lookahead_gate_sigma) for the next ping, at most this long, and name its faulty beam from both neighbours; on only when engine.sample_period_s is at most this (default 0.25: a 10 Hz DVL's suspect pings are published one period late, with their own stamp; a 1 Hz DVL's never wait); 0 = off",
-            range = 0.0,
-            10.0
-        ),
-        p!(
-            "fault.lookahead_gate_sigma",
-            Double,
-            d(e.fault.lookahead_gate_sigma),
-            "sigma",
-            "the residual gate, in beam sigmas, over which a four-beam ping is held for the next one (fault.lookahead_max_s); the four-beam solve stays a candidate, so a held ping whose beams agree with both neighbours is published as measured; at most fault.residual_gate_sigma",
-            range = 0.5,
-            100.0
-        ),
-        p!("geometry.tilt_deg", Double, d(g.tilt_deg), "deg", "beam tilt from the DVL z axis", range = 1.0, 89.0),
+        p!("fault.device_velocity", Bool, ParamValue::Bool(e.fault.device_velocity), "", "use the DVL's own velocity solution (dvl_msgs/DVL and marine_acoustic_msgs/Dvl velocity) as a second prediction when naming the faulty beam of an inconsistent four-beam ping; it counts only after it has agreed with the node's four-beam solve on clean pings"),
+        p!("fault.lookahead_max_s", Double, d(e.fault.lookahead_max_s), "s", range = 0.0, 10.0, "hold a suspect four-beam ping (residual over fault.lookahead_gate_sigma) for the next ping, at most this long, and name its faulty beam from both neighbours; on only when engine.sample_period_s is at most this (default 0.25: a 10 Hz DVL's suspect pings are published one period late, with their own stamp; a 1 Hz DVL's never wait); 0 = off"),
+        p!("fault.lookahead_gate_sigma", Double, d(e.fault.lookahead_gate_sigma), "sigma", range = 0.5, 100.0, "the residual gate, in beam sigmas, over which a four-beam ping is held for the next one (fault.lookahead_max_s); the four-beam solve stays a candidate, so a held ping whose beams agree with both neighbours is published as measured; at most fault.residual_gate_sigma"),
+        p!("geometry.tilt_deg", Double, d(g.tilt_deg), "deg", range = 1.0, 89.0, "beam tilt from the DVL z axis"),
         ParamSpec {
             len: Some(BEAMS),
-            ..p!(
-                "geometry.azimuths_deg",
-                DoubleArray,
-                ParamValue::DoubleArray(g.azimuths_deg.to_vec()),
-                "deg",
-                "azimuth of beams 1..4 from +x towards +y",
-                range = -360.0,
-                360.0
-            )
+            ..p!("geometry.azimuths_deg", DoubleArray, ParamValue::DoubleArray(g.azimuths_deg.to_vec()), "deg", range = -360.0, 360.0, "azimuth of beams 1..4 from +x towards +y")
         },
         ParamSpec {
             len: Some(BEAMS),
-            ..p!(
-                "geometry.signs",
-                DoubleArray,
-                ParamValue::DoubleArray(g.signs.to_vec()),
-                "",
-                "+1 or -1 per beam (sign convention)",
-                range = -1.0,
-                1.0
-            )
+            ..p!("geometry.signs", DoubleArray, ParamValue::DoubleArray(g.signs.to_vec()), "", range = -1.0, 1.0, "+1 or -1 per beam (sign convention)")
         },
-        p!("window.length", Int, ParamValue::Int(w.length as i64), "samples", "history length the models read", range = 1.0, 64.0),
-        p!("window.max_gap_s", Double, d(w.max_gap_s), "s", "a gap longer than this clears the history", range = 0.001, 3600.0),
+        p!("window.length", Int, ParamValue::Int(w.length as i64), "samples", range = 1.0, 64.0, "history length the models read"),
+        p!("window.max_gap_s", Double, d(w.max_gap_s), "s", range = 0.001, 3600.0, "a gap longer than this clears the history"),
     ]
 }

@@ -12,7 +12,7 @@ use dvl_gapfill_msgs::dvl_msgs;
 use dvl_gapfill_msgs::geometry_msgs::Vector3;
 use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
-use dvl_gapfill_msgs::std_msgs::Float64;
+use dvl_gapfill_msgs::std_msgs::{Float64, Header};
 
 /// Why an input message does not give an engine sample.
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +45,22 @@ fn altitude(a: f64) -> Option<f64> {
     (a.is_finite() && a > 0.0).then_some(a)
 }
 
+/// The sample of one DVL message by the common rules (module doc): stamped
+/// `header.stamp`, `altitude` from `altitude_m`, `depth` `None`; no device
+/// evidence (`device_valid` and `device_velocity_mps` `None`), which a converter
+/// whose message has some sets on the result.
+fn sample(header: &Header, altitude_m: f64, beams: [Option<f64>; BEAMS], beam_sigma: [Option<f64>; BEAMS]) -> DvlSample {
+    DvlSample {
+        stamp: header.stamp.to_secs_f64(),
+        beams,
+        beam_sigma,
+        altitude: altitude(altitude_m),
+        depth: None,
+        device_valid: None,
+        device_velocity_mps: None,
+    }
+}
+
 /// σ from a variance: `Some(sqrt(v))` if `v` is finite and `> 0`, else `None` (unknown).
 fn sigma(variance: f64) -> Option<f64> {
     (variance.is_finite() && variance > 0.0).then(|| variance.sqrt())
@@ -64,15 +80,7 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
             beam_sigma[i] = sigma(m.velocity_variance[i]);
         }
     }
-    DvlSample {
-        stamp: m.header.stamp.to_secs_f64(),
-        beams,
-        beam_sigma,
-        altitude: altitude(m.altitude),
-        depth: None,
-        device_valid: None,
-        device_velocity_mps: None,
-    }
+    sample(&m.header, m.altitude, beams, beam_sigma)
 }
 
 /// `marine_acoustic_msgs/Dvl` → sample.
@@ -110,16 +118,7 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
             }
         }
     }
-    let device_velocity_mps = device_velocity(&m.velocity);
-    DvlSample {
-        stamp: m.header.stamp.to_secs_f64(),
-        beams,
-        beam_sigma,
-        altitude: altitude(m.altitude),
-        depth: None,
-        device_valid: None,
-        device_velocity_mps,
-    }
+    DvlSample { device_velocity_mps: device_velocity(&m.velocity), ..sample(&m.header, m.altitude, beams, beam_sigma) }
 }
 
 /// The DVL's own velocity solution as the engine takes it: `None` unless all
@@ -164,13 +163,9 @@ pub fn from_waterlinked_dvl(m: &dvl_msgs::Dvl) -> Result<DvlSample, ConvertError
         }
     }
     Ok(DvlSample {
-        stamp: m.header.stamp.to_secs_f64(),
-        beams,
-        beam_sigma: [None; BEAMS],
-        altitude: altitude(m.altitude),
-        depth: None,
         device_valid: Some(m.velocity_valid),
         device_velocity_mps: device_velocity(&m.velocity),
+        ..sample(&m.header, m.altitude, beams, [None; BEAMS])
     })
 }
 

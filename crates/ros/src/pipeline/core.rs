@@ -5,6 +5,7 @@
 use std::collections::VecDeque;
 
 use dvl_gapfill_core::beam_fit::{GeometryCheck, GeometryVerdict};
+use dvl_gapfill_core::defer::Deferral;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineError, StepOutput};
 use dvl_gapfill_core::fixed::Fixed;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
@@ -89,10 +90,10 @@ pub struct Counters {
     pub excluded_beams: [u64; 4],
     /// Samples with at least one beam excluded as faulty.
     pub excluded_samples: u64,
-    /// Suspect four-beam pings held for the next one ([`NodeCore::on_message`]).
-    pub held_for_next: u64,
-    /// Held pings published with all four beams (the two-sided decision kept them).
-    pub held_kept_four_beams: u64,
+    /// Suspect four-beam pings deferred to the next one ([`NodeCore::on_message`]).
+    pub deferred: u64,
+    /// Deferred pings published with all four beams (the two-sided decision kept them).
+    pub deferred_kept_four_beams: u64,
     /// Samples where depth was configured but stale or missing.
     pub depth_stale: u64,
     /// Depth messages received.
@@ -131,8 +132,8 @@ pub struct NodeCore {
     device_velocity_pings: u64,
     /// The beam vectors of the completed-beams output; `None` when it is off.
     beam_unit_vec: Option<[Vector3; 4]>,
-    /// A suspect ping held for the next one ([`NodeCore::on_message`]).
-    pub(super) held: Option<Decoded>,
+    /// A suspect ping deferred to the next one ([`NodeCore::on_message`]).
+    pub(super) deferral: Deferral<Decoded>,
 }
 
 fn header(stamp: f64, frame: &str) -> Header {
@@ -147,6 +148,7 @@ impl NodeCore {
         let config_geometry = config.engine.geometry.clone();
         // NodeConfig refuses a geometry whose vectors cannot go into the message
         let beam_unit_vec = config.beams_topic.as_ref().and_then(|_| geometry_unit_vectors(engine.geometry()).ok());
+        let deferral = Deferral::new(engine.config());
         NodeCore {
             engine,
             config,
@@ -165,7 +167,7 @@ impl NodeCore {
             geometry_check: GeometryCheck::new(config_geometry).ok(),
             device_velocity_pings: 0,
             beam_unit_vec,
-            held: None,
+            deferral,
         }
     }
 
@@ -548,7 +550,7 @@ impl NodeCore {
             kv("model inputs clamped to the envelope", c.model_envelope_clamped.to_string()),
             kv("samples with a beam excluded as faulty", c.excluded_samples.to_string()),
             kv("beams excluded as faulty (beams 1..4)", format!("{:?}", c.excluded_beams)),
-            kv("suspect pings held for the next one (kept four beams)", format!("{} ({})", c.held_for_next, c.held_kept_four_beams)),
+            kv("suspect pings held for the next one (kept four beams)", format!("{} ({})", c.deferred, c.deferred_kept_four_beams)),
             kv("DVL ping period (stamps) [s]", self.engine.window().median_interval().map(|p| Fixed(p, 4).to_string()).unwrap_or_default()),
             kv("median |error velocity| [m/s]", median_ev.map(|m| Fixed(m, 4).to_string()).unwrap_or_default()),
             kv("error velocity limit [m/s]", format!("{}", self.config.max_error_velocity_mps)),

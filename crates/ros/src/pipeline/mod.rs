@@ -1,6 +1,6 @@
 //! The node's message logic without DDS, shared by the live node and `replay`:
 //! payload → [`input::decode_input`] → [`NodeCore::on_message`] (engine step;
-//! a suspect four-beam ping waits for the next one, `lookahead`)
+//! a suspect four-beam ping is deferred to the next one, `defer`)
 //! → twist + [`GapFillStatus`](dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus)
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
 //! node publishes at sea (`tests/it/replay_live.rs`).
@@ -9,7 +9,7 @@ pub mod beams_out;
 pub mod convert;
 mod core;
 pub mod input;
-mod lookahead;
+mod defer;
 mod status;
 
 pub use self::core::{level, Counters, NodeCore, Outputs};

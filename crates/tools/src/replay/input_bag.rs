@@ -47,7 +47,7 @@ pub fn csv_bag(path: &Path, topic: &str) -> Result<Bag, ReplayError> {
 }
 
 /// Simulated pings as an input bag: `DvlBeams` on `topic`, receive time = header stamp.
-pub fn pings_bag(pings: &[dvl_gapfill_core::sim::SimPing], topic: &str) -> Result<Bag, ReplayError> {
+pub fn pings_bag(pings: &[dvl_gapfill_sim::SimPing], topic: &str) -> Result<Bag, ReplayError> {
     let mut bag = dvl_beams_bag(topic, pings.len());
     for p in pings {
         let m = dvl_gapfill_ros::fake::dvl_beams(p, "dvl_link");

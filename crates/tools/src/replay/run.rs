@@ -159,7 +159,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
         res.summary.references_skipped_flagged += u64::from(ping.flagged && masker.is_some());
         let released = core.on_message(ping.decoded.clone());
-        // a held ping is answered with the next one (or at the end), first: answers keep their
+        // a deferred ping is answered with the next one (or at the end), first: answers keep their
         // order, and are logged when they are released, as the node would publish them
         unanswered.push_back(ping);
         last_log_time_ns = msg.log_time_ns;
@@ -169,7 +169,7 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
             answer(ctx, (&ping, msg.log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
         }
     }
-    if let (Some(outputs), Some(ping)) = (core.flush_held(), unanswered.pop_front()) {
+    if let (Some(outputs), Some(ping)) = (core.flush_deferred(), unanswered.pop_front()) {
         let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out, channels: channels.as_ref() };
         answer(ctx, (&ping, last_log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
     }

@@ -45,11 +45,14 @@ pub struct Summary {
     pub excluded_samples: u64,
     /// Beams excluded as faulty, per beam (beam 1 first).
     pub excluded_beams: [u64; 4],
-    /// Suspect four-beam pings held for the next one and decided from both
-    /// sides where it came in time ([`dvl_gapfill_core::lookahead`]).
-    pub held_for_next: u64,
-    /// Held pings published with all four beams.
-    pub held_kept_four_beams: u64,
+    /// Suspect four-beam pings deferred to the next one and decided from both
+    /// sides where it came in time ([`dvl_gapfill_core::defer`]); JSON
+    /// `held_for_next`.
+    #[serde(rename = "held_for_next")]
+    pub deferred: u64,
+    /// Deferred pings published with all four beams; JSON `held_kept_four_beams`.
+    #[serde(rename = "held_kept_four_beams")]
+    pub deferred_kept_four_beams: u64,
     /// With `--mask`: four-beam pings not used as a scoring reference because
     /// their beams are inconsistent (a faulty beam; the engine's own test).
     pub references_skipped_inconsistent: u64,
@@ -117,8 +120,8 @@ impl Summary {
             self.fallbacks[0], self.fallbacks[1], self.fallbacks[2], self.fallbacks[3], self.fallbacks[4], self.envelope_clamped
         ));
         s.push_str(&format!(
-            "faulty beams excluded: {} samples, per beam {:?}; suspect pings held for the next one: {} ({} kept four beams)\n",
-            self.excluded_samples, self.excluded_beams, self.held_for_next, self.held_kept_four_beams
+            "faulty beams excluded: {} samples, per beam {:?}; suspect pings deferred to the next one: {} ({} kept four beams)\n",
+            self.excluded_samples, self.excluded_beams, self.deferred, self.deferred_kept_four_beams
         ));
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
@@ -215,7 +218,7 @@ impl Summary {
         self.envelope_clamped = c.model_envelope_clamped;
         self.excluded_samples = c.excluded_samples;
         self.excluded_beams = c.excluded_beams;
-        (self.held_for_next, self.held_kept_four_beams) = (c.held_for_next, c.held_kept_four_beams);
+        (self.deferred, self.deferred_kept_four_beams) = (c.deferred, c.deferred_kept_four_beams);
         self.wall_s = wall_s;
     }
 }

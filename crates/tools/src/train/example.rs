@@ -155,11 +155,11 @@ mod tests {
     use super::*;
     use crate::train::features::initial_meta;
     use crate::train::TrainOptions;
-    use dvl_gapfill_core::calibration::SelfScoreConfig;
+    use dvl_gapfill_core::engine::CalibrationConfig;
     use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
     use dvl_gapfill_core::geometry::GeometryConfig;
     use dvl_gapfill_core::model::{HoldBase, ModelBank};
-    use dvl_gapfill_core::sim::{SimConfig, Simulator};
+    use dvl_gapfill_sim::{SimConfig, Simulator};
 
     const PERIOD_S: f64 = 1.0;
 
@@ -179,7 +179,7 @@ mod tests {
         let config = EngineConfig {
             method,
             sample_period_s: PERIOD_S,
-            self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() },
+            self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() },
             ..EngineConfig::default()
         };
         Engine::new(config, ModelBank::empty()).expect("engine")

@@ -54,7 +54,7 @@ pub struct TrainOptions {
     /// Also train on every training row mirrored port↔starboard (y → −y, beams
     /// recomputed from the mirrored velocity): twice the windows, assuming the
     /// vehicle's dynamics are left-right symmetric. On by default (it lowered the
-    /// validation error of all ten 2-/3-missing models by 8–20 %); `--mirror false` turns it off.
+    /// validation error of every 2-/3-missing model, docs/evaluation.md); `--mirror false` turns it off.
     #[cfg_attr(feature = "cli", arg(long, default_value_t = true, action = clap::ArgAction::Set))]
     pub mirror: bool,
     /// Amplitude augmentation: every training window (history, current hold and

@@ -21,7 +21,7 @@
 
 use std::path::PathBuf;
 
-use dvl_gapfill_core::calibration::SelfScoreConfig;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::consistency::open_nees;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::GeometryConfig;
@@ -72,7 +72,7 @@ pub fn calibrate_outage(
         max_outage_s: 1e9,
         method: Method::Model,
         // the static calibration is what training measures: no online self-scoring in it
-        self_score: SelfScoreConfig { tau_s: 0.0, ..SelfScoreConfig::default() },
+        self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() },
         ..EngineConfig::default()
     };
     let engine = Engine::new(cfg, bank)?;

@@ -5,13 +5,15 @@
 //! ping or a short burst, as real DVLs do). Tests, the demo and the benchmarks
 //! use it; nothing here needs the shared data.
 
+#![warn(missing_docs)]
+
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
-use crate::engine::DvlSample;
-use crate::geometry::{BeamGeometry, BEAMS};
-use crate::pattern::Pattern;
+use dvl_gapfill_core::engine::DvlSample;
+use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
+use dvl_gapfill_core::pattern::Pattern;
 
 /// Simulator parameters.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -318,7 +320,7 @@ impl Iterator for Simulator {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::GeometryConfig;
+    use dvl_gapfill_core::geometry::GeometryConfig;
 
     fn sim(seed: u64) -> Simulator {
         Simulator::new(SimConfig { seed, ..SimConfig::default() }, BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap())
