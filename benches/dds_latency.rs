@@ -8,12 +8,12 @@
 use std::time::{Duration, Instant};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node::{make_context, qos_profile, spawn, type_name};
 use dvl_gapfill_ros::params::{NodeConfig, QosConfig, Reliability, RosEnv};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use futures::StreamExt;
 use ros2_client::{Name, NodeName, NodeOptions};
 

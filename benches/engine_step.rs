@@ -156,9 +156,11 @@ fn outage_cycles(c: &mut Criterion, group_name: &str, (cfg, bank): (EngineConfig
     let period = cfg.sample_period_s;
     let mut group = c.benchmark_group(group_name);
     for (name, tau_s) in [("model", 60.0), ("model_no_shadow", 0.0)] {
-        let mut engine =
-            Engine::new(EngineConfig { self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() }, ..cfg.clone() }, bank.clone())
-                .unwrap();
+        let mut engine = Engine::new(
+            EngineConfig { self_score: CalibrationConfig { tau_s, ..CalibrationConfig::default() }, ..cfg.clone() },
+            bank.clone(),
+        )
+        .unwrap();
         let (mut k, mut stamp) = (0usize, pings[0].stamp);
         let mut step = |engine: &mut Engine| -> (bool, DvlSample) {
             let partial = k % (full + hidden) >= full;

@@ -14,13 +14,13 @@ use dvl_gapfill_core::engine::{Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::std_msgs::Header;
 use dvl_gapfill_msgs::{encode, MsgError};
 use dvl_gapfill_ros::params::{NodeConfig, RosEnv};
 use dvl_gapfill_ros::pipeline::{decode_input, InputType, NodeCore, Outputs};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 fn bank() -> ModelBank {
     let e = Expectation { geometry: GeometryConfig::missbeamnet(), window_len: 6, sample_period_s: Some(1.0) };

@@ -8,8 +8,8 @@ use std::path::Path;
 use std::time::Instant;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_ros::params::{NodeConfig, RosEnv};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_tools::bag::{read_bag, write_mcap, McapBagWriter};
 use dvl_gapfill_tools::replay::{pings_bag, replay, ReplayOptions};
 

@@ -6,11 +6,11 @@
 use std::path::Path;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::encode;
 use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
 use dvl_gapfill_msgs::std_msgs::Float64;
 use dvl_gapfill_ros::fake;
+use dvl_gapfill_sim::{SimConfig, Simulator};
 
 fn write(target: &str, name: &str, bytes: &[u8]) -> std::io::Result<()> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus").join(target);

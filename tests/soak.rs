@@ -20,7 +20,6 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
@@ -28,6 +27,7 @@ use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node::{self, make_context, qos_profile, type_name};
 use dvl_gapfill_ros::params::{InputType, QosConfig, Reliability};
 use dvl_gapfill_ros::pipeline::convert;
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use futures::StreamExt;
 use ros2_client::{Name, NodeName, NodeOptions};
 

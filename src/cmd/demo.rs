@@ -13,13 +13,13 @@ use ros2_client::{NodeName, NodeOptions};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node::{advertise, make_context, qos_profile, spawn, subscribe, NodeError};
 use dvl_gapfill_ros::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv};
 use dvl_gapfill_rosargs::RosArgs;
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 use crate::error::CliError;
 

@@ -12,12 +12,12 @@ use std::process::Command;
 
 use dvl_gapfill_core::engine::{DvlSample, Engine};
 use dvl_gapfill_core::model::ModelBank;
-use dvl_gapfill_sim::SimPing;
 use dvl_gapfill_msgs::RosMessage;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node;
 use dvl_gapfill_ros::params::InputType;
 use dvl_gapfill_ros::pipeline::{convert, twist_covariance};
+use dvl_gapfill_sim::SimPing;
 use serde_json::{json, Value};
 
 fn python() -> String {

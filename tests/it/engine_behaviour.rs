@@ -5,8 +5,8 @@ use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, EngineError, Fal
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_core::window::{BeamSource, TimeEvent};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use nalgebra::Vector3;
 
 fn hold_engine(geometry: GeometryConfig) -> Engine {

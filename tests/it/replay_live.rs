@@ -10,12 +10,12 @@ use std::time::Duration;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_core::window::BeamSource;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::{decode, encode};
 use dvl_gapfill_ros::node;
 use dvl_gapfill_ros::params::{InputType, NodeConfig, QosConfig, Reliability};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_tools::bag::{read_bag, write_mcap};
 use dvl_gapfill_tools::replay::{pings_bag, replay, ReplayOptions, ReplayOutput};
 

@@ -8,8 +8,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_ros::params::{NodeConfig, RosEnv};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_tools::bag::{read_bag, McapBagWriter};
 use dvl_gapfill_tools::monitor::state_speed_sigma;
 use dvl_gapfill_tools::replay::{pings_bag, replay, ReplayOptions};

@@ -8,8 +8,8 @@
 use dvl_gapfill_core::engine::Method;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_ros::params::{NodeConfig, RosEnv};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_tools::replay::{pings_bag, replay, FullNees, MaskSpec, ReplayOptions};
 use nalgebra::DMatrix;
 

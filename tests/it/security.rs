@@ -19,11 +19,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node::{self, make_context, make_secure_context, NodeError};
 use dvl_gapfill_ros::params::{InputType, NodeConfig, QosConfig, Reliability, SecurityConfig, SecurityStrategy, SECURITY_FILES};
+use dvl_gapfill_sim::{SimConfig, Simulator};
 use futures::StreamExt;
 
 fn openssl(dir: &Path, args: &[&str]) {

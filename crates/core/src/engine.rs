@@ -30,8 +30,8 @@ pub use crate::sample::{BeamReject, CleanSample, DvlSample, BAD_VELOCITY_SENTINE
 
 use crate::beam_covariance::completed_beam_covariance;
 use crate::calibration::{Calibrator, OutageScaleReport, PatternReport, Ping};
-use crate::estimator::{window_entry, Estimator, FillPlan};
 use crate::defer::{self, NeighbourSolve};
+use crate::estimator::{window_entry, Estimator, FillPlan};
 use crate::faults::{self, Prediction, ResidualContext, Screened, Screener};
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};

@@ -137,7 +137,7 @@ impl Window {
 
     /// Applies the time rules for `stamp`: clears the window on a gap or on time
     /// going backwards. Returns what happened (a duplicate changes nothing).
-    pub fn admit(&mut self, stamp: f64) -> TimeEvent {
+    pub(crate) fn admit(&mut self, stamp: f64) -> TimeEvent {
         let ev = self.check(stamp);
         if matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
             self.clear();

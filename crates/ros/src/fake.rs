@@ -2,11 +2,11 @@
 //! A dropped beam is encoded the way each message type marks it (`valid =
 //! false`; NaN velocity for `marine_acoustic_msgs/Dvl`, which has no per-beam flag).
 
-use dvl_gapfill_sim::SimPing;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
 use dvl_gapfill_msgs::std_msgs::Header;
 use dvl_gapfill_msgs::{dvl_msgs, marine_acoustic_msgs};
+use dvl_gapfill_sim::SimPing;
 
 fn header(p: &SimPing, frame: &str) -> Header {
     Header { stamp: Time::from_secs_f64(p.stamp).unwrap_or_default(), frame_id: frame.to_string() }

@@ -30,8 +30,8 @@ use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::pattern::Pattern;
-use dvl_gapfill_sim::{SimConfig, Simulator};
 use dvl_gapfill_core::window::Window;
+use dvl_gapfill_sim::{SimConfig, Simulator};
 
 /// Why an evaluation could not run.
 #[derive(Debug, thiserror::Error)]

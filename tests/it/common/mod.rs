@@ -7,12 +7,12 @@ use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::Duration;
 
 use dvl_gapfill_core::geometry::BeamGeometry;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
 use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_msgs::RosMessage;
 use dvl_gapfill_ros::node::{make_secure_context, qos_profile, type_name};
 use dvl_gapfill_ros::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv, SecurityConfig};
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 use futures::StreamExt;
 use ros2_client::{Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 

@@ -22,13 +22,13 @@ mod pooled;
 mod rollout;
 mod self_score;
 
-pub use evidence::{MIN_EVIDENCE, SWITCH_Z};
-pub use rollout::OutageScaleReport;
-pub use self_score::PatternReport;
 #[allow(unused_imports)] // the constants the module docs and the engine's tests name
 pub(crate) use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN};
+pub use evidence::{MIN_EVIDENCE, SWITCH_Z};
+pub use rollout::OutageScaleReport;
 #[allow(unused_imports)]
 pub(crate) use rollout::{AGE_EDGES_S, ROLLOUT_MAX_S};
+pub use self_score::PatternReport;
 #[allow(unused_imports)]
 pub(crate) use self_score::{model_shadows_per_ping, CANDIDATES, MODEL_SHADOW_CYCLE_S};
 

@@ -48,8 +48,8 @@ mod tests;
 
 pub use config::{DeviceFlag, FaultConfig, UnknownDeviceFlag};
 pub use learners::ResidualScale;
-pub use rules::{flag_distrusts, Exclusion};
 pub(crate) use rules::ResidualContext;
+pub use rules::{flag_distrusts, Exclusion};
 pub(crate) use rules::{residual_chi2, Prediction, Screened};
 
 use nalgebra::Vector3;
@@ -123,7 +123,13 @@ impl Screener {
     }
 
     /// Screens `c` against `prediction` ([`rules::screen`]).
-    pub(crate) fn screen(&self, geometry: &BeamGeometry, c: CleanSample, ctx: ResidualContext, prediction: Option<&Prediction>) -> Screened {
+    pub(crate) fn screen(
+        &self,
+        geometry: &BeamGeometry,
+        c: CleanSample,
+        ctx: ResidualContext,
+        prediction: Option<&Prediction>,
+    ) -> Screened {
         rules::screen(&self.config, geometry, c, ctx, prediction)
     }
 

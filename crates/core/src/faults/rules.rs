@@ -251,7 +251,12 @@ fn closest(d2: &[f64]) -> usize {
 /// solve agrees with the prediction far better than the others; the spread of
 /// the candidates when the prediction cannot tell them apart.
 #[cfg(test)]
-pub(crate) fn identification_ambiguity(solves: &[Option<Vector3<f64>>; BEAMS], j: usize, pred: &Prediction, c: &CleanSample) -> Matrix3<f64> {
+pub(crate) fn identification_ambiguity(
+    solves: &[Option<Vector3<f64>>; BEAMS],
+    j: usize,
+    pred: &Prediction,
+    c: &CleanSample,
+) -> Matrix3<f64> {
     ambiguity_of(solves, j, &candidate_distances(solves, pred, c))
 }
 

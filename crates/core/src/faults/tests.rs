@@ -82,8 +82,7 @@ fn the_ambiguity_of_an_exclusion_is_small_when_the_prediction_decides_and_the_sp
     // a prediction as unsure as the spike: the other solves weigh in, by about their spread
     let unsure = Prediction { velocity: v, beam_var_mps2: 1.0, periods: 1.0, device: None, two_sided: false };
     let unsure_cov = identification_ambiguity(&solves, 1, &unsure, &c);
-    let spread: f64 =
-        (0..BEAMS).filter(|&k| k != 1).map(|k| (solves[k].unwrap() - solves[1].unwrap()).norm_squared()).sum::<f64>() / 4.0;
+    let spread: f64 = (0..BEAMS).filter(|&k| k != 1).map(|k| (solves[k].unwrap() - solves[1].unwrap()).norm_squared()).sum::<f64>() / 4.0;
     assert!((unsure_cov.trace() - spread).abs() < 0.05 * spread, "{} vs {spread}", unsure_cov.trace());
     assert!(unsure_cov.symmetric_eigen().eigenvalues.min() > -1e-15);
     // and screen() carries it
@@ -165,8 +164,7 @@ fn a_device_velocity_that_is_the_four_beam_solve_itself_changes_no_choice_on_a_j
         let solves = three_beam_solves(&g, &c);
         let k = (0..BEAMS).find(|&k| excluded(&window)[k]).unwrap();
         assert!(
-            identification_ambiguity(&solves, k, &with, &c).trace()
-                >= identification_ambiguity(&solves, k, &window, &c).trace() - 1e-15
+            identification_ambiguity(&solves, k, &with, &c).trace() >= identification_ambiguity(&solves, k, &window, &c).trace() - 1e-15
         );
     }
 }

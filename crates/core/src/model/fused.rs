@@ -110,7 +110,7 @@ impl Isa {
     /// than two passes, the full ping cheaper), not the AVX-512 one (where the
     /// extra input building of a pair outweighs the saving: its full ping
     /// dearer). Measured in `docs/performance.md`; docs/journal.md, 2026-12-25.
-    pub fn pairs_pay_off(self) -> bool {
+    pub(crate) fn pairs_pay_off(self) -> bool {
         self != Isa::Avx512
     }
 

@@ -64,7 +64,7 @@ impl PassCounts {
 /// docs). Keyed by pattern: a bank holds one model per pattern and does not
 /// change under an engine.
 #[derive(Debug, Clone)]
-pub struct PassMemo {
+pub(crate) struct PassMemo {
     slots: [[Slot; KEPT]; SLOTS],
     /// Per pattern, the slot used last (kept or hit): a new pass replaces the other.
     newest: [usize; SLOTS],
@@ -91,7 +91,7 @@ impl PassMemo {
 
     /// The kept `(success, output)` of pattern `p`'s model when its last pass
     /// had input `seq` exactly; counts a reuse.
-    pub fn get(&mut self, p: Pattern, seq: &[f32]) -> Option<(bool, [f64; 3])> {
+    pub(crate) fn get(&mut self, p: Pattern, seq: &[f32]) -> Option<(bool, [f64; 3])> {
         let k = p.bits() as usize % SLOTS;
         let i = self.slots[k].iter().position(|slot| slot.holds(seq))?;
         self.newest[k] = i;
@@ -103,13 +103,13 @@ impl PassMemo {
     }
 
     /// True when pattern `p`'s model has a kept pass on `seq` (nothing counted).
-    pub fn holds(&self, p: Pattern, seq: &[f32]) -> bool {
+    pub(crate) fn holds(&self, p: Pattern, seq: &[f32]) -> bool {
         self.slots[p.bits() as usize % SLOTS].iter().any(|slot| slot.holds(seq))
     }
 
     /// Keeps the pass of pattern `p`'s model on `seq` (output `out`, success
     /// `ok`) in place of the older of the two kept; counts a run.
-    pub fn put(&mut self, p: Pattern, seq: &[f32], ok: bool, out: &[f64; 3]) {
+    pub(crate) fn put(&mut self, p: Pattern, seq: &[f32], ok: bool, out: &[f64; 3]) {
         self.counts.run += 1;
         if !self.reuse {
             return;
@@ -142,7 +142,7 @@ impl PassMemo {
     }
 
     /// Passes run and reused so far.
-    pub fn counts(&self) -> PassCounts {
+    pub(crate) fn counts(&self) -> PassCounts {
         self.counts
     }
 }

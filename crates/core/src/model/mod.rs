@@ -23,7 +23,7 @@ pub mod features;
 mod file;
 pub mod fused;
 mod gap_model;
-pub mod memo;
+mod memo;
 pub mod meta;
 
 pub use bank::{ModelBank, ModelProblem, ProblemKind};
@@ -31,16 +31,17 @@ pub use bank::{ModelBank, ModelProblem, ProblemKind};
 pub use candle::CandleLstm;
 pub use error::ModelError;
 pub use file::{file_stem, from_bytes, load, load_as_trained, save, to_bytes, write_atomic, Expectation};
-pub use fused::{FusedLstm, Isa, LstmWeights, Scratch, TENSOR_NAMES};
 #[cfg(test)]
 use fused::{fast_sigmoid, fast_tanh};
+pub use fused::{FusedLstm, Isa, LstmWeights, Scratch, TENSOR_NAMES};
 #[allow(unused_imports)] // named by the tools' docs
 pub(crate) use fused::{ISA_ENV, SKIP_TENSOR};
 pub use gap_model::{Backend, GapModel};
-pub use memo::{PassCounts, PassMemo};
-pub use meta::{HeldOut, HoldBase, ModelMeta, TargetKind, TrainingInfo, FORMAT};
+pub use memo::PassCounts;
+pub(crate) use memo::PassMemo;
 #[cfg(test)]
 use meta::scale_at;
+pub use meta::{HeldOut, HoldBase, ModelMeta, TargetKind, TrainingInfo, FORMAT};
 
 #[cfg(test)]
 mod tests {

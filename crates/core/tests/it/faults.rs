@@ -8,8 +8,8 @@ use dvl_gapfill_core::engine::{DvlSample, Engine, EngineConfig, StepOutput};
 use dvl_gapfill_core::faults::FaultConfig;
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
-use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use dvl_gapfill_core::window::BeamSource;
+use dvl_gapfill_sim::{SimConfig, SimPing, Simulator, SpikeConfig};
 use nalgebra::Vector3;
 
 const PINGS: usize = 6000;

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use dvl_gapfill_core::calibration::MIN_EVIDENCE;
-use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::consistency::open_nees;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, GapModel, LstmWeights, ModelBank};
@@ -373,9 +373,11 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     let mse = |r: &[(f64, Option<Fill>)]| r.iter().map(|x| x.0).sum::<f64>() / r.len().max(1) as f64;
     let mut guarded = Engine::new(cfg(Method::Model), bad.clone()).unwrap();
     let gu = outage_errors_from(&mut guarded, &data, (hide, 30, 100), 12_000, 2.2);
-    let mut forced =
-        Engine::new(EngineConfig { self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, ..cfg(Method::Model) }, bad)
-            .unwrap();
+    let mut forced = Engine::new(
+        EngineConfig { self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, ..cfg(Method::Model) },
+        bad,
+    )
+    .unwrap();
     let fo = outage_errors_from(&mut forced, &data, (hide, 30, 100), 12_000, 2.2);
     let hold = outage_errors_from(&mut Engine::new(cfg(Method::Hold), ModelBank::empty()).unwrap(), &data, (hide, 30, 100), 12_000, 2.2);
     let lines: Vec<String> = guarded.outage_scales().iter().map(|r| r.text()).collect();

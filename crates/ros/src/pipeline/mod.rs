@@ -8,8 +8,8 @@
 pub mod beams_out;
 pub mod convert;
 mod core;
-pub mod input;
 mod defer;
+pub mod input;
 mod status;
 
 pub use self::core::{level, Counters, NodeCore, Outputs};

@@ -21,8 +21,8 @@
 
 use std::path::PathBuf;
 
-use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::consistency::open_nees;
+use dvl_gapfill_core::engine::CalibrationConfig;
 use dvl_gapfill_core::engine::{Engine, EngineConfig, Fill, Method};
 use dvl_gapfill_core::geometry::GeometryConfig;
 use dvl_gapfill_core::model::{self, GapModel, LstmWeights, ModelBank, ModelMeta};
