@@ -145,8 +145,8 @@ dvl_gapfill:
       # four-beam solve on clean pings; not used before 30 such pings (a driver that fills it
       # with zeros or in another frame strays by the velocity itself). Default true.
       device_velocity: true
-      # Hold a suspect four-beam ping for the next ping, at most this long, s (0..10; 0 = off), and
-      # name its faulty beam from both neighbours (crates/core/src/lookahead.rs): the prediction is
+      # Defer a suspect four-beam ping to the next ping, at most this long, s (0..10; 0 = off), and
+      # name its faulty beam from both neighbours (crates/core/src/defer.rs): the prediction is
       # the interpolation between the previous velocity and the next ping's four-beam solve, and
       # the four-beam solve stays a candidate. On only when engine.sample_period_s is at most this.
       # Default 0.25: a 10 Hz DVL's suspect pings are published one period late
@@ -154,10 +154,10 @@ dvl_gapfill:
       # 1 Hz DVL's never wait. What it changes at the A50's faulty pings: docs/evaluation.md,
       # "Faulty beams on the A50 recordings".
       lookahead_max_s: 0.25
-      # The residual gate over which a ping is held, in beam sigmas (0.5..100, at most
-      # residual_gate_sigma). Default 3, the one-sided gate. A held ping keeps its four-beam solve
+      # The residual gate over which a ping is deferred, in beam sigmas (0.5..100, at most
+      # residual_gate_sigma). Default 3, the one-sided gate. A deferred ping keeps its four-beam solve
       # among the candidates, but between two noisy neighbours a three-beam solve can still land
-      # nearer: in the simulator a 2-sigma hold lost clean pings' beams with the configured sigma
+      # nearer: in the simulator a 2-sigma deferring gate lost clean pings' beams with the configured sigma
       # equal to the real one, none with it twice the real one (docs/journal.md, 2026-12-25).
       # Lower it only where engine.beam_sigma_mps (or the message's sigma) is well above the
       # DVL's real noise, as the A50 preset does (2; its source there).

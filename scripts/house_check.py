@@ -5,8 +5,9 @@
   paths (in `use` declarations, `pub use` included, and in code) make an edge from the file to the
   file of the module they name (the longest module prefix; an item of the crate root counts as
   lib.rs / main.rs); comments, doc comments (intra-doc links such as [`crate::x`] included) and
-  string literals do not count, nor do `#[cfg(test)]` items and test-only modules. Every circle is
-  printed as a path `a -> b -> c -> a`, with the line of each edge;
+  string literals do not count, nor do `#[cfg(test)]` items and test-only modules; as before,
+  `self::…` and bare paths to a child module (`pub use child::X` in a mod.rs) do not count either.
+  Every circle is printed as a path `a -> b -> c -> a`, with the line of each edge;
 * no non-test source file over 600 lines (`#[cfg(test)]` items, a file's test module included, and
   files named tests.rs or declared `#[cfg(test)] mod …;` do not count);
 * no function of crates/core/src over 80 lines (from the line of `fn` to the line of its closing

@@ -31,12 +31,12 @@
 # a fill cannot know a direction better than a measurement, and 0.001 stays under every
 # measured ping so only overconfident fills are raised.
 # fault.lookahead_gate_sigma 2 (default 3): a four-beam ping whose residual is over 2 beam
-# sigmas is held for the next ping (fault.lookahead_max_s, default 0.25 s: one 0.1 s period)
+# sigmas is deferred to the next ping (fault.lookahead_max_s, default 0.25 s: one 0.1 s period)
 # and its faulty beam named from both neighbours, the four-beam solve kept as a candidate
 # (docs/faults.md, "Faulty beams"). Source: this preset leaves engine.beam_sigma_mps at
 # its default 0.01 m/s, 2-4x the A50's own per-beam sigma above, so 2 configured sigmas are
 # 4-8 of the DVL's. In the simulator, with the configured sigma twice the real one, the
-# 2-sigma hold lost no clean beams (crates/core/tests/it/faults.rs); with an honest sigma it
+# 2-sigma deferring gate lost no clean beams (crates/core/tests/it/faults.rs); with an honest sigma it
 # lost some (docs/journal.md, 2026-12-25), hence the default 3. Chosen by looking at the
 # faulty-beam tool's scores on the three shared recordings (a selection on them, not an
 # independent score: docs/evaluation.md, "Faulty beams on the A50 recordings").

@@ -35,7 +35,7 @@ pub(crate) use self_score::{model_shadows_per_ping, CANDIDATES, MODEL_SHADOW_CYC
 use nalgebra::{Matrix3, Vector3};
 
 use crate::config::EngineConfig;
-use crate::estimator::{window_entry, Estimator, FillPlan, HoldStart};
+use crate::estimator::{window_entry, Estimator, FillPlan, HoldStart, PairedFill};
 use crate::faults::residual_chi2;
 use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
@@ -66,6 +66,27 @@ impl Ping<'_> {
     pub(crate) fn is_reference(&self) -> bool {
         self.clean.pattern == Pattern::ALL_MEASURED && self.published.velocity.is_ok() && self.time_ok && !self.flagged
     }
+}
+
+/// A four-beam ping's solve as the truth the shadow fills and roll-outs are
+/// scored against.
+#[derive(Debug, Clone, Copy)]
+struct Truth {
+    /// The four-beam velocity, m/s.
+    velocity_mps: Vector3<f64>,
+    /// Its covariance at the measured beam noise, (m/s)².
+    covariance_m2ps2: Matrix3<f64>,
+}
+
+/// What one roll-out step fills ([`roll_step`]).
+#[derive(Debug, Clone, Copy)]
+struct RollStep {
+    /// The pattern hidden.
+    pattern: Pattern,
+    /// The method filling it.
+    method: Method,
+    /// Outage age of the fill, s.
+    age_s: f64,
 }
 
 /// The self-scores, roll-outs (with mirrors and the outage guard) and the
@@ -167,15 +188,15 @@ impl Calibrator {
         if let (Ok(v), Some(cov)) = (ping.published.velocity, cov) {
             let shadow_age = ping.last_solved_stamp.map_or(f64::INFINITY, |t| c.stamp - t);
             // the reference's covariance at the measured beam noise, for both scorings
-            let truth_cov = cov * self.observe_residual(est, c, &v);
+            let truth = Truth { velocity_mps: v, covariance_m2ps2: cov * self.observe_residual(est, c, &v) };
             if w.last().is_some() && shadow_age.is_finite() && ping.is_reference() {
                 self.pair_passes(est, w, c, shadow_age);
             }
             if w.last().is_some() && shadow_age.is_finite() {
-                self.shadow_score(est, w, c, (&v, &truth_cov), shadow_age);
+                self.shadow_score(est, w, c, &truth, shadow_age);
             }
             if ping.is_reference() {
-                self.advance_rollouts(est, c, &v, &truth_cov);
+                self.advance_rollouts(est, c, &truth);
             }
         }
     }
@@ -203,22 +224,17 @@ impl Calibrator {
     fn pair_passes(&self, est: &mut Estimator, w: &Window, c: &CleanSample, shadow_age: f64) {
         for r in self.rollouts.active().iter().filter(|r| r.method == Method::Model && r.pattern.measured_count() <= 2) {
             if self.score.candidates(r.pattern).any(|(_, m)| m == Method::Model) {
-                est.pair_passes(&c.masked(r.pattern), (w, shadow_age), (&r.window, c.stamp - r.start_stamp));
+                let shadow = PairedFill { window: w, age_s: shadow_age };
+                let step = PairedFill { window: &r.window, age_s: c.stamp - r.start_stamp };
+                est.pair_passes(&c.masked(r.pattern), shadow, step);
             }
         }
     }
 
     /// Shadow fills of every partial pattern for the four-beam ping `c`
-    /// against window `w`, scored against its solve `truth` (covariance
-    /// `truth_cov`, ρ applied); `age` is what the outage age would have been.
-    fn shadow_score(
-        &mut self,
-        est: &mut Estimator,
-        w: &Window,
-        c: &CleanSample,
-        (truth, truth_cov): (&Vector3<f64>, &Matrix3<f64>),
-        age: f64,
-    ) {
+    /// against window `w`, scored against its solve `truth` (its covariance
+    /// with ρ applied); `age` is what the outage age would have been.
+    fn shadow_score(&mut self, est: &mut Estimator, w: &Window, c: &CleanSample, truth: &Truth, age: f64) {
         for p in Pattern::partial() {
             let masked = c.masked(p);
             let mut errs = [None; 3];
@@ -231,10 +247,10 @@ impl Calibrator {
                 let a = if p.measured_count() >= 3 { 0.0 } else { age };
                 let e = est.fill(&masked, a, w, &FillPlan::fixed(m));
                 let Ok(v) = e.velocity else { continue };
-                let dv = v - truth;
+                let dv = v - truth.velocity_mps;
                 let beam_se: f64 = p.missing_beams().map(|i| (e.beams[i] - c.beams[i]).powi(2)).sum();
                 let nees = match e.covariance {
-                    Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, truth_cov)),
+                    Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2)),
                     _ => None,
                 };
                 errs[j] = Some(ShadowError { sq_error: dv.norm_squared() + beam_se, nees });

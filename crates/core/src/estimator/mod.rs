@@ -30,6 +30,9 @@ use crate::window::{BeamSource, Window, WindowSample};
 
 mod model_pass;
 
+pub(crate) use model_pass::PairedFill;
+use model_pass::PassStart;
+
 /// Tolerated relative mismatch between a model's sample period and the DVL's
 /// (configured at load, measured at run time): ±50 %.
 pub const PERIOD_TOLERANCE: f64 = 0.5;
@@ -83,24 +86,34 @@ struct OpenFill {
     clamped: bool,
 }
 
+/// The four beams of an estimate as the fill completes them, each with where
+/// it came from.
+#[derive(Debug, Clone, Copy)]
+struct CompletedBeams {
+    /// Along-beam velocity of each beam, m/s (NaN while lost).
+    beams_mps: [f64; BEAMS],
+    /// Where each beam's value came from: measured, filled, or lost.
+    source: [BeamSource; BEAMS],
+}
+
 /// The measured beams of `c` (the others NaN and lost): where every estimate starts.
-fn measured_only(c: &CleanSample) -> ([f64; BEAMS], [BeamSource; BEAMS]) {
-    let mut beams = [f64::NAN; BEAMS];
+fn measured_only(c: &CleanSample) -> CompletedBeams {
+    let mut beams_mps = [f64::NAN; BEAMS];
     let mut source = [BeamSource::Lost; BEAMS];
     for i in c.pattern.measured_beams() {
-        beams[i] = c.beams[i];
+        beams_mps[i] = c.beams[i];
         source[i] = BeamSource::Measured;
     }
-    (beams, source)
+    CompletedBeams { beams_mps, source }
 }
 
 /// An estimate without a velocity.
-fn withheld(why: Withheld, beams: [f64; BEAMS], source: [BeamSource; BEAMS]) -> Estimate {
+fn withheld(why: Withheld, completed: CompletedBeams) -> Estimate {
     Estimate {
         velocity: Err(why),
         covariance: None,
-        beams,
-        source,
+        beams: completed.beams_mps,
+        source: completed.source,
         fill: None,
         fallback: None,
         model_id: None,
@@ -243,29 +256,29 @@ impl Estimator {
     /// as `plan` says.
     pub(crate) fn fill(&mut self, c: &CleanSample, age: f64, w: &Window, plan: &FillPlan) -> Estimate {
         let m = c.pattern.measured_count();
-        let (beams, source) = measured_only(c);
+        let measured = measured_only(c);
         if m == 0 {
-            return withheld(Withheld::NoBeams, beams, source);
+            return withheld(Withheld::NoBeams, measured);
         }
         // Baselines fill beams and solve all four with plain least squares.
         if matches!(plan.method, Method::Average | Method::VirtualBeam) && m < 4 {
-            return self.baseline_fill(c, age, w, (beams, source), plan);
+            return self.baseline_fill(c, age, w, measured, plan);
         }
         if m >= 3 {
-            return self.solved_fill(c, w, (beams, source), plan);
+            return self.solved_fill(c, w, measured, plan);
         }
         // 1–2 measured beams: physics hold, optionally corrected by the model.
         let Some(last) = w.last() else {
-            return withheld(Withheld::NoHistory, beams, source);
+            return withheld(Withheld::NoHistory, measured);
         };
         if age > self.config.max_outage_s {
-            return withheld(Withheld::OutageTooLong, beams, source);
+            return withheld(Withheld::OutageTooLong, measured);
         }
         if plan.hold_start == HoldStart::HoldTrack {
             let held = WindowSample { velocity: last.hold_track, ..last.clone() };
-            return self.open_fill(c, age, w, &held, (beams, source), plan);
+            return self.open_fill(c, age, w, &held, measured, plan);
         }
-        self.open_fill(c, age, w, last, (beams, source), plan)
+        self.open_fill(c, age, w, last, measured, plan)
     }
 
     /// `average` / `virtual_beam`: missing beams from the window (mean, or the
@@ -275,19 +288,20 @@ impl Estimator {
         c: &CleanSample,
         age: f64,
         w: &Window,
-        (beams, mut source): ([f64; BEAMS], [BeamSource; BEAMS]),
+        measured: CompletedBeams,
         plan: &FillPlan,
     ) -> Estimate {
         let p = c.pattern;
         let Some(last) = w.last() else {
             if p.measured_count() >= 3 {
-                return self.solved(c, beams, source, plan.beam_var_scale);
+                return self.solved(c, measured, plan.beam_var_scale);
             }
-            return withheld(Withheld::NoHistory, beams, source);
+            return withheld(Withheld::NoHistory, measured);
         };
         if p.measured_count() < 3 && age > self.config.max_outage_s {
-            return withheld(Withheld::OutageTooLong, beams, source);
+            return withheld(Withheld::OutageTooLong, measured);
         }
+        let mut source = measured.source;
         let mut filled = c.beams;
         for i in p.missing_beams() {
             filled[i] = match plan.method {
@@ -305,7 +319,7 @@ impl Estimator {
         }
         let v = self.geometry.solve_all(&filled);
         let fill = if plan.method == Method::Average { Fill::Average } else { Fill::VirtualBeam };
-        self.finish(v, None, (filled, source), Some(fill))
+        self.finish(v, None, CompletedBeams { beams_mps: filled, source }, Some(fill))
     }
 
     /// Three or four beams: the least-squares solve; with one beam missing the
@@ -315,11 +329,11 @@ impl Estimator {
         &mut self,
         c: &CleanSample,
         w: &Window,
-        (beams, source): ([f64; BEAMS], [BeamSource; BEAMS]),
+        measured: CompletedBeams,
         plan: &FillPlan,
     ) -> Estimate {
         let p = c.pattern;
-        let mut est = self.solved(c, beams, source, plan.beam_var_scale);
+        let mut est = self.solved(c, measured, plan.beam_var_scale);
         if p.measured_count() == 3 && plan.method == Method::Model && w.is_full() {
             if let (Ok(v), Some(model)) = (est.velocity, self.bank.get(p)) {
                 if !rate_matches(w, model.meta.sample_period_s) {
@@ -327,7 +341,7 @@ impl Estimator {
                     return est;
                 }
                 let mut out = [0.0; 3];
-                match self.run_model(&model, w, c, (&v, 0.0, false), &mut out) {
+                match self.run_model(&model, w, c, PassStart { velocity_mps: v, age_s: 0.0, clamp: false }, &mut out) {
                     Ok(_) => {
                         if let Some(i) = p.missing_beams().next() {
                             est.beams[i] += out[0];
@@ -351,7 +365,7 @@ impl Estimator {
         age: f64,
         w: &Window,
         last: &WindowSample,
-        (mut beams, mut source): ([f64; BEAMS], [BeamSource; BEAMS]),
+        measured: CompletedBeams,
         plan: &FillPlan,
     ) -> Estimate {
         let p = c.pattern;
@@ -372,12 +386,13 @@ impl Estimator {
         if plan.method == Method::Model {
             self.model_fill(c, age, w, last, model, &mut fill);
         }
+        let mut completed = measured;
         for i in p.missing_beams() {
-            beams[i] = self.geometry.row(i).dot(&fill.v);
-            source[i] = BeamSource::Filled;
+            completed.beams_mps[i] = self.geometry.row(i).dot(&fill.v);
+            completed.source[i] = BeamSource::Filled;
         }
         let cov = self.open_covariance(c, &(fill.c_open * plan.open_cov_scale), plan.beam_var_scale);
-        let mut est = self.finish(fill.v, cov, (beams, source), Some(fill.fill));
+        let mut est = self.finish(fill.v, cov, completed, Some(fill.fill));
         est.fallback = fill.fallback;
         est.model_id = fill.model_id;
         est.hold_track = Some(fill.track.unwrap_or(fill.v));
@@ -404,7 +419,7 @@ impl Estimator {
         };
         let mut out = [0.0; 3];
         // outside the envelope the input is clamped into it (the correction saturates)
-        let clamped = match self.run_model(&model, w, c, (&v_track, age, true), &mut out) {
+        let clamped = match self.run_model(&model, w, c, PassStart { velocity_mps: v_track, age_s: age, clamp: true }, &mut out) {
             Ok(clamped) => clamped,
             Err(why) => return fill.fallback = Some(why),
         };
@@ -449,15 +464,15 @@ impl Estimator {
         &self,
         v: Vector3<f64>,
         covariance: Option<Matrix3<f64>>,
-        (beams, source): ([f64; BEAMS], [BeamSource; BEAMS]),
+        completed: CompletedBeams,
         fill: Option<Fill>,
     ) -> Estimate {
         let ok = v.iter().all(|x| x.is_finite()) && v.norm() <= self.config.max_speed_mps;
         Estimate {
             velocity: if ok { Ok(v) } else { Err(Withheld::Implausible) },
             covariance,
-            beams,
-            source,
+            beams: completed.beams_mps,
+            source: completed.source,
             fill,
             fallback: None,
             model_id: None,
@@ -468,15 +483,16 @@ impl Estimator {
 
     /// The least-squares solve of the measured beams (≥ 3), the missing beam
     /// completed as its projection; covariance with the beam variance × `beam_var_scale`.
-    fn solved(&self, c: &CleanSample, mut beams: [f64; BEAMS], mut source: [BeamSource; BEAMS], beam_var_scale: f64) -> Estimate {
+    fn solved(&self, c: &CleanSample, measured: CompletedBeams, beam_var_scale: f64) -> Estimate {
         let p = c.pattern;
         let v = self.geometry.solve(p, &c.beams, &c.weights).unwrap_or_else(Vector3::zeros);
         let cov = self.geometry.normal_matrix(p, &c.weights).try_inverse().map(|m| m * beam_var_scale);
+        let mut completed = measured;
         for i in p.missing_beams() {
-            beams[i] = self.geometry.row(i).dot(&v);
-            source[i] = BeamSource::Filled;
+            completed.beams_mps[i] = self.geometry.row(i).dot(&v);
+            completed.source[i] = BeamSource::Filled;
         }
-        self.finish(v, cov, (beams, source), Some(Fill::Measured))
+        self.finish(v, cov, completed, Some(Fill::Measured))
     }
 
     /// The hold `base` for `c` ([`HoldBase::hold`]) from `last_v`, the adaptive

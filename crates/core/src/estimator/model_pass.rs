@@ -13,9 +13,30 @@ use crate::outcome::Fallback;
 use crate::sample::CleanSample;
 use crate::window::{Window, WindowSample};
 
+/// What a model pass of a fill starts from besides the window and the sample.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct PassStart {
+    /// The velocity the model corrects (the solve or the hold track), m/s.
+    pub(super) velocity_mps: Vector3<f64>,
+    /// Outage age of the sample, s (0 with ≥ 3 beams; not finite counts as 0).
+    pub(super) age_s: f64,
+    /// Clamp an input outside the training envelope into it (else refuse it).
+    pub(super) clamp: bool,
+}
+
+/// One of the two fills [`Estimator::pair_passes`] pairs: the window it fills
+/// against and its outage age.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PairedFill<'a> {
+    /// The window the fill reads.
+    pub(crate) window: &'a Window,
+    /// Outage age of the fill, s.
+    pub(crate) age_s: f64,
+}
+
 impl Estimator {
     /// Builds the model input and runs it: `Ok(clamped)` when it ran (with
-    /// `clamp`, an input outside the training envelope is clamped into it and
+    /// `start.clamp`, an input outside the training envelope is clamped into it and
     /// `clamped` says so); `Err(OutOfEnvelope)` for such an input without
     /// `clamp`, `Err(ModelFailed)` when the pass failed or gave a non-finite output.
     pub(super) fn run_model(
@@ -23,10 +44,10 @@ impl Estimator {
         model: &GapModel,
         w: &Window,
         c: &CleanSample,
-        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
+        start: PassStart,
         out: &mut [f64; 3],
     ) -> Result<bool, Fallback> {
-        let clamped = self.model_input(model, w, c, (v_now, age, clamp))?;
+        let clamped = self.model_input(model, w, c, start)?;
         let ok = match self.memo.get(c.pattern, &self.seq) {
             Some((ok, kept)) => {
                 *out = kept;
@@ -47,16 +68,11 @@ impl Estimator {
 
     /// The model input of [`Estimator::run_model`] into `self.seq`:
     /// `Ok(clamped)`, or `Err(OutOfEnvelope)` for an input outside the
-    /// envelope without `clamp`.
-    fn model_input(
-        &mut self,
-        model: &GapModel,
-        w: &Window,
-        c: &CleanSample,
-        (v_now, age, clamp): (&Vector3<f64>, f64, bool),
-    ) -> Result<bool, Fallback> {
+    /// envelope without `start.clamp`.
+    fn model_input(&mut self, model: &GapModel, w: &Window, c: &CleanSample, start: PassStart) -> Result<bool, Fallback> {
+        let age = start.age_s;
         let current = CurrentStep {
-            velocity: *v_now,
+            velocity: start.velocity_mps,
             altitude: c.altitude.or_else(|| w.last().and_then(|l| l.altitude)),
             depth: c.depth.or_else(|| w.last().and_then(|l| l.depth)),
             filled_fraction: c.pattern.missing_count() as f64 / BEAMS as f64,
@@ -65,7 +81,7 @@ impl Estimator {
         build_features(&model.meta, w.entries(), &current, &mut self.seq);
         let clamped = !model.in_envelope(&self.seq);
         if clamped {
-            if !clamp {
+            if !start.clamp {
                 return Err(Fallback::OutOfEnvelope);
             }
             model.clamp_to_envelope(&mut self.seq);
@@ -106,25 +122,25 @@ impl Estimator {
         }
         let last = w.last()?;
         let (model, v_track) = self.model_start(c, w, last, self.bank.get(c.pattern)).ok()?;
-        self.model_input(&model, w, c, (&v_track, age, true)).ok()?;
+        self.model_input(&model, w, c, PassStart { velocity_mps: v_track, age_s: age, clamp: true }).ok()?;
         Some(model)
     }
 
     /// Runs, in one sweep over the weights ([`GapModel::predict_pair`]), the
-    /// model passes of two default-method fills of `c` (against `first.0` at
-    /// age `first.1`, and `second` likewise) and keeps both in the pass memo,
+    /// model passes of two default-method fills of `c` (`first` and `second`,
+    /// each against its window at its age) and keeps both in the pass memo,
     /// so the two fills that follow find their outputs there (the same bits as
     /// their own passes). Nothing when either fill would run no pass or
     /// either input is kept already, and where pairs do not pay off on this
     /// CPU ([`crate::model::Isa::pairs_pay_off`]). The calibration pairs a pattern's shadow
     /// fill with its roll-out's step on a full ping.
-    pub(crate) fn pair_passes(&mut self, c: &CleanSample, first: (&Window, f64), second: (&Window, f64)) {
+    pub(crate) fn pair_passes(&mut self, c: &CleanSample, first: PairedFill<'_>, second: PairedFill<'_>) {
         if !(self.pairing && self.memo.reuses()) {
             return;
         }
-        let Some(model) = self.open_model_input(c, first.1, first.0) else { return };
+        let Some(model) = self.open_model_input(c, first.age_s, first.window) else { return };
         std::mem::swap(&mut self.seq, &mut self.pair_seq);
-        let second_model = self.open_model_input(c, second.1, second.0);
+        let second_model = self.open_model_input(c, second.age_s, second.window);
         let (a, b) = (&self.pair_seq, &self.seq);
         if second_model.is_none() || self.memo.holds(c.pattern, a) || self.memo.holds(c.pattern, b) || a == b {
             return;

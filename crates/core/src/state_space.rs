@@ -1,0 +1,262 @@
+//! The state-space base of the fills: a local-level (random-walk) Kalman
+//! filter of the velocity, updated with every ping's accepted beams, whose two
+//! noises are learnt online from the DVL's own clean four-beam pings.
+//!
+//! # The model
+//! `v_k = v_{k−1} + w_k` with `Cov(w_k) = diag(q)·Δt` (a random walk, `q` per
+//! axis in m²/s³), and each measured beam `y_i = b_i·v + ε_i`. A fill is the
+//! filter's prediction at the ping conditioned on the beams the ping has: in
+//! the limits it is the hold (precise beams, lively vehicle: the prediction
+//! counts little) and a long average (noisy beams, steady vehicle: the
+//! prediction carries the past). Its covariance is the honest growth of σ
+//! through an outage, with the correlations between directions.
+//!
+//! # What is learnt, and how fast ([`LevelNoise`])
+//! Over consecutive clean four-beam solves `u_k` one DVL period apart,
+//! `Δu_k = u_k − u_{k−1}` gives, per axis, `E[Δu²] = q·Δt + 2r` and
+//! `E[Δu_k·Δu_{k−1}] = −r`, `r` the solve's own noise variance. Both moments
+//! are exponentially forgetting means over [`LevelNoise::MEMORY_PAIRS`] pairs
+//! (about a minute at 10 Hz), their samples clipped at 9× the mean once
+//! [`LevelNoise::MIN_PAIRS`] are in (heavy tails are the screener's job), and
+//! both noises have floors. A four-beam residual sees only the beam error
+//! orthogonal to the velocity; the time series also sees the part common to
+//! all beams, which goes into the velocity unseen: that is why `r` is learnt
+//! from it and not from the residual. Until it is learnt the configured beam
+//! σ (scaled by ρ) and the hold's σ stand in.
+//!
+//! # Limits
+//! A DVL whose noise changes within seconds is followed only as fast as the
+//! memory; a vehicle whose acceleration is not a random walk (a sharp turn)
+//! makes the prediction lag, which `q` learnt over the last minute prices in
+//! on average, not per manoeuvre.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+use crate::geometry::{BeamGeometry, BEAMS};
+use crate::pattern::Pattern;
+
+/// The smallest noise variance either moment may give, m²/s² (per axis): a
+/// solve is never taken as exact.
+const R_FLOOR_MPS2: f64 = 1e-10;
+/// The smallest process noise, m²/s³ per axis: the velocity is never taken as constant.
+const Q_FLOOR_MPS2_PER_S: f64 = 1e-8;
+
+/// The two noises of the local-level model, learnt from consecutive clean
+/// four-beam solves (module docs).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct LevelNoise {
+    /// The last clean four-beam solve: stamp, s, and velocity, m/s.
+    last_solve: Option<(f64, Vector3<f64>)>,
+    /// The last difference of two solves one period apart, m/s.
+    last_delta: Option<Vector3<f64>>,
+    /// Running mean of `Δu²` per axis, m²/s².
+    mean_sq_mps2: Vector3<f64>,
+    /// Running mean of `Δu_k·Δu_{k−1}` per axis, m²/s².
+    mean_lag1_mps2: Vector3<f64>,
+    /// Pairs seen (for the memory and the warm-up).
+    pairs: f64,
+    /// The period the differences were taken at, s.
+    period_s: f64,
+}
+
+/// What [`LevelNoise`] has learnt: the solve's noise and the process noise, per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LearntNoise {
+    /// Noise variance of a four-beam solve per axis, m²/s².
+    pub(crate) solve_var_mps2: Vector3<f64>,
+    /// Process noise per axis, m²/s³ (variance growth per second).
+    pub(crate) process_mps2_per_s: Vector3<f64>,
+}
+
+impl LevelNoise {
+    /// Pairs before the noises count as learnt.
+    pub(crate) const MIN_PAIRS: f64 = 30.0;
+    /// Memory of the running means, pairs.
+    pub(crate) const MEMORY_PAIRS: f64 = 600.0;
+
+    /// Learns from a clean four-beam solve `u_mps` at `stamp` of a DVL pinging
+    /// every `period_s`; a solve more than half a period off the next whole
+    /// period only restarts the differences.
+    pub(crate) fn observe(&mut self, stamp: f64, u_mps: &Vector3<f64>, period_s: f64) {
+        let prev = self.last_solve.replace((stamp, *u_mps));
+        let Some((t0, u0)) = prev else { return };
+        let dt = stamp - t0;
+        if !(dt > 0.5 * period_s && dt < 1.5 * period_s) || !u_mps.iter().all(|x| x.is_finite()) {
+            self.last_delta = None;
+            return;
+        }
+        let delta = u_mps - u0;
+        if let Some(d0) = self.last_delta {
+            self.learn_pair(&delta, &d0);
+        }
+        self.period_s = period_s;
+        self.last_delta = Some(delta);
+    }
+
+    /// One pair of consecutive differences into the running moments.
+    fn learn_pair(&mut self, delta: &Vector3<f64>, previous: &Vector3<f64>) {
+        let warm = self.pairs >= Self::MIN_PAIRS;
+        self.pairs += 1.0;
+        let rate = 1.0 / self.pairs.min(Self::MEMORY_PAIRS);
+        for a in 0..3 {
+            let limit = 9.0 * self.mean_sq_mps2[a];
+            let sq = if warm { (delta[a] * delta[a]).min(limit) } else { delta[a] * delta[a] };
+            let lag = if warm { (delta[a] * previous[a]).clamp(-limit, limit) } else { delta[a] * previous[a] };
+            self.mean_sq_mps2[a] += (sq - self.mean_sq_mps2[a]) * rate;
+            self.mean_lag1_mps2[a] += (lag - self.mean_lag1_mps2[a]) * rate;
+        }
+    }
+
+    /// The noises once [`LevelNoise::MIN_PAIRS`] pairs are in, with their floors.
+    pub(crate) fn learnt(&self) -> Option<LearntNoise> {
+        if self.pairs < Self::MIN_PAIRS || self.period_s <= 0.0 {
+            return None;
+        }
+        let solve_var_mps2 = (-self.mean_lag1_mps2).map(|r| r.max(R_FLOOR_MPS2));
+        let process_mps2_per_s = Vector3::from_fn(|a, _| {
+            ((self.mean_sq_mps2[a] - 2.0 * solve_var_mps2[a]) / self.period_s).max(Q_FLOOR_MPS2_PER_S)
+        });
+        Some(LearntNoise { solve_var_mps2, process_mps2_per_s })
+    }
+
+    /// Forgets everything (after a backwards jump in time).
+    pub(crate) fn reset(&mut self) {
+        *self = LevelNoise::default();
+    }
+}
+
+/// The filter's estimate at a stamp: the velocity and its covariance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct VelocityBelief {
+    /// Stamp, s.
+    pub(crate) stamp: f64,
+    /// Velocity, m/s.
+    pub(crate) velocity: Vector3<f64>,
+    /// Its covariance, m²/s².
+    pub(crate) covariance: Matrix3<f64>,
+}
+
+impl VelocityBelief {
+    /// The belief carried to `stamp` by the random walk (`process` per axis,
+    /// m²/s³); never back in time.
+    pub(crate) fn predict(&self, stamp: f64, process_mps2_per_s: &Vector3<f64>) -> VelocityBelief {
+        let dt = (stamp - self.stamp).max(0.0);
+        VelocityBelief { stamp, velocity: self.velocity, covariance: self.covariance + Matrix3::from_diagonal(&(process_mps2_per_s * dt)) }
+    }
+
+    /// The belief conditioned on the measured beams of `pattern` (each of
+    /// variance `beam_var_mps2[i]`), in Joseph form (stays symmetric and
+    /// positive semi-definite); itself when nothing is measured or the
+    /// innovation's covariance is singular.
+    pub(crate) fn condition_on_beams(
+        &self,
+        geometry: &BeamGeometry,
+        pattern: Pattern,
+        beams: &[f64; BEAMS],
+        beam_var_mps2: &[f64; BEAMS],
+    ) -> VelocityBelief {
+        let rows: Vec<usize> = pattern.measured_beams().collect();
+        if rows.is_empty() {
+            return *self;
+        }
+        let h = DMatrix::from_fn(rows.len(), 3, |r, c| geometry.row(rows[r])[c]);
+        let y = DVector::from_fn(rows.len(), |r, _| beams[rows[r]]);
+        let noise = DMatrix::from_fn(rows.len(), rows.len(), |r, c| if r == c { beam_var_mps2[rows[r]] } else { 0.0 });
+        self.condition(&h, &y, &noise)
+    }
+
+    /// The belief conditioned on a velocity measurement `u_mps` with per-axis
+    /// noise variance `var_mps2` (a four-beam solve).
+    pub(crate) fn condition_on_velocity(&self, u_mps: &Vector3<f64>, var_mps2: &Vector3<f64>) -> VelocityBelief {
+        let h = DMatrix::identity(3, 3);
+        let y = DVector::from_column_slice(u_mps.as_slice());
+        let noise = DMatrix::from_diagonal(&DVector::from_column_slice(var_mps2.as_slice()));
+        self.condition(&h, &y, &noise)
+    }
+
+    /// The Kalman update with rows `h`, measurements `y` and their noise `noise`.
+    fn condition(&self, h: &DMatrix<f64>, y: &DVector<f64>, noise: &DMatrix<f64>) -> VelocityBelief {
+        let p = DMatrix::from_fn(3, 3, |r, c| self.covariance[(r, c)]);
+        let s = h * &p * h.transpose() + noise;
+        let Some(s_inv) = s.try_inverse() else { return *self };
+        let k = &p * h.transpose() * s_inv;
+        let v = DVector::from_column_slice(self.velocity.as_slice());
+        let v_new = &v + &k * (y - h * &v);
+        let i_kh = DMatrix::identity(3, 3) - &k * h;
+        let p_new = &i_kh * &p * i_kh.transpose() + &k * noise * k.transpose();
+        VelocityBelief {
+            stamp: self.stamp,
+            velocity: Vector3::from_fn(|r, _| v_new[r]),
+            covariance: Matrix3::from_fn(|r, c| 0.5 * (p_new[(r, c)] + p_new[(c, r)])),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::GeometryConfig;
+    use rand::{rngs::StdRng, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+
+    /// Solves of a random-walk velocity (`q` per axis) seen with white noise of variance `r` per axis.
+    fn walk(q: f64, r: f64, period_s: f64, n: usize, seed: u64) -> Vec<Vector3<f64>> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let (step, noise) = (Normal::new(0.0, (q * period_s).sqrt()).unwrap(), Normal::new(0.0, r.sqrt()).unwrap());
+        let mut v = Vector3::new(1.0, 0.0, 0.0);
+        (0..n)
+            .map(|_| {
+                v += Vector3::from_fn(|_, _| step.sample(&mut rng));
+                v + Vector3::from_fn(|_, _| noise.sample(&mut rng))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_level_noise_finds_the_solve_noise_and_the_process_noise_of_a_random_walk() {
+        for (q, r) in [(1e-4, 9e-4), (4e-3, 1e-6)] {
+            let mut noise = LevelNoise::default();
+            for (k, u) in walk(q, r, 0.1, 6000, 7).iter().enumerate() {
+                noise.observe(k as f64 * 0.1, u, 0.1);
+            }
+            let learnt = noise.learnt().expect("learnt");
+            let (r_hat, q_hat) = (learnt.solve_var_mps2.mean(), learnt.process_mps2_per_s.mean());
+            assert!((r_hat / r - 1.0).abs() < 0.3 || r < 1e-5 && r_hat < 1e-5, "r {r_hat} vs {r}");
+            assert!((q_hat / q - 1.0).abs() < 0.3, "q {q_hat} vs {q}");
+        }
+    }
+
+    #[test]
+    fn the_level_noise_is_not_learnt_from_pings_that_are_not_one_period_apart() {
+        let mut noise = LevelNoise::default();
+        for k in 0..100 {
+            noise.observe(k as f64 * 0.35, &Vector3::new(1.0, 0.0, 0.0), 0.1);
+        }
+        assert!(noise.learnt().is_none());
+    }
+
+    #[test]
+    fn conditioning_on_precise_beams_keeps_the_open_directions_of_the_prediction() {
+        let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+        let truth = Vector3::new(1.0, 0.2, 0.1);
+        let prior = VelocityBelief { stamp: 0.0, velocity: Vector3::new(0.9, 0.25, 0.1), covariance: Matrix3::identity() * 0.01 };
+        let p = Pattern::from_missing(&[0, 1]);
+        let post = prior.condition_on_beams(&g, p, &g.beams_from_velocity(&truth), &[1e-12; BEAMS]);
+        for i in p.measured_beams() {
+            assert!((g.row(i).dot(&post.velocity) - g.row(i).dot(&truth)).abs() < 1e-6, "measured beam {i}");
+        }
+        let open = g.open_basis(p);
+        let (e_post, e_prior) = (open.transpose() * DVector::from_column_slice((post.velocity - truth).as_slice()), open.transpose() * DVector::from_column_slice((prior.velocity - truth).as_slice()));
+        assert!((e_post.norm() - e_prior.norm()).abs() < 1e-6, "the open direction comes from the prediction");
+        let eig = post.covariance.symmetric_eigen().eigenvalues;
+        assert!(eig.iter().all(|&l| l > -1e-15) && eig.max() > 0.009, "{eig}");
+    }
+
+    #[test]
+    fn a_prediction_grows_by_the_process_noise_times_the_time() {
+        let b = VelocityBelief { stamp: 1.0, velocity: Vector3::zeros(), covariance: Matrix3::zeros() };
+        let p = b.predict(3.0, &Vector3::new(1.0, 2.0, 3.0));
+        assert_eq!(p.covariance, Matrix3::from_diagonal(&Vector3::new(2.0, 4.0, 6.0)));
+        assert_eq!(b.predict(0.5, &Vector3::new(1.0, 1.0, 1.0)).covariance, Matrix3::zeros(), "never back in time");
+    }
+}
