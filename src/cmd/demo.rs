@@ -109,8 +109,19 @@ fn demo_sim_config(args: &DemoArgs, rate_hz: f64) -> SimConfig {
     }
 }
 
-/// The next simulated ping: scripted losses applied (and their legend), or the simulator's own.
-fn next_ping(sim: &mut Simulator, scenario: Scenario, (i, rate_hz): (u64, f64)) -> (SimPing, Option<&'static str>) {
+/// Where the demo's run stands when it sends a ping.
+#[derive(Debug, Clone, Copy)]
+struct PingClock {
+    /// Pings sent so far (this one's index from 0).
+    index: u64,
+    /// The ping rate, Hz.
+    rate_hz: f64,
+}
+
+/// The next simulated ping (number `clock.index` at `clock.rate_hz`): scripted
+/// losses applied (and their legend), or the simulator's own.
+fn next_ping(sim: &mut Simulator, scenario: Scenario, clock: PingClock) -> (SimPing, Option<&'static str>) {
+    let PingClock { index: i, rate_hz } = clock;
     let mut ping = sim.next_ping();
     if scenario == Scenario::Random {
         return (ping, None);
@@ -303,7 +314,7 @@ async fn demo_peer(config: &NodeConfig, geometry: BeamGeometry, args: &DemoArgs,
             _ = terminate.recv() => break,
             _ = &mut spinner => break,
             _ = ticker.tick() => {
-                let (ping, legend) = next_ping(&mut sim, args.scenario, (run.sent, rate_hz));
+                let (ping, legend) = next_ping(&mut sim, args.scenario, PingClock { index: run.sent, rate_hz });
                 let msg = fake::dvl_beams(&ping, "dvl_link");
                 let key = (msg.header.stamp.sec, msg.header.stamp.nanosec);
                 pending.truth.insert(key, ping.velocity);

@@ -267,12 +267,13 @@ fn run_one(shared: &Shared, job: &Job, progress: bool, log: &mut String) -> Resu
         );
     }
     *log += &format!("{}\nwrote {}\n", out.summary.text(), job.output.display());
-    write_extras(a, job, (&out, &opts), log)?;
+    write_extras(a, job, &out, &opts, log)?;
     check_scored(a, &out, log)
 }
 
-/// `--json` and `--report` of one input; what was written goes into `log`.
-fn write_extras(a: &ReplayArgs, job: &Job, (out, opts): (&ReplayOutput, &ReplayOptions), log: &mut String) -> Result<(), CliError> {
+/// `--json` and `--report` of one input's replay `out` (run with `opts`);
+/// what was written goes into `log`.
+fn write_extras(a: &ReplayArgs, job: &Job, out: &ReplayOutput, opts: &ReplayOptions, log: &mut String) -> Result<(), CliError> {
     if let Some(j) = &job.json {
         let doc = serde_json::json!({
             "bag": job.bag.display().to_string(),

@@ -192,6 +192,120 @@ impl VelocityBelief {
     }
 }
 
+/// The state-space base one engine keeps: the belief about the velocity after
+/// the last ping, and the noises learnt so far. The engine updates it with
+/// every ping it records ([`StateSpaceBase::record`]) and asks it for a fill
+/// ([`StateSpaceBase::fill`]) without changing it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct StateSpaceBase {
+    belief: Option<VelocityBelief>,
+    noise: LevelNoise,
+}
+
+/// The noises a fill or an update uses: learnt, or the configured stand-ins.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NoiseInUse {
+    /// Process noise per axis, m²/s³.
+    pub(crate) process_mps2_per_s: Vector3<f64>,
+    /// A four-beam solve's noise per axis, m²/s²; `None` until learnt (the
+    /// beams' own variances stand in).
+    pub(crate) solve_var_mps2: Option<Vector3<f64>>,
+    /// Variance of one beam, m²/s², when learnt from the solve's noise.
+    pub(crate) beam_var_mps2: Option<f64>,
+}
+
+/// The configured stand-ins of the learnt noises: the hold's σ per DVL period
+/// for the process, and the period itself.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct StandIns {
+    /// The hold's σ per open direction after one period, m/s.
+    pub(crate) hold_sigma_mps: f64,
+    /// The DVL's ping period, s.
+    pub(crate) period_s: f64,
+}
+
+impl StateSpaceBase {
+    /// The noises in use: learnt once [`LevelNoise::MIN_PAIRS`] pairs are in,
+    /// else the stand-ins; a learnt solve noise becomes a beam variance
+    /// through the geometry (`3·mean(r) / tr((AᵀA)⁻¹)`, the equal beam noise
+    /// that gives the solve that much noise).
+    pub(crate) fn noise_in_use(&self, geometry: &BeamGeometry, stand_ins: StandIns) -> NoiseInUse {
+        let stand_in_q = stand_ins.hold_sigma_mps * stand_ins.hold_sigma_mps / stand_ins.period_s;
+        match self.noise.learnt() {
+            None => NoiseInUse { process_mps2_per_s: Vector3::repeat(stand_in_q), solve_var_mps2: None, beam_var_mps2: None },
+            Some(l) => {
+                let trace = geometry.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]).try_inverse().map_or(f64::NAN, |m| m.trace());
+                let beam_var = (3.0 * l.solve_var_mps2.mean() / trace).max(R_FLOOR_MPS2);
+                NoiseInUse {
+                    process_mps2_per_s: l.process_mps2_per_s,
+                    solve_var_mps2: Some(l.solve_var_mps2),
+                    beam_var_mps2: beam_var.is_finite().then_some(beam_var),
+                }
+            }
+        }
+    }
+
+    /// The fill for a ping at `stamp` with the beams of `pattern`: the belief
+    /// carried to the stamp and conditioned on them (each beam's variance the
+    /// learnt one, else `beam_var_mps2`); `None` before the first solved ping.
+    pub(crate) fn fill(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<VelocityBelief> {
+        let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
+        let var = noise.beam_var_mps2.map_or(*ping.beam_var_mps2, |v| [v; BEAMS]);
+        Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &var))
+    }
+
+    /// Records a ping: a clean four-beam ping (`solve` its least-squares
+    /// velocity) teaches the noises and updates the belief as a velocity
+    /// measurement; a ping with fewer beams updates it with its beams; the
+    /// first solved ping starts it.
+    pub(crate) fn record(&mut self, geometry: &BeamGeometry, ping: &BeamPing<'_>, solve: Option<&Vector3<f64>>, stand_ins: StandIns) {
+        if let Some(u) = solve {
+            self.noise.observe(ping.stamp, u, stand_ins.period_s);
+        }
+        let noise = self.noise_in_use(geometry, stand_ins);
+        let Some(belief) = self.belief else {
+            self.belief = solve.map(|u| VelocityBelief { stamp: ping.stamp, velocity: *u, covariance: solve_covariance(geometry, ping) });
+            return;
+        };
+        let prior = belief.predict(ping.stamp, &noise.process_mps2_per_s);
+        self.belief = Some(match (solve, noise.solve_var_mps2) {
+            (Some(u), Some(r)) => prior.condition_on_velocity(u, &r),
+            _ => {
+                let var = noise.beam_var_mps2.map_or(*ping.beam_var_mps2, |v| [v; BEAMS]);
+                prior.condition_on_beams(geometry, ping.pattern, ping.beams, &var)
+            }
+        });
+    }
+
+    /// Forgets the belief (a gap or a time reset), keeping what it learnt of
+    /// the noises unless `noises_too` (a backwards jump: another recording).
+    pub(crate) fn reset(&mut self, noises_too: bool) {
+        self.belief = None;
+        if noises_too {
+            self.noise.reset();
+        }
+    }
+}
+
+/// One ping's beams as the base reads them.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BeamPing<'a> {
+    /// Stamp, s.
+    pub(crate) stamp: f64,
+    /// Which beams are measured (excluded beams are not).
+    pub(crate) pattern: Pattern,
+    /// Beam values, m/s (only the measured ones are read).
+    pub(crate) beams: &'a [f64; BEAMS],
+    /// Each beam's variance, m²/s² (the message's σ or the configured one, times ρ).
+    pub(crate) beam_var_mps2: &'a [f64; BEAMS],
+}
+
+/// The covariance of the least-squares solve of `ping`'s beams (the base's start).
+fn solve_covariance(geometry: &BeamGeometry, ping: &BeamPing<'_>) -> Matrix3<f64> {
+    let weights = ping.beam_var_mps2.map(|v| if v > 0.0 { 1.0 / v } else { 0.0 });
+    geometry.normal_matrix(ping.pattern, &weights).try_inverse().unwrap_or_else(|| Matrix3::identity())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -205,6 +205,9 @@ fn read_dir(dir: &Path) -> Result<Bag, BagError> {
     Ok(bag)
 }
 
+/// Deepest nesting of lists and maps read in a `metadata.yaml`.
+const MAX_METADATA_DEPTH: usize = 128;
+
 /// The storage files a rosbag2 `metadata.yaml` (text of `meta`) lists, in order;
 /// an error if it lists none or the bag is compressed.
 fn metadata_files(meta: &Path, text: &str) -> Result<Vec<String>, BagError> {
@@ -217,6 +220,22 @@ fn metadata_files(meta: &Path, text: &str) -> Result<Vec<String>, BagError> {
         }
     }
     let bad = |reason: String| BagError::Metadata { file: meta.to_path_buf(), reason };
+    // lists and maps nested at most 128 levels (serde_yaml's limit, kept): saphyr
+    // has none for block nesting, and a crafted file's deep tree could overflow
+    // the stack when dropped
+    let mut depth = 0usize;
+    for ev in saphyr_parser::Parser::new_from_str(text) {
+        match ev.map_err(|e| bad(format!("not YAML: {e}")))?.0 {
+            saphyr_parser::Event::SequenceStart(..) | saphyr_parser::Event::MappingStart(..) => {
+                depth += 1;
+                if depth > MAX_METADATA_DEPTH {
+                    return Err(bad(format!("not YAML: lists and maps nested deeper than {MAX_METADATA_DEPTH} levels")));
+                }
+            }
+            saphyr_parser::Event::SequenceEnd | saphyr_parser::Event::MappingEnd => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
     let docs = Yaml::load_from_str(text).map_err(|e| bad(format!("not YAML: {e}")))?;
     if docs.len() > 1 {
         return Err(bad("not YAML: more than one YAML document (a second `---`) is not supported".into()));
@@ -297,5 +316,11 @@ mod tests {
             let e = files(text).expect_err(text);
             assert!(e.starts_with("rec/metadata.yaml") && e.contains(why), "{text:?}: {e}");
         }
+        for text in [format!("{}1", "- ".repeat(129)), format!("{}1", "- ".repeat(200_000))] {
+            let e = files(&text).expect_err("too deep");
+            assert!(e.contains("not YAML: lists and maps nested deeper than 128 levels"), "{e}");
+        }
+        let deep_ok = format!("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n  x: {}1\n", "- ".repeat(126));
+        assert!(files(&deep_ok).is_ok());
     }
 }

@@ -291,7 +291,7 @@ pub fn sustained_in(segments: &[&[Record]], bank: &ModelBank, o: &EvalOptions, l
         for &m in &o.methods {
             let mut acc = Acc::default();
             for rows in segments {
-                score_outages(rows, bank, o, (m, p, len), &mut acc)?;
+                score_outages(rows, bank, o, OutageCase { method: m, pattern: p, len_samples: len }, &mut acc)?;
             }
             out.push(acc.row(m, p, len as f64 * o.engine.sample_period_s));
         }
@@ -299,14 +299,21 @@ pub fn sustained_in(segments: &[&[Record]], bank: &ModelBank, o: &EvalOptions, l
     Ok(out)
 }
 
-/// Adds the outages of `len` samples of pattern `p` under method `m` in one recording to `acc`.
-fn score_outages(
-    rows: &[Record],
-    bank: &ModelBank,
-    o: &EvalOptions,
-    (m, p, len): (Method, Pattern, usize),
-    acc: &mut Acc,
-) -> Result<(), EvalError> {
+/// The sustained outages [`score_outages`] runs.
+#[derive(Debug, Clone, Copy)]
+struct OutageCase {
+    /// The method filling them.
+    method: Method,
+    /// The pattern hidden.
+    pattern: Pattern,
+    /// Length of each outage, samples.
+    len_samples: usize,
+}
+
+/// Adds the outages of `case.len_samples` samples of `case.pattern` under
+/// `case.method` in one recording to `acc`.
+fn score_outages(rows: &[Record], bank: &ModelBank, o: &EvalOptions, case: OutageCase, acc: &mut Acc) -> Result<(), EvalError> {
+    let OutageCase { method: m, pattern: p, len_samples: len } = case;
     let period = o.engine.sample_period_s;
     let gap = o.outage_gap.unwrap_or(o.engine.window.length + 2).max(1);
     let mut e = Engine::new(EngineConfig { method: m, ..o.engine.clone() }, bank.clone())?;

@@ -161,7 +161,7 @@ pub fn recording_from_bag(bag: &Bag, path: &Path, config: &NodeConfig) -> Result
         counts: Box::new(counts),
     })?;
     let g = BeamGeometry::new(config.engine.geometry.clone())?;
-    let segments = segments(&pings, (&g, config), period_s, &mut counts);
+    let segments = segments(&pings, &g, config, period_s, &mut counts);
     Ok(Recording { name, path: path.to_path_buf(), period_s, segments, counts })
 }
 
@@ -189,10 +189,12 @@ fn measured_period(pings: &[Option<(f64, DvlSample)>]) -> Option<f64> {
     Some(d[d.len() / 2])
 }
 
-/// Cuts the pings into runs of labelled full pings, counting every ping not kept.
+/// Cuts the pings into runs of labelled full pings (solved with geometry `g`,
+/// screened as `config` says), counting every ping not kept.
 fn segments(
     pings: &[Option<(f64, DvlSample)>],
-    (g, config): (&BeamGeometry, &NodeConfig),
+    g: &BeamGeometry,
+    config: &NodeConfig,
     period_s: f64,
     counts: &mut PingCounts,
 ) -> Vec<Vec<Record>> {
@@ -279,14 +281,14 @@ mod tests {
         let mut config = NodeConfig::defaults(&dvl_gapfill_ros::params::RosEnv::default()).expect("defaults");
         config.engine.geometry = GeometryConfig::janus(22.5);
         let mut counts = PingCounts::default();
-        let segs = segments(&pings, (&g, &config), 0.1, &mut counts);
+        let segs = segments(&pings, &g, &config, 0.1, &mut counts);
         let lens: Vec<usize> = segs.iter().map(Vec::len).collect();
         assert_eq!(lens, vec![3, 2, 1, 1, 2, 1]);
         assert_eq!((counts.partial, counts.too_fast, counts.time_jumps, counts.non_finite, counts.kept), (1, 1, 2, 1, 10));
         assert_eq!(counts.inconsistent, 1);
         config.engine.fault.enabled = false;
         let mut counts = PingCounts::default();
-        assert_eq!(segments(&pings, (&g, &config), 0.1, &mut counts).iter().map(Vec::len).sum::<usize>(), 11);
+        assert_eq!(segments(&pings, &g, &config, 0.1, &mut counts).iter().map(Vec::len).sum::<usize>(), 11);
         assert!((segs[0][0].velocity - Vector3::new(1.0, 0.0, 0.1)).norm() < 1e-9);
         assert_eq!(measured_period(&pings).map(|p| (p * 1e6).round()), Some(1e5));
     }

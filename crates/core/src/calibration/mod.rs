@@ -41,7 +41,7 @@ use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
 use crate::window::Window;
-use rollout::{HoldScore, RolloutScore, Rollouts};
+use rollout::{HoldScore, OutageSpan, RolloutScore, Rollouts};
 use self_score::{SelfScore, ShadowError};
 
 /// One ping as the calibrator observes it, before it enters the window.
@@ -250,7 +250,9 @@ impl Calibrator {
                 let dv = v - truth.velocity_mps;
                 let beam_se: f64 = p.missing_beams().map(|i| (e.beams[i] - c.beams[i]).powi(2)).sum();
                 let nees = match e.covariance {
-                    Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2)),
+                    Some(cov) if open_k > 0 => {
+                        Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2))
+                    }
                     _ => None,
                 };
                 errs[j] = Some(ShadowError { sq_error: dv.norm_squared() + beam_se, nees });
@@ -263,22 +265,24 @@ impl Calibrator {
     /// hidden pattern against the roll-out's window, score it against `c`'s
     /// solve `truth`, feed the fill into that window; the same for the plain
     /// hold beside it (the outage guard).
-    fn advance_rollouts(&mut self, est: &mut Estimator, c: &CleanSample, truth: &Vector3<f64>, truth_cov: &Matrix3<f64>) {
+    fn advance_rollouts(&mut self, est: &mut Estimator, c: &CleanSample, truth: &Truth) {
         let mut scores = Vec::new();
         let mut failed = Vec::new();
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
-            let Some((v, Some(cov))) = roll_step(est, &self.score, c, (r.pattern, r.method, age), &mut r.window) else {
+            let step = RollStep { pattern: r.pattern, method: r.method, age_s: age };
+            let Some((v, Some(cov))) = roll_step(est, &self.score, c, step, &mut r.window) else {
                 failed.push(r.id);
                 continue;
             };
-            let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov, truth, truth_cov);
+            let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov, truth);
             let hold = r.hold_window.as_mut().and_then(|w| {
-                let (v, cov) = roll_step(est, &self.score, c, (r.pattern, Method::Hold, age), w)?;
-                let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov?, truth, truth_cov);
-                Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth).norm_squared() })
+                let step = RollStep { method: Method::Hold, ..step };
+                let (v, cov) = roll_step(est, &self.score, c, step, w)?;
+                let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov?, truth);
+                Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth.velocity_mps).norm_squared() })
             });
-            let sq_error_m2ps2 = (v - truth).norm_squared();
+            let sq_error_m2ps2 = (v - truth.velocity_mps).norm_squared();
             scores.push(RolloutScore { rollout_id: r.id, age_s: age, nees_per_dim, sq_error_m2ps2, hold });
         }
         self.rollouts.record(c.stamp, &scores, &failed);
@@ -291,15 +295,16 @@ impl Calibrator {
     fn carry_rollouts(&mut self, est: &mut Estimator, w: &Window, c: &CleanSample, last_solved_stamp: Option<f64>) {
         if let Some(t0) = last_solved_stamp {
             let method = self.score.method(c.pattern, self.configured);
-            self.rollouts.mirror_outage(c.pattern, (c.stamp, t0), w, method);
+            self.rollouts.mirror_outage(c.pattern, OutageSpan { stamp_s: c.stamp, last_solved_stamp_s: t0 }, w, method);
         }
         self.rollouts.keep_through(c.stamp, c.pattern);
         let mut failed = Vec::new();
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
-            let method_ok = roll_step(est, &self.score, c, (r.pattern, r.method, age), &mut r.window).is_some();
-            let hold_ok =
-                r.hold_window.as_mut().is_none_or(|w| roll_step(est, &self.score, c, (r.pattern, Method::Hold, age), w).is_some());
+            let step = RollStep { pattern: r.pattern, method: r.method, age_s: age };
+            let method_ok = roll_step(est, &self.score, c, step, &mut r.window).is_some();
+            let hold_step = RollStep { method: Method::Hold, ..step };
+            let hold_ok = r.hold_window.as_mut().is_none_or(|w| roll_step(est, &self.score, c, hold_step, w).is_some());
             if !(method_ok && hold_ok) {
                 failed.push(r.id);
             }
@@ -328,18 +333,19 @@ impl Calibrator {
     }
 }
 
-/// One roll-out step on ping `c`: hides pattern `p`, fills it with `method`
-/// at outage age `age` against the roll-out's window `w` (under that method's
-/// κ, without the roll-out scale) and feeds the fill into `w`, as the engine
-/// does in a real outage. The fill's velocity and covariance; `None` when it
-/// has no velocity (nothing is fed then).
+/// One roll-out step on ping `c`: hides `step.pattern`, fills it with
+/// `step.method` at outage age `step.age_s` against the roll-out's window `w`
+/// (under that method's κ, without the roll-out scale) and feeds the fill into
+/// `w`, as the engine does in a real outage. The fill's velocity and
+/// covariance; `None` when it has no velocity (nothing is fed then).
 fn roll_step(
     est: &mut Estimator,
     score: &SelfScore,
     c: &CleanSample,
-    (p, method, age): (Pattern, Method, f64),
+    step: RollStep,
     w: &mut Window,
 ) -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
+    let RollStep { pattern: p, method, age_s: age } = step;
     let masked = c.masked(p);
     let kappa = score.outage_kappa(p, method, Method::Model);
     let e = est.fill(&masked, age, w, &FillPlan::scaled(method, kappa));

@@ -96,6 +96,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
 use super::self_score::{slot, CANDIDATES};
+use super::Truth;
 use crate::config::CalibrationConfig;
 use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
@@ -124,6 +125,15 @@ fn group(p: Pattern) -> Option<usize> {
     }
 }
 
+/// Where a real outage stands on one of its partial pings ([`Rollouts::mirror_outage`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct OutageSpan {
+    /// Stamp of the partial ping, s.
+    pub(super) stamp_s: f64,
+    /// Stamp of the last solved (≥ 3-beam) ping before it, s.
+    pub(super) last_solved_stamp_s: f64,
+}
+
 /// One running roll-out.
 #[derive(Debug, Clone)]
 pub(crate) struct Rollout {
@@ -147,6 +157,25 @@ pub(crate) struct Rollout {
     /// per bucket (its scores there are not independent: the same drift, one
     /// ping apart).
     bucket_acc: Option<BucketAcc>,
+}
+
+/// A roll-out's bucket sums to add to the statistics ([`Rollouts::flush`]):
+/// the roll-out ended, or moved on to an older bucket.
+#[derive(Debug, Clone, Copy)]
+struct ClosedBucket {
+    /// The roll-out's hidden pattern.
+    pattern: Pattern,
+    /// The method filling it.
+    method: Method,
+    /// Its sums in the bucket (`None` when nothing was scored yet).
+    acc: Option<BucketAcc>,
+}
+
+impl ClosedBucket {
+    /// The bucket roll-out `r` is scoring now.
+    fn of(r: &Rollout) -> Self {
+        ClosedBucket { pattern: r.pattern, method: r.method, acc: r.bucket_acc }
+    }
 }
 
 /// Sums of one roll-out's scores in one age bucket.
@@ -337,7 +366,7 @@ impl Rollouts {
 
     /// Ends the roll-outs `ends` picks, keeping what they scored.
     fn end_where(&mut self, ends: impl Fn(&Rollout) -> bool) {
-        let done: Vec<_> = self.active.iter().filter(|r| ends(r)).map(|r| (r.pattern, r.method, r.bucket_acc)).collect();
+        let done: Vec<_> = self.active.iter().filter(|r| ends(r)).map(ClosedBucket::of).collect();
         self.active.retain(|r| !ends(r));
         for d in done {
             self.flush(d);
@@ -345,7 +374,8 @@ impl Rollouts {
     }
 
     /// Adds a roll-out's bucket means (one value each) to the statistics.
-    fn flush(&mut self, (pattern, method, acc): (Pattern, Method, Option<BucketAcc>)) {
+    fn flush(&mut self, closed: ClosedBucket) {
+        let ClosedBucket { pattern, method, acc } = closed;
         let (Some(a), Some(g), Some(j), Some(h)) = (acc, group(pattern), slot(method), slot(Method::Hold)) else { return };
         let b = a.bucket;
         if a.n > 0 {
@@ -388,7 +418,7 @@ impl Rollouts {
             match &mut r.bucket_acc {
                 Some(acc) if acc.bucket == b => acc.add(sc),
                 _ => {
-                    done.push((r.pattern, r.method, r.bucket_acc));
+                    done.push(ClosedBucket::of(r));
                     let mut acc = BucketAcc::new(b);
                     acc.add(sc);
                     r.bucket_acc = Some(acc);
@@ -430,7 +460,8 @@ impl Rollouts {
     /// roll-out from a full ping can use. Nothing when `p` is not rolled out,
     /// the outage at `stamp` is older than a roll-out's length, or a roll-out
     /// of `p` from that ping already runs (it is the same one).
-    pub(super) fn mirror_outage(&mut self, p: Pattern, (stamp, last_solved_stamp): (f64, f64), window: &Window, method: Method) {
+    pub(super) fn mirror_outage(&mut self, p: Pattern, span: OutageSpan, window: &Window, method: Method) {
+        let OutageSpan { stamp_s: stamp, last_solved_stamp_s: last_solved_stamp } = span;
         let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_solved_stamp);
         if self.pattern_index(p).is_some() && !running && stamp - last_solved_stamp < self.max_age_s {
             self.push(p, method, last_solved_stamp, window, true);
@@ -572,15 +603,9 @@ impl OutageScaleReport {
 }
 
 /// NEES/dimension of a roll-out fill `v` with covariance `cov` against the
-/// four-beam solution `truth` (covariance `truth_cov`) in `open`'s directions.
-pub(crate) fn score_fill(
-    open: &nalgebra::DMatrix<f64>,
-    v: &Vector3<f64>,
-    cov: &Matrix3<f64>,
-    truth: &Vector3<f64>,
-    truth_cov: &Matrix3<f64>,
-) -> f64 {
-    let (nees, k) = crate::consistency::open_nees_debiased(open, &(v - truth), cov, truth_cov);
+/// four-beam solution `truth` (with its covariance) in `open`'s directions.
+pub(super) fn score_fill(open: &nalgebra::DMatrix<f64>, v: &Vector3<f64>, cov: &Matrix3<f64>, truth: &Truth) -> f64 {
+    let (nees, k) = crate::consistency::open_nees_debiased(open, &(v - truth.velocity_mps), cov, &truth.covariance_m2ps2);
     if k == 0 {
         f64::NAN
     } else {
@@ -595,6 +620,11 @@ mod tests {
 
     fn m12() -> Pattern {
         Pattern::partial().into_iter().find(|p| p.name() == "m12").unwrap_or(Pattern::ALL_MEASURED)
+    }
+
+    /// The outage of a ping at `stamp_s` since a solved one at `last_solved_stamp_s`.
+    fn span(stamp_s: f64, last_solved_stamp_s: f64) -> OutageSpan {
+        OutageSpan { stamp_s, last_solved_stamp_s }
     }
 
     /// The id of the running (not mirroring) roll-out of `p`.
@@ -693,8 +723,8 @@ mod tests {
     fn a_mirror_of_a_real_outage_is_scored_once_on_the_full_ping_that_ends_it() {
         let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
-        r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
-        r.mirror_outage(m12(), (1.0, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(1.0, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(1.0, 0.0), &w, Method::Model);
         assert_eq!(r.active_mut().len(), 1, "one mirror per pattern and outage");
         r.keep_through(5.0, m12());
         assert_eq!(r.active_mut().len(), 1, "the outage's own pings carry it");
@@ -704,11 +734,11 @@ mod tests {
         assert!(r.active_mut().is_empty(), "ended once scored");
         let old = r.report().into_iter().find(|x| x.age_from_s == 8.0).map_or(0.0, |x| x.evidence);
         assert!(old > 0.0, "its score counts at its age, 8-16 s");
-        r.mirror_outage(m12(), (12.0, 11.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(12.0, 11.0), &w, Method::Model);
         r.start(12.0, &w, |_| Method::Model);
         assert_eq!(r.active_mut().len(), 11, "mirrors do not take the regular roll-outs' places");
         r.abort();
-        r.mirror_outage(m12(), (ROLLOUT_MAX_S, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(ROLLOUT_MAX_S, 0.0), &w, Method::Model);
         assert!(r.active_mut().is_empty(), "no mirror of an outage older than a roll-out");
     }
 

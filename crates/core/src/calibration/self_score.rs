@@ -164,6 +164,28 @@ struct PatternScore {
     chosen: Option<usize>,
 }
 
+/// How fast one pattern's scores forget ([`PatternScore::update`]).
+#[derive(Debug, Clone, Copy)]
+struct Forgetting {
+    /// The forgetting time constant, s of DVL time.
+    tau_s: f64,
+    /// The model's evidence forgets at this share of the holds' rate (1
+    /// without a pass budget).
+    model_rate: f64,
+}
+
+/// The paired difference e²_a − e²_b of two candidates' squared errors on
+/// the pings where both were scored ([`PatternScore::paired`]).
+#[derive(Debug, Clone, Copy)]
+struct PairedDiff {
+    /// Its mean, (m/s)².
+    mean_m2ps2: f64,
+    /// The standard error of the mean, (m/s)².
+    se_m2ps2: f64,
+    /// Effective number of pings behind it.
+    n_eff: f64,
+}
+
 fn pair_index(a: usize, b: usize) -> (usize, f64) {
     match (a, b) {
         (0, 1) => (0, 1.0),
@@ -184,7 +206,7 @@ impl PatternScore {
     /// counts only its own pings. `None` when no challenger was scored beside it.
     fn decision(&self, inc: usize) -> Option<(f64, f64)> {
         self.challengers(inc)
-            .map(|(_, (mean, se, n))| {
+            .map(|(_, PairedDiff { mean_m2ps2: mean, se_m2ps2: se, n_eff: n })| {
                 let z = match mean {
                     _ if se > 0.0 => mean / se,
                     m if m > 0.0 => f64::INFINITY,
@@ -197,11 +219,12 @@ impl PatternScore {
     }
 
     /// Adds one full ping's errors. The model's squared errors and the paired
-    /// differences with it forget at `model_rate` times the holds' rate (1
+    /// differences with it forget at `rate.model_rate` times the holds' rate (1
     /// without a pass budget; under one, the share of the budget-free model
     /// shadows that still run), so they keep as many effective pings as
     /// without a budget, over a longer time. The NEES means forget in time.
-    fn update(&mut self, stamp: f64, (tau_s, model_rate): (f64, f64), errs: &[Option<ShadowError>; 3]) {
+    fn update(&mut self, stamp: f64, rate: Forgetting, errs: &[Option<ShadowError>; 3]) {
+        let Forgetting { tau_s, model_rate } = rate;
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         let lambda_model = if model_rate < 1.0 { lambda.powf(model_rate) } else { lambda };
@@ -231,24 +254,24 @@ impl PatternScore {
 
     /// Mean, standard error and effective count of e²_a − e²_b on the pings
     /// where both were scored.
-    fn paired(&self, a: usize, b: usize) -> (f64, f64, f64) {
+    fn paired(&self, a: usize, b: usize) -> PairedDiff {
         let (i, sign) = pair_index(a, b);
         let p = &self.pair[i];
         let (mean, se) = p.mean_and_se();
-        (sign * mean, se, p.n_eff())
+        PairedDiff { mean_m2ps2: sign * mean, se_m2ps2: se, n_eff: p.n_eff() }
     }
 
     /// The challengers of slot `inc` scored beside it, each with its paired
     /// mean, standard error and effective count of e²_challenger − e²_inc
     /// ([`PatternScore::paired`]).
-    fn challengers(&self, inc: usize) -> impl Iterator<Item = (usize, (f64, f64, f64))> + '_ {
+    fn challengers(&self, inc: usize) -> impl Iterator<Item = (usize, PairedDiff)> + '_ {
         (0..3).filter(move |&c| c != inc && self.seen[c] && self.seen[inc]).map(move |c| (c, self.paired(c, inc)))
     }
 
     /// Re-decides the choice from the incumbent `inc`.
     fn decide(&mut self, inc: usize) {
         let mut best: Option<(usize, f64)> = None;
-        for (c, (mean, se, n)) in self.challengers(inc) {
+        for (c, PairedDiff { mean_m2ps2: mean, se_m2ps2: se, n_eff: n }) in self.challengers(inc) {
             if n >= MIN_EVIDENCE && mean + SWITCH_Z * se < 0.0 && best.is_none_or(|(_, m)| mean < m) {
                 best = Some((c, mean));
             }
@@ -450,7 +473,7 @@ impl SelfScore {
         }
         let default = self.default_slot(p);
         let s = &mut self.pats[p.bits() as usize];
-        s.update(stamp, (self.config.tau_s, self.model_rate), errs);
+        s.update(stamp, Forgetting { tau_s: self.config.tau_s, model_rate: self.model_rate }, errs);
         let inc = s.chosen.unwrap_or(default);
         s.decide(inc);
         for (j, e) in errs.iter().enumerate() {

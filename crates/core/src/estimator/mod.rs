@@ -283,14 +283,7 @@ impl Estimator {
 
     /// `average` / `virtual_beam`: missing beams from the window (mean, or the
     /// previous velocity's projection), then the plain four-beam solve.
-    fn baseline_fill(
-        &self,
-        c: &CleanSample,
-        age: f64,
-        w: &Window,
-        measured: CompletedBeams,
-        plan: &FillPlan,
-    ) -> Estimate {
+    fn baseline_fill(&self, c: &CleanSample, age: f64, w: &Window, measured: CompletedBeams, plan: &FillPlan) -> Estimate {
         let p = c.pattern;
         let Some(last) = w.last() else {
             if p.measured_count() >= 3 {
@@ -325,13 +318,7 @@ impl Estimator {
     /// Three or four beams: the least-squares solve; with one beam missing the
     /// model (when there is one and the window is full) adds its
     /// error-velocity residual to the completed beam.
-    fn solved_fill(
-        &mut self,
-        c: &CleanSample,
-        w: &Window,
-        measured: CompletedBeams,
-        plan: &FillPlan,
-    ) -> Estimate {
+    fn solved_fill(&mut self, c: &CleanSample, w: &Window, measured: CompletedBeams, plan: &FillPlan) -> Estimate {
         let p = c.pattern;
         let mut est = self.solved(c, measured, plan.beam_var_scale);
         if p.measured_count() == 3 && plan.method == Method::Model && w.is_full() {
@@ -460,13 +447,7 @@ impl Estimator {
 
     /// An estimate of velocity `v` (withheld as implausible when not finite or
     /// faster than `max_speed_mps`).
-    fn finish(
-        &self,
-        v: Vector3<f64>,
-        covariance: Option<Matrix3<f64>>,
-        completed: CompletedBeams,
-        fill: Option<Fill>,
-    ) -> Estimate {
+    fn finish(&self, v: Vector3<f64>, covariance: Option<Matrix3<f64>>, completed: CompletedBeams, fill: Option<Fill>) -> Estimate {
         let ok = v.iter().all(|x| x.is_finite()) && v.norm() <= self.config.max_speed_mps;
         Estimate {
             velocity: if ok { Ok(v) } else { Err(Withheld::Implausible) },

@@ -261,19 +261,7 @@ impl Node {
 
 /// Loads a text holding at most one YAML document (none, or only comments, is [`Node::Null`]).
 pub(crate) fn load(text: &str) -> Result<Node, YamlError> {
-    let mut b = Builder {
-        stack: Vec::new(),
-        anchors: HashMap::new(),
-        doc: None,
-        docs: 0,
-        events: 0,
-        jumps: 0,
-        // serde_yaml checked the expansions against the document's events once
-        // they were all read; a text of n chars has fewer than 4n + 8 events,
-        // so this bound stops a runaway expansion early without rejecting more
-        max_jumps: MAX_JUMPS_PER_EVENT.saturating_mul(text.chars().count().saturating_mul(4).saturating_add(8)),
-        eof: EndOfText::of(text),
-    };
+    let mut b = Builder { stack: Vec::new(), anchors: HashMap::new(), doc: None, docs: 0, events: 0, jumps: 0, eof: EndOfText::of(text) };
     for ev in Parser::new_from_str(text) {
         let (ev, span) = ev?;
         b.event(ev, span)?;
@@ -313,6 +301,8 @@ struct Frame {
     depth: usize,
     /// Alias expansions within it.
     jumps: usize,
+    /// Where it starts.
+    start: Marker,
 }
 
 enum FrameKind {
@@ -340,7 +330,6 @@ struct Builder {
     docs: usize,
     events: usize,
     jumps: usize,
-    max_jumps: usize,
     eof: EndOfText,
 }
 
@@ -385,7 +374,7 @@ impl Builder {
                     FrameKind::Map { entries: Vec::new(), key: None, seen: HashSet::new() }
                 };
                 let tag = tag.map(|t| full_tag(&t)).filter(|t| t.starts_with('!'));
-                self.stack.push(Frame { kind, anchor, tag, depth: 0, jumps: 0 });
+                self.stack.push(Frame { kind, anchor, tag, depth: 0, jumps: 0, start: span.start });
                 Ok(())
             }
             Event::SequenceEnd | Event::MappingEnd => {
@@ -401,7 +390,7 @@ impl Builder {
                     Some(tag) => Node::Tagged(tag, Box::new(node)),
                     None => node,
                 };
-                self.insert(node, frame.anchor, frame.depth + 1, frame.jumps, span.start)
+                self.insert(node, frame.anchor, frame.depth + 1, frame.jumps, frame.start)
             }
             Event::Alias(id) => {
                 self.events += 1;
@@ -413,7 +402,13 @@ impl Builder {
                 }
                 let jumps = a.jumps.saturating_add(1);
                 self.jumps = self.jumps.saturating_add(jumps);
-                if self.jumps > self.max_jumps {
+                // serde_yaml checked the expansions against the document's events
+                // once all were read; the rest of the text (n chars) holds fewer
+                // than 4n + 8 more, so this stops a runaway expansion early
+                // without rejecting anything serde_yaml accepted
+                let rest = self.eof.chars.saturating_sub(span.start.index());
+                let most_events = self.events.saturating_add(rest.saturating_mul(4)).saturating_add(8);
+                if self.jumps > MAX_JUMPS_PER_EVENT.saturating_mul(most_events) {
                     return Err(YamlError::TooManyAliases);
                 }
                 let (node, depth) = (a.node.clone(), a.depth);

@@ -35,15 +35,22 @@ struct MaskedPing {
     decoded: Decoded,
 }
 
+/// What [`mask_ping`] judges a full ping's beams with: is it a scoring reference?
+struct ReferenceTest<'a> {
+    /// The beam geometry of the four-beam solve and the residual test.
+    geometry: &'a BeamGeometry,
+    /// The engine's configuration: beam limits, σ and the fault test.
+    engine: &'a EngineConfig,
+    /// The running residual scale of the faulty-beam test.
+    residual: &'a mut faults::ResidualScale,
+}
+
 /// The ping as it arrived, the mask applied; its four-beam solution is the
 /// scoring reference unless its beams are inconsistent (the engine's own
 /// faulty-beam test, [`faults::is_inconsistent`]) or the DVL flagged it
 /// invalid ([`faults::flag_distrusts`]).
-fn mask_ping(
-    decoded: Decoded,
-    (geometry, engine, residual): (&BeamGeometry, &EngineConfig, &mut faults::ResidualScale),
-    masker: Option<&mut Masker>,
-) -> MaskedPing {
+fn mask_ping(decoded: Decoded, test: ReferenceTest<'_>, masker: Option<&mut Masker>) -> MaskedPing {
+    let ReferenceTest { geometry, engine, residual } = test;
     let Decoded { sample, header, device_velocity_mps, mut extras } = decoded;
     let input_beams = sample.as_ref().map(|x| x.beams).unwrap_or([None; BEAMS]);
     let full = input_beams.iter().all(|b| b.is_some());
@@ -83,14 +90,32 @@ struct Ctx<'a, W: Write + Seek> {
     channels: Option<&'a OutChannels>,
 }
 
-/// The node's `outputs` for `ping` (logged at `log_time_ns`): scored, summed
-/// up, written with `/diagnostics` when due, and kept as a record if asked.
-fn answer<W: Write + Seek>(
-    ctx: Ctx<'_, W>,
-    (ping, log_time_ns, outputs): (&MaskedPing, u64, Outputs),
-    (res, episode, last_diag): (&mut ReplayOutput, &mut Option<Episode>, &mut Option<f64>),
-    o: &ReplayOptions,
-) -> Result<(), ReplayError> {
+/// The node's answer to one ping, as released.
+struct Answer<'a> {
+    /// The ping answered.
+    ping: &'a MaskedPing,
+    /// When the answer is logged (the log time of the message that released it), ns.
+    log_time_ns: u64,
+    /// What the node published for it.
+    outputs: Outputs,
+}
+
+/// What the answers add up to over a replay.
+struct Tally<'a> {
+    /// The replay's output: summary, records.
+    res: &'a mut ReplayOutput,
+    /// The outage episode running, if any.
+    episode: &'a mut Option<Episode>,
+    /// Stamp of the last `/diagnostics` written, s.
+    last_diag_s: &'a mut Option<f64>,
+}
+
+/// The node's `answer.outputs` for `answer.ping` (logged at
+/// `answer.log_time_ns`): scored, summed up in `tally`, written with
+/// `/diagnostics` when due, and kept as a record if asked.
+fn answer<W: Write + Seek>(ctx: Ctx<'_, W>, answer: Answer<'_>, tally: Tally<'_>, o: &ReplayOptions) -> Result<(), ReplayError> {
+    let Answer { ping, log_time_ns, outputs } = answer;
+    let Tally { res, episode, last_diag_s: last_diag } = tally;
     if let Some(sc) = ctx.scorer {
         sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);
     }
@@ -155,7 +180,8 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
             }
         };
         res.summary.samples += 1;
-        let ping = mask_ping(decoded, (&geometry, &cfg.engine, &mut residual), masker.as_mut());
+        let test = ReferenceTest { geometry: &geometry, engine: &cfg.engine, residual: &mut residual };
+        let ping = mask_ping(decoded, test, masker.as_mut());
         res.summary.references_skipped_inconsistent += u64::from(ping.inconsistent && masker.is_some());
         res.summary.references_skipped_flagged += u64::from(ping.flagged && masker.is_some());
         let released = core.on_message(ping.decoded.clone());
@@ -166,12 +192,14 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         for outputs in released {
             let Some(ping) = unanswered.pop_front() else { break };
             let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out: out.as_deref_mut(), channels: channels.as_ref() };
-            answer(ctx, (&ping, msg.log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
+            let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
+            answer(ctx, Answer { ping: &ping, log_time_ns: msg.log_time_ns, outputs }, tally, o)?;
         }
     }
     if let (Some(outputs), Some(ping)) = (core.flush_deferred(), unanswered.pop_front()) {
         let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out, channels: channels.as_ref() };
-        answer(ctx, (&ping, last_log_time_ns, outputs), (&mut res, &mut episode, &mut last_diag), o)?;
+        let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
+        answer(ctx, Answer { ping: &ping, log_time_ns: last_log_time_ns, outputs }, tally, o)?;
     }
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
     res.summary.model_passes = core.engine().pass_counts();

@@ -98,7 +98,8 @@ fn growth_samples(mut engine: Engine, p: Pattern, rows: &[&[Record]], o: &TrainO
             let t = t0 + k as f64 * o.period;
             if k >= first && k + 1 < seg.len() {
                 if start_no.is_multiple_of(stride) {
-                    outage_from(engine.clone(), p, &seg[k..], (t, o.period), &mut out)?;
+                    let clock = OutageClock { start_stamp_s: t, period_s: o.period };
+                    outage_from(engine.clone(), p, &seg[k..], clock, &mut out)?;
                 }
                 start_no += 1;
             }
@@ -109,16 +110,19 @@ fn growth_samples(mut engine: Engine, p: Pattern, rows: &[&[Record]], o: &TrainO
     Ok(out)
 }
 
-/// One outage of `p` over `rows` (up to [`OUTAGE_LEN`] of them), the first at
-/// stamp `t` and then one every `period`: adds NEES/k of each model fill to
-/// `out` at its age.
-fn outage_from(
-    mut engine: Engine,
-    p: Pattern,
-    rows: &[Record],
-    (t, period): (f64, f64),
-    out: &mut GrowthSamples,
-) -> Result<(), TrainError> {
+/// The stamps of one calibration outage's pings.
+#[derive(Debug, Clone, Copy)]
+struct OutageClock {
+    /// Stamp of its first ping, s.
+    start_stamp_s: f64,
+    /// Interval between its pings, s.
+    period_s: f64,
+}
+
+/// One outage of `p` over `rows` (up to [`OUTAGE_LEN`] of them), stamped as
+/// `clock` says: adds NEES/k of each model fill to `out` at its age.
+fn outage_from(mut engine: Engine, p: Pattern, rows: &[Record], clock: OutageClock, out: &mut GrowthSamples) -> Result<(), TrainError> {
+    let OutageClock { start_stamp_s: t, period_s: period } = clock;
     for (j, r) in rows.iter().take(OUTAGE_LEN).enumerate() {
         let step = engine.step(&r.sample(t + j as f64 * period).masked(p))?;
         let (Some(v), Some(c)) = (step.velocity, step.covariance) else { continue };
