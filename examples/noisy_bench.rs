@@ -7,7 +7,7 @@
 //!
 //! Run from the repository root:
 //! `cargo run --release --example noisy_bench -- [--quick] [--json OUT] [--data DIR] [--models DIR]`
-//! (`--quick`: the three sim noise levels at 2 m/s and 1 Hz, 300 s each, no
+//! (`--quick`: the three sim noise levels at 0.3 m/s and 3 Hz, 300 s each, no
 //! recordings). The tables go to stdout, the time taken to stderr.
 
 use std::path::PathBuf;
@@ -35,9 +35,20 @@ fn parse_args() -> Result<(BenchOptions, Option<PathBuf>), String> {
     Ok((o, json))
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
     // candle's thread pool: one thread, the project's convention for repeatable runs
     std::env::set_var("RAYON_NUM_THREADS", "1");
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("noisy_bench: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+/// Runs the bench: the tables to stdout, the JSON where `--json` says.
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let (o, json) = parse_args()?;
     let t0 = std::time::Instant::now();
     let report = run_bench(&o, |cell| eprintln!("[{:6.1} s] {cell}", t0.elapsed().as_secs_f64()))?;

@@ -18,6 +18,7 @@ mod learning;
 mod model_files;
 mod node_dds;
 mod node_params;
+mod noisy_bench;
 mod rclpy_interop;
 mod replay_bags;
 mod replay_live;

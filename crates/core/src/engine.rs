@@ -167,6 +167,7 @@ impl Engine {
     /// Forgets all history (as after a backwards jump in time).
     pub fn reset(&mut self) {
         self.window.clear();
+        self.est.reset_base(true);
         self.last_solved_stamp = None;
         self.calib.reset();
     }
@@ -186,6 +187,7 @@ impl Engine {
         self.window.admit(stamp);
         if matches!(ev, TimeEvent::GapReset | TimeEvent::BackwardsReset) {
             self.last_solved_stamp = None;
+            self.est.reset_base(ev == TimeEvent::BackwardsReset);
         }
         if ev == TimeEvent::BackwardsReset {
             self.calib.reset();
@@ -295,6 +297,7 @@ impl Engine {
         if clean.pattern.measured_count() >= 3 {
             self.last_solved_stamp = Some(clean.stamp);
         }
+        self.est.learn_base(clean, est.velocity.as_ref().ok(), self.calib.beam_noise_ratio());
         if let Ok(v) = est.velocity {
             let next = window_entry(clean, est, v, age, &self.window);
             self.window.push(next);

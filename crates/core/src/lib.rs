@@ -55,6 +55,7 @@ pub mod model;
 mod outcome;
 pub mod pattern;
 mod sample;
+mod state_space;
 pub mod window;
 
 pub use defer::Deferral;

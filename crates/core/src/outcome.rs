@@ -34,16 +34,22 @@ pub enum Method {
     Average,
     /// Baseline: missing beams = `b_iᵀ v_prev`, then 4-beam least squares.
     VirtualBeam,
+    /// The state-space base ([`crate::state_space`]): a random-walk Kalman
+    /// filter of the velocity updated with every ping's beams, its process and
+    /// solve noise learnt online; a fill is its prediction conditioned on the
+    /// measured beams. No learning offline.
+    StateSpace,
 }
 
 impl Method {
     /// Every method, in the order of the `engine.method` parameter's choices.
-    pub const ALL: [Method; 5] = [Method::Model, Method::Hold, Method::AdaptiveHold, Method::Average, Method::VirtualBeam];
+    pub const ALL: [Method; 6] =
+        [Method::Model, Method::Hold, Method::AdaptiveHold, Method::Average, Method::VirtualBeam, Method::StateSpace];
 
     /// Every method's name, in [`Method::ALL`] order (the parameter's choices).
-    pub const NAMES: [&'static str; 5] = ["model", "hold", "adaptive_hold", "average", "virtual_beam"];
+    pub const NAMES: [&'static str; 6] = ["model", "hold", "adaptive_hold", "average", "virtual_beam", "state_space"];
 
-    /// Name used in tables and JSON (`model`, `hold`, `adaptive_hold`, `average`, `virtual_beam`).
+    /// Name used in tables and JSON (`model`, `hold`, `adaptive_hold`, `average`, `virtual_beam`, `state_space`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Model => Method::NAMES[0],
@@ -51,13 +57,14 @@ impl Method {
             Method::AdaptiveHold => Method::NAMES[2],
             Method::Average => Method::NAMES[3],
             Method::VirtualBeam => Method::NAMES[4],
+            Method::StateSpace => Method::NAMES[5],
         }
     }
 }
 
 /// An `engine.method` name that is not one of [`Method::NAMES`].
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown method `{0}`: expected one of model, hold, adaptive_hold, average, virtual_beam")]
+#[error("unknown method `{0}`: expected one of model, hold, adaptive_hold, average, virtual_beam, state_space")]
 pub struct UnknownMethod(pub String);
 
 impl std::str::FromStr for Method {
@@ -87,6 +94,8 @@ pub enum Fill {
     Average,
     /// Baseline: virtual beam.
     VirtualBeam,
+    /// The state-space base's conditioned prediction.
+    StateSpace,
 }
 
 /// Why no velocity was claimed.

@@ -3,8 +3,8 @@
 //! noises are learnt online from the DVL's own clean four-beam pings.
 //!
 //! # The model
-//! `v_k = v_{k−1} + w_k` with `Cov(w_k) = diag(q)·Δt` (a random walk, `q` per
-//! axis in m²/s³), and each measured beam `y_i = b_i·v + ε_i`. A fill is the
+//! `v_k = v_{k−1} + w_k` with `Cov(w_k) = q·Δt·I` (a random walk, `q` in
+//! m²/s³, the same on every axis), and each measured beam `y_i = b_i·v + ε_i`. A fill is the
 //! filter's prediction at the ping conditioned on the beams the ping has: in
 //! the limits it is the hold (precise beams, lively vehicle: the prediction
 //! counts little) and a long average (noisy beams, steady vehicle: the
@@ -41,22 +41,34 @@ const R_FLOOR_MPS2: f64 = 1e-10;
 /// The smallest process noise, m²/s³ per axis: the velocity is never taken as constant.
 const Q_FLOOR_MPS2_PER_S: f64 = 1e-8;
 
-/// The two noises of the local-level model, learnt from consecutive clean
-/// four-beam solves (module docs).
+/// How far apart, s, the solves are whose difference measures the process
+/// noise: over a second the walk's share of the difference is large enough
+/// to be told from the solves' noise even on a noisy 10 Hz DVL, where the
+/// one-period difference is nearly all noise.
+const PROCESS_HORIZON_S: f64 = 1.0;
+
+/// The two noises of the local-level model, learnt from clean four-beam
+/// solves (module docs): the solve noise from the lag-one covariance of
+/// one-period differences, the process noise from the differences over
+/// [`PROCESS_HORIZON_S`] (`E[(u_k − u_{k−L})²] = q·L·Δt + 2r`).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub(crate) struct LevelNoise {
-    /// The last clean four-beam solve: stamp, s, and velocity, m/s.
-    last_solve: Option<(f64, Vector3<f64>)>,
+    /// Recent clean four-beam solves (stamp, s; velocity, m/s), oldest first,
+    /// at most [`PROCESS_HORIZON_S`] back (plus a period).
+    recent: std::collections::VecDeque<(f64, Vector3<f64>)>,
     /// The last difference of two solves one period apart, m/s.
     last_delta: Option<Vector3<f64>>,
-    /// Running mean of `Δu²` per axis, m²/s².
-    mean_sq_mps2: Vector3<f64>,
-    /// Running mean of `Δu_k·Δu_{k−1}` per axis, m²/s².
+    /// Running mean of the one-period `Δu_k²` per axis, m²/s² (the scale the
+    /// lag-one products are clipped at).
+    mean_near_sq_mps2: Vector3<f64>,
+    /// Running mean of the one-period `Δu_k·Δu_{k−1}` per axis, m²/s².
     mean_lag1_mps2: Vector3<f64>,
-    /// Pairs seen (for the memory and the warm-up).
-    pairs: f64,
-    /// The period the differences were taken at, s.
-    period_s: f64,
+    /// Running mean of the horizon difference squared per axis, m²/s², and its time span, s.
+    mean_far_sq_mps2: Vector3<f64>,
+    mean_far_dt_s: f64,
+    /// Pairs seen for each moment (memory and warm-up).
+    near_pairs: f64,
+    far_pairs: f64,
 }
 
 /// What [`LevelNoise`] has learnt: the solve's noise and the process noise, per axis.
@@ -68,6 +80,15 @@ pub(crate) struct LearntNoise {
     pub(crate) process_mps2_per_s: Vector3<f64>,
 }
 
+/// One step of an exponentially forgetting mean with `n` samples seen so
+/// far (memory [`LevelNoise::MEMORY_PAIRS`]); `x` clipped to `±limit` once
+/// warm (a few wild solves do not carry the moments away).
+fn forget(mean: &mut f64, x: f64, n: f64, limit: f64) {
+    let warm = n > LevelNoise::MIN_PAIRS;
+    let x = if warm { x.clamp(-limit, limit) } else { x };
+    *mean += (x - *mean) / n.min(LevelNoise::MEMORY_PAIRS);
+}
+
 impl LevelNoise {
     /// Pairs before the noises count as learnt.
     pub(crate) const MIN_PAIRS: f64 = 30.0;
@@ -75,47 +96,54 @@ impl LevelNoise {
     pub(crate) const MEMORY_PAIRS: f64 = 600.0;
 
     /// Learns from a clean four-beam solve `u_mps` at `stamp` of a DVL pinging
-    /// every `period_s`; a solve more than half a period off the next whole
-    /// period only restarts the differences.
+    /// every `period_s`.
     pub(crate) fn observe(&mut self, stamp: f64, u_mps: &Vector3<f64>, period_s: f64) {
-        let prev = self.last_solve.replace((stamp, *u_mps));
-        let Some((t0, u0)) = prev else { return };
-        let dt = stamp - t0;
-        if !(dt > 0.5 * period_s && dt < 1.5 * period_s) || !u_mps.iter().all(|x| x.is_finite()) {
-            self.last_delta = None;
+        if !u_mps.iter().all(|x| x.is_finite()) || self.recent.back().is_some_and(|(t, _)| stamp <= *t) {
             return;
         }
-        let delta = u_mps - u0;
-        if let Some(d0) = self.last_delta {
-            self.learn_pair(&delta, &d0);
+        let one_period = |dt: f64| dt > 0.5 * period_s && dt < 1.5 * period_s;
+        match self.recent.back() {
+            Some(&(t0, u0)) if one_period(stamp - t0) => {
+                let delta = u_mps - u0;
+                if let Some(d0) = self.last_delta {
+                    self.near_pairs += 1.0;
+                    for a in 0..3 {
+                        let scale = 9.0 * self.mean_near_sq_mps2[a];
+                        forget(&mut self.mean_lag1_mps2[a], delta[a] * d0[a], self.near_pairs, scale);
+                        forget(&mut self.mean_near_sq_mps2[a], delta[a] * delta[a], self.near_pairs, scale);
+                    }
+                }
+                self.last_delta = Some(delta);
+            }
+            _ => self.last_delta = None,
         }
-        self.period_s = period_s;
-        self.last_delta = Some(delta);
+        let lag = (PROCESS_HORIZON_S / period_s).round().max(1.0);
+        let far = self.recent.iter().find(|(t, _)| ((stamp - t) / period_s - lag).abs() < 0.5).copied();
+        if let Some((t_far, u_far)) = far {
+            self.far_pairs += 1.0;
+            let d = u_mps - u_far;
+            for a in 0..3 {
+                let scale = 9.0 * self.mean_far_sq_mps2[a];
+                forget(&mut self.mean_far_sq_mps2[a], d[a] * d[a], self.far_pairs, scale);
+            }
+            forget(&mut self.mean_far_dt_s, stamp - t_far, self.far_pairs, f64::INFINITY);
+        }
+        self.recent.push_back((stamp, *u_mps));
+        while self.recent.front().is_some_and(|(t, _)| stamp - t > (lag + 1.0) * period_s) {
+            self.recent.pop_front();
+        }
     }
 
-    /// One pair of consecutive differences into the running moments.
-    fn learn_pair(&mut self, delta: &Vector3<f64>, previous: &Vector3<f64>) {
-        let warm = self.pairs >= Self::MIN_PAIRS;
-        self.pairs += 1.0;
-        let rate = 1.0 / self.pairs.min(Self::MEMORY_PAIRS);
-        for a in 0..3 {
-            let limit = 9.0 * self.mean_sq_mps2[a];
-            let sq = if warm { (delta[a] * delta[a]).min(limit) } else { delta[a] * delta[a] };
-            let lag = if warm { (delta[a] * previous[a]).clamp(-limit, limit) } else { delta[a] * previous[a] };
-            self.mean_sq_mps2[a] += (sq - self.mean_sq_mps2[a]) * rate;
-            self.mean_lag1_mps2[a] += (lag - self.mean_lag1_mps2[a]) * rate;
-        }
-    }
-
-    /// The noises once [`LevelNoise::MIN_PAIRS`] pairs are in, with their floors.
+    /// The noises once [`LevelNoise::MIN_PAIRS`] pairs of each kind are in, with their floors.
     pub(crate) fn learnt(&self) -> Option<LearntNoise> {
-        if self.pairs < Self::MIN_PAIRS || self.period_s <= 0.0 {
+        if self.near_pairs < Self::MIN_PAIRS || self.far_pairs < Self::MIN_PAIRS || self.mean_far_dt_s <= 0.0 {
             return None;
         }
         let solve_var_mps2 = (-self.mean_lag1_mps2).map(|r| r.max(R_FLOOR_MPS2));
-        let process_mps2_per_s = Vector3::from_fn(|a, _| {
-            ((self.mean_sq_mps2[a] - 2.0 * solve_var_mps2[a]) / self.period_s).max(Q_FLOOR_MPS2_PER_S)
-        });
+        // pooled over the axes: one axis's difference of two noisy moments can come out at zero,
+        // and a walk taken as frozen on one axis makes the prediction lag there with a tiny σ
+        let walk_mps2 = (self.mean_far_sq_mps2 - 2.0 * solve_var_mps2).mean();
+        let process_mps2_per_s = Vector3::repeat((walk_mps2 / self.mean_far_dt_s).max(Q_FLOOR_MPS2_PER_S));
         Some(LearntNoise { solve_var_mps2, process_mps2_per_s })
     }
 
@@ -245,13 +273,12 @@ impl StateSpaceBase {
         }
     }
 
-    /// The fill for a ping at `stamp` with the beams of `pattern`: the belief
-    /// carried to the stamp and conditioned on them (each beam's variance the
-    /// learnt one, else `beam_var_mps2`); `None` before the first solved ping.
+    /// The fill for `ping`: the belief carried to its stamp and conditioned on
+    /// its beams (each beam's variance the larger of the learnt one and its
+    /// own); `None` before the first solved ping.
     pub(crate) fn fill(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<VelocityBelief> {
         let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
-        let var = noise.beam_var_mps2.map_or(*ping.beam_var_mps2, |v| [v; BEAMS]);
-        Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &var))
+        Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(noise, ping)))
     }
 
     /// Records a ping: a clean four-beam ping (`solve` its least-squares
@@ -269,11 +296,12 @@ impl StateSpaceBase {
         };
         let prior = belief.predict(ping.stamp, &noise.process_mps2_per_s);
         self.belief = Some(match (solve, noise.solve_var_mps2) {
-            (Some(u), Some(r)) => prior.condition_on_velocity(u, &r),
-            _ => {
-                let var = noise.beam_var_mps2.map_or(*ping.beam_var_mps2, |v| [v; BEAMS]);
-                prior.condition_on_beams(geometry, ping.pattern, ping.beams, &var)
+            (Some(u), Some(r)) => {
+                // the residual sees part of the beam noise: it floors what the time series says
+                let configured = solve_covariance(geometry, ping).diagonal();
+                prior.condition_on_velocity(u, &r.zip_map(&configured, f64::max))
             }
+            _ => prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(&noise, ping)),
         });
     }
 
@@ -300,10 +328,16 @@ pub(crate) struct BeamPing<'a> {
     pub(crate) beam_var_mps2: &'a [f64; BEAMS],
 }
 
+/// Each beam's variance for an update: the learnt one, floored by the ping's
+/// own (the configured σ times ρ: the residual sees part of the beam noise).
+fn beam_variances(noise: &NoiseInUse, ping: &BeamPing<'_>) -> [f64; BEAMS] {
+    ping.beam_var_mps2.map(|own| noise.beam_var_mps2.map_or(own, |learnt| learnt.max(own)))
+}
+
 /// The covariance of the least-squares solve of `ping`'s beams (the base's start).
 fn solve_covariance(geometry: &BeamGeometry, ping: &BeamPing<'_>) -> Matrix3<f64> {
     let weights = ping.beam_var_mps2.map(|v| if v > 0.0 { 1.0 / v } else { 0.0 });
-    geometry.normal_matrix(ping.pattern, &weights).try_inverse().unwrap_or_else(|| Matrix3::identity())
+    geometry.normal_matrix(ping.pattern, &weights).try_inverse().unwrap_or_else(Matrix3::identity)
 }
 
 #[cfg(test)]
@@ -328,16 +362,25 @@ mod tests {
 
     #[test]
     fn the_level_noise_finds_the_solve_noise_and_the_process_noise_of_a_random_walk() {
-        for (q, r) in [(1e-4, 9e-4), (4e-3, 1e-6)] {
+        // both noises show in the moments: a lively vehicle with a noisy solve, a steady one with a precise one
+        for (q, r) in [(1e-2, 1e-4), (1e-4, 1e-6)] {
             let mut noise = LevelNoise::default();
             for (k, u) in walk(q, r, 0.1, 6000, 7).iter().enumerate() {
                 noise.observe(k as f64 * 0.1, u, 0.1);
             }
             let learnt = noise.learnt().expect("learnt");
             let (r_hat, q_hat) = (learnt.solve_var_mps2.mean(), learnt.process_mps2_per_s.mean());
-            assert!((r_hat / r - 1.0).abs() < 0.3 || r < 1e-5 && r_hat < 1e-5, "r {r_hat} vs {r}");
+            assert!((r_hat / r - 1.0).abs() < 0.3, "r {r_hat} vs {r}");
             assert!((q_hat / q - 1.0).abs() < 0.3, "q {q_hat} vs {q}");
         }
+        // noisy beams on a steady vehicle: the solve noise is found, the walk is known to be small
+        let mut noise = LevelNoise::default();
+        for (k, u) in walk(1e-5, 9e-4, 0.1, 6000, 3).iter().enumerate() {
+            noise.observe(k as f64 * 0.1, u, 0.1);
+        }
+        let learnt = noise.learnt().expect("learnt");
+        assert!((learnt.solve_var_mps2.mean() / 9e-4 - 1.0).abs() < 0.3, "{learnt:?}");
+        assert!(learnt.process_mps2_per_s.mean() * 0.1 < 0.1 * 9e-4, "{learnt:?}");
     }
 
     #[test]
@@ -360,7 +403,10 @@ mod tests {
             assert!((g.row(i).dot(&post.velocity) - g.row(i).dot(&truth)).abs() < 1e-6, "measured beam {i}");
         }
         let open = g.open_basis(p);
-        let (e_post, e_prior) = (open.transpose() * DVector::from_column_slice((post.velocity - truth).as_slice()), open.transpose() * DVector::from_column_slice((prior.velocity - truth).as_slice()));
+        let (e_post, e_prior) = (
+            open.transpose() * DVector::from_column_slice((post.velocity - truth).as_slice()),
+            open.transpose() * DVector::from_column_slice((prior.velocity - truth).as_slice()),
+        );
         assert!((e_post.norm() - e_prior.norm()).abs() < 1e-6, "the open direction comes from the prediction");
         let eig = post.covariance.symmetric_eigen().eigenvalues;
         assert!(eig.iter().all(|&l| l > -1e-15) && eig.max() > 0.009, "{eig}");

@@ -320,7 +320,9 @@ mod tests {
             let e = files(&text).expect_err("too deep");
             assert!(e.contains("not YAML: lists and maps nested deeper than 128 levels"), "{e}");
         }
-        let deep_ok = format!("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n  x: {}1\n", "- ".repeat(126));
-        assert!(files(&deep_ok).is_ok());
+        let nested =
+            |d: usize| format!("rosbag2_bagfile_information:\n  relative_file_paths: [a.mcap]\n  x: {}1{}\n", "[".repeat(d), "]".repeat(d));
+        assert_eq!(files(&nested(126)), Ok(vec!["a.mcap".to_string()]));
+        assert!(files(&nested(127)).expect_err("too deep").contains("nested deeper than 128 levels"));
     }
 }

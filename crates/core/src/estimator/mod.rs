@@ -26,9 +26,11 @@ use crate::model::{GapModel, HoldBase, Isa, ModelBank, PassCounts, PassMemo, Scr
 use crate::outcome::{Estimate, Fallback, Fill, Method, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
+use crate::state_space::StateSpaceBase;
 use crate::window::{BeamSource, Window, WindowSample};
 
 mod model_pass;
+mod state_space_fill;
 
 pub(crate) use model_pass::PairedFill;
 use model_pass::PassStart;
@@ -169,8 +171,8 @@ pub(crate) fn window_entry(c: &CleanSample, est: &Estimate, v: Vector3<f64>, age
 
 /// The fill maths with what it needs at hand: configuration, geometry, the
 /// model bank, the open-direction bases per pattern, and the model pass's
-/// buffers and [`PassMemo`]. No history: [`Estimator::fill`] reads a window and
-/// never changes it.
+/// buffers and [`PassMemo`]. No history but the `state_space` method's base:
+/// [`Estimator::fill`] reads a window and never changes it.
 #[derive(Debug, Clone)]
 pub(crate) struct Estimator {
     config: EngineConfig,
@@ -191,6 +193,9 @@ pub(crate) struct Estimator {
     memo: PassMemo,
     /// Reused buffer for the window track of the adaptive reference.
     track: Vec<Vector3<f64>>,
+    /// The `state_space` method's belief and learnt noises: the one history
+    /// the estimator keeps (read and taught only with that method).
+    base: StateSpaceBase,
 }
 
 impl Estimator {
@@ -209,6 +214,7 @@ impl Estimator {
             pairing: Isa::best().pairs_pay_off(),
             memo: PassMemo::default(),
             track: Vec::with_capacity(16),
+            base: StateSpaceBase::default(),
         }
     }
 
@@ -266,6 +272,9 @@ impl Estimator {
         }
         if m >= 3 {
             return self.solved_fill(c, w, measured, plan);
+        }
+        if plan.method == Method::StateSpace {
+            return self.state_space_fill(c, age, measured, plan.beam_var_scale);
         }
         // 1–2 measured beams: physics hold, optionally corrected by the model.
         let Some(last) = w.last() else {

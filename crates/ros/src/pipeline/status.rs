@@ -38,6 +38,7 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
         (Some(Fill::Hold), _) => ("hold", GapFillStatus::STATE_FILLED_HOLD),
         (Some(Fill::Average), _) => ("average", GapFillStatus::STATE_FILLED_HOLD),
         (Some(Fill::VirtualBeam), _) => ("virtual_beam", GapFillStatus::STATE_FILLED_HOLD),
+        (Some(Fill::StateSpace), _) => ("state_space", GapFillStatus::STATE_FILLED_HOLD),
     };
     GapFillStatus {
         header: Header { stamp: stamp_time, frame_id: frame.to_string() },

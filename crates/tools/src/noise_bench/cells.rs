@@ -118,11 +118,19 @@ impl BenchPing {
     }
 }
 
+/// One simulator run of `pings` pings per seed (the seed replaces `config.seed`).
+#[derive(Debug, Clone)]
+struct SimRun {
+    config: SimConfig,
+    geometry: BeamGeometry,
+    pings: usize,
+}
+
 /// How a cell makes a seed's runs.
 #[derive(Debug, Clone)]
 enum Pings {
-    /// One simulator run of `pings` pings per seed (the seed replaces `config.seed`).
-    Sim { config: SimConfig, geometry: BeamGeometry, pings: usize },
+    /// The simulator.
+    Sim(Box<SimRun>),
     /// The recording's runs, noise added per seed.
     Recorded { runs: Vec<Vec<BenchPing>> },
 }
@@ -149,9 +157,9 @@ impl Cell {
     /// The runs of one seed.
     pub fn runs(&self, seed: u64) -> Vec<Vec<BenchPing>> {
         match &self.pings {
-            Pings::Sim { config, geometry, pings } => {
-                let mut sim = Simulator::new(SimConfig { seed, ..config.clone() }, geometry.clone());
-                vec![sim.take_pings(*pings).iter().map(sim_ping).collect()]
+            Pings::Sim(run) => {
+                let mut sim = Simulator::new(SimConfig { seed, ..run.config.clone() }, run.geometry.clone());
+                vec![sim.take_pings(run.pings).iter().map(sim_ping).collect()]
             }
             Pings::Recorded { runs } => {
                 let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ NOISE_SALT);
@@ -199,24 +207,22 @@ pub fn sim_cell(spec: &SimCellSpec, o: &BenchOptions) -> Result<Cell, BenchError
         engine,
         bank,
         bank_note,
-        pings: Pings::Sim { config, geometry, pings: (spec.duration_s * spec.rate_hz).round() as usize },
+        pings: Pings::Sim(Box::new(SimRun { config, geometry, pings: (spec.duration_s * spec.rate_hz).round() as usize })),
     })
 }
 
 /// The bank in `dir` as the engine `engine` would load it (geometry, window,
 /// period checked), with a note saying how many models loaded.
 fn load_bank(dir: &Path, engine: &EngineConfig) -> (ModelBank, String) {
-    let expect = Expectation {
-        geometry: engine.geometry.clone(),
-        window_len: engine.window.length,
-        sample_period_s: Some(engine.sample_period_s),
-    };
+    let expect =
+        Expectation { geometry: engine.geometry.clone(), window_len: engine.window.length, sample_period_s: Some(engine.sample_period_s) };
     let bank = ModelBank::load_dir(dir, &expect, Backend::Fused);
     let count = |k: ProblemKind| bank.problems.values().filter(|p| p.kind == k).count();
     let (refused, missing, unreadable) = (count(ProblemKind::Refused), count(ProblemKind::Missing), count(ProblemKind::Unreadable));
     let total = Pattern::partial().len();
     let mut note = format!("{}: {} of {total} models loaded", dir.display(), bank.len());
-    for (n, why) in [(refused, "refused (another geometry, window or period)"), (missing, "missing"), (unreadable, "unreadable")] {
+    let refused_why = format!("refused ({} differs)", refused_fields(&bank).join(", "));
+    for (n, why) in [(refused, refused_why.as_str()), (missing, "missing"), (unreadable, "unreadable")] {
         if n > 0 {
             note.push_str(&format!(", {n} {why}"));
         }
@@ -225,6 +231,23 @@ fn load_bank(dir: &Path, engine: &EngineConfig) -> (ModelBank, String) {
         note.push_str(": the model method runs with an empty bank");
     }
     (bank, note)
+}
+
+/// The metadata fields the refused models of `bank` disagree on (`sample_period_s`, …),
+/// read from the problems' text (``field `NAME` ``), each once.
+fn refused_fields(bank: &ModelBank) -> Vec<String> {
+    let mut fields: Vec<String> = bank
+        .problems
+        .values()
+        .filter(|p| p.kind == ProblemKind::Refused)
+        .filter_map(|p| p.text.split_once("field `").and_then(|(_, rest)| rest.split_once('`')).map(|(f, _)| f.to_string()))
+        .collect();
+    fields.sort();
+    fields.dedup();
+    if fields.is_empty() {
+        fields.push("the metadata".to_string());
+    }
+    fields
 }
 
 /// A recording loaded once: its runs before noise, and how to run it.

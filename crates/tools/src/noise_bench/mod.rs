@@ -117,7 +117,8 @@ pub enum BenchError {
 /// What to run and where the inputs are.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchOptions {
-    /// Only the three sim noise levels at 2 m/s and 1 Hz, [`QUICK_SIM_DURATION_S`] each; no recordings.
+    /// Only the three sim noise levels at 0.3 m/s and 3 Hz (the noisy
+    /// DVL: 0.27 m/s at 2.85 Hz), [`QUICK_SIM_DURATION_S`] each; no recordings.
     pub quick: bool,
     /// The shared data folder (`missbeamnet/`, `beamsnet/`, `waterlinked_a50/`);
     /// when it is missing the recording cells are skipped.
@@ -163,13 +164,14 @@ pub struct BenchReport {
 /// The mask in words, for the report.
 pub const MASK_TEXT: &str = "second half of each run: each ping with probability 0.3 loses a 2- or 3-missing pattern's beams (count drawn first, then the pattern), else keeps all four";
 
-/// The sim cells of a run: the full grid, or the quick subset.
+/// The sim cells of a run: the full grid, or the quick subset
+/// ([`BenchOptions::quick`]).
 pub fn sim_specs(quick: bool) -> Vec<SimCellSpec> {
     const NOISE_MPS: [f64; 3] = [0.001, 0.01, 0.03];
     if quick {
         return NOISE_MPS
             .iter()
-            .map(|&beam_noise_mps| SimCellSpec { beam_noise_mps, speed_mps: 2.0, rate_hz: 1.0, duration_s: QUICK_SIM_DURATION_S })
+            .map(|&beam_noise_mps| SimCellSpec { beam_noise_mps, speed_mps: 0.3, rate_hz: 3.0, duration_s: QUICK_SIM_DURATION_S })
             .collect();
     }
     let mut specs = Vec::new();

@@ -163,8 +163,7 @@ pub fn masks(runs: &[Vec<BenchPing>], seed: u64) -> Vec<Vec<Pattern>> {
 fn score_run(cell: &Cell, method: Method, run: &[BenchPing], masks: &[Pattern], sums: &mut [Sums]) -> Result<(), BenchError> {
     let mut engine = engine_for(cell, method)?;
     for (ping, &mask) in run.iter().zip(masks) {
-        let out =
-            engine.step(&ping.sample(mask)).map_err(|source| BenchError::Engine { cell: cell.name.clone(), method, source })?;
+        let out = engine.step(&ping.sample(mask)).map_err(|source| BenchError::Engine { cell: cell.name.clone(), method, source })?;
         let Some(slot) = MISSING_COUNTS.iter().position(|&c| c == mask.missing_count()) else { continue };
         let err = out.velocity.map(|v| v - ping.truth_mps);
         sums[slot].add(engine.open_basis(mask), err, out.covariance.as_ref());
@@ -206,17 +205,44 @@ pub fn score_cell(cell: &Cell, seeds: &[u64]) -> Result<CellResult, BenchError> 
 fn ratio(scores: &[MethodScore], missing: usize) -> Ratio {
     let rmse = |m: Method| scores.iter().find(|s| s.method == m && s.missing == missing).and_then(|s| s.open_rmse_mps);
     let default_method = Method::default();
-    let best = BASELINES
-        .iter()
-        .filter_map(|&m| rmse(m).map(|r| (m, r)))
-        .fold(None, |best: Option<(Method, f64)>, (m, r)| match best {
-            Some((_, b)) if b <= r => best,
-            _ => Some((m, r)),
-        });
+    let best = BASELINES.iter().filter_map(|&m| rmse(m).map(|r| (m, r))).fold(None, |best: Option<(Method, f64)>, (m, r)| match best {
+        Some((_, b)) if b <= r => best,
+        _ => Some((m, r)),
+    });
     let default_rmse_mps = rmse(default_method);
     let ratio = match (default_rmse_mps, best) {
         (Some(d), Some((_, b))) if b > 0.0 => Some(d / b),
         _ => None,
     };
     Ratio { missing, default_method, default_rmse_mps, best: best.map(|b| b.0), best_rmse_mps: best.map(|b| b.1), ratio }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn run(n: usize) -> Vec<BenchPing> {
+        let ping =
+            |k: usize| BenchPing { stamp_s: k as f64, beams: [0.0; 4], altitude_m: None, depth_m: None, truth_mps: Vector3::zeros() };
+        (0..n).map(ping).collect()
+    }
+
+    #[test]
+    fn masks_leave_the_first_half_whole_and_hide_two_or_three_beams_on_about_thirty_percent_of_the_rest() {
+        let runs = vec![run(4000), run(2001)];
+        let m = masks(&runs, 2);
+        assert_eq!(m, masks(&runs, 2), "seeded");
+        assert_ne!(m, masks(&runs, 3));
+        for (run, mask) in runs.iter().zip(&m) {
+            assert_eq!(mask.len(), run.len());
+            let (first, second) = mask.split_at(run.len() / 2);
+            assert!(first.iter().all(|p| *p == Pattern::ALL_MEASURED));
+            assert!(second.iter().all(|p| *p == Pattern::ALL_MEASURED || MISSING_COUNTS.contains(&p.missing_count())));
+            let share = second.iter().filter(|p| p.is_partial()).count() as f64 / second.len() as f64;
+            assert!((share - MASK_PROBABILITY).abs() < 0.05, "{share}");
+            let three = second.iter().filter(|p| p.missing_count() == 3).count() as f64 / second.len() as f64;
+            assert!((three - MASK_PROBABILITY / 2.0).abs() < 0.04, "{three}");
+        }
+    }
 }

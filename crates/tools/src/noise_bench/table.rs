@@ -22,7 +22,9 @@ fn baseline_names(sep: &str) -> String {
 fn source_text(c: &CellResult) -> String {
     match &c.source {
         CellSource::Sim { duration_s, .. } => format!("simulator, {duration_s} s per run"),
-        CellSource::Recording { runs, pings, period_s, .. } => format!("{runs} runs, {pings} pings, period {period_s:.3} s"),
+        CellSource::Recording { runs, pings, period_s, .. } => {
+            format!("{runs} run{}, {pings} pings, period {period_s:.3} s", if *runs == 1 { "" } else { "s" })
+        }
     }
 }
 
@@ -48,11 +50,7 @@ fn ratio_text(r: Option<&Ratio>) -> String {
 pub fn cell_table(c: &CellResult) -> String {
     let seeds: Vec<String> = c.seeds.iter().map(u64::to_string).collect();
     let mut s = format!("### {} ({}; seeds {})\n\n", c.name, source_text(c), seeds.join(", "));
-    let _ = writeln!(
-        s,
-        "Configured beam σ {:.3} m/s, period {:.3} s; bank {}.\n",
-        c.beam_sigma_mps, c.sample_period_s, c.bank
-    );
+    let _ = writeln!(s, "Configured beam σ {:.3} m/s, period {:.3} s; bank {}.\n", c.beam_sigma_mps, c.sample_period_s, c.bank);
     s.push_str("| method |");
     for m in MISSING_COUNTS {
         let _ = write!(s, " {m} missing: open RMSE (m/s) | NEES/dim | fills |");
@@ -84,10 +82,7 @@ pub fn cell_table(c: &CellResult) -> String {
 /// and its NEES per dimension, per missing count.
 pub fn summary_table(cells: &[CellResult]) -> String {
     let d = Method::default();
-    let mut s = format!(
-        "### Summary: {d} ÷ best of {} (open-direction RMSE), and {d}'s NEES/dim\n\n| cell |",
-        baseline_names(", ")
-    );
+    let mut s = format!("### Summary: {d} ÷ best of {} (open-direction RMSE), and {d}'s NEES/dim\n\n| cell |", baseline_names(", "));
     for m in MISSING_COUNTS {
         let _ = write!(s, " {m} missing: ratio (best) |");
     }

@@ -1,0 +1,65 @@
+//! The `state_space` method's fill of one or two measured beams, and what the
+//! estimator teaches the state-space base ([`crate::state_space`]) from each
+//! recorded ping.
+
+use nalgebra::Vector3;
+
+use super::{CompletedBeams, Estimator};
+use crate::geometry::BEAMS;
+use crate::outcome::{Estimate, Fill, Withheld};
+use crate::pattern::Pattern;
+use crate::sample::CleanSample;
+use crate::state_space::{BeamPing, StandIns};
+use crate::window::BeamSource;
+
+impl Estimator {
+    /// The stand-ins of the base's learnt noises: the hold's σ and the period.
+    fn stand_ins(&self) -> StandIns {
+        StandIns { hold_sigma_mps: self.config.hold_sigma_mps, period_s: self.config.sample_period_s }
+    }
+
+    /// Each measured beam's variance with the covariance factor `beam_var_scale` (ρ), m²/s².
+    fn beam_variances(c: &CleanSample, beam_var_scale: f64) -> [f64; BEAMS] {
+        c.weights.map(|w| if w > 0.0 { beam_var_scale / w } else { 0.0 })
+    }
+
+    /// One or two measured beams with the `state_space` method: the base's
+    /// belief carried to the ping and conditioned on its beams; the measured
+    /// beams stay as measured, the missing ones are the velocity's projection.
+    pub(super) fn state_space_fill(&self, c: &CleanSample, age: f64, mut measured: CompletedBeams, beam_var_scale: f64) -> Estimate {
+        if age > self.config.max_outage_s {
+            return super::withheld(Withheld::OutageTooLong, measured);
+        }
+        let var = Self::beam_variances(c, beam_var_scale);
+        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
+        let Some(belief) = self.base.fill(&self.geometry, &ping, &noise) else {
+            return super::withheld(Withheld::NoHistory, measured);
+        };
+        for i in c.pattern.missing_beams() {
+            measured.beams_mps[i] = self.geometry.row(i).dot(&belief.velocity);
+            measured.source[i] = BeamSource::Filled;
+        }
+        self.finish(belief.velocity, Some(belief.covariance), measured, Some(Fill::StateSpace))
+    }
+
+    /// Teaches the base a recorded ping `c` published as `published` (only
+    /// with the `state_space` method: the others never read it). A clean
+    /// four-beam ping's solve is the published velocity.
+    pub(crate) fn learn_base(&mut self, c: &CleanSample, published: Option<&Vector3<f64>>, beam_var_scale: f64) {
+        if self.config.method != crate::outcome::Method::StateSpace || c.pattern.measured_count() == 0 {
+            return;
+        }
+        let var = Self::beam_variances(c, beam_var_scale);
+        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let solve = published.filter(|_| c.pattern == Pattern::ALL_MEASURED);
+        let stand_ins = self.stand_ins();
+        self.base.record(&self.geometry, &ping, solve, stand_ins);
+    }
+
+    /// Forgets the base's belief (a gap or a time reset) and, going backwards
+    /// in time, what it learnt of the noises.
+    pub(crate) fn reset_base(&mut self, noises_too: bool) {
+        self.base.reset(noises_too);
+    }
+}
