@@ -67,7 +67,9 @@ dvl_gapfill:
     engine:
       # Fill method: model (default; corrects its model's base hold, plain or adaptive as the model
       # file says, and falls back to that hold; the adaptive hold where no model) |
-      # hold | adaptive_hold (hold from the jitter-adaptive reference, no learning) | average | virtual_beam.
+      # hold | adaptive_hold (hold from the jitter-adaptive reference, no learning) | average | virtual_beam |
+      # state_space (experimental, issue #39: a random-walk Kalman filter of the velocity whose
+      # noises are learnt online from the DVL's own four-beam pings; docs/journal.md, 2026-12-25).
       method: model
       # The DVL's nominal ping period, s (0.001..60). Default 1 (MissBeamNet, 1 Hz); 0.1 for a
       # 10 Hz DVL. The history keeps every ping as it comes (native rate); this is the time

@@ -18,8 +18,9 @@
 #    refuses to go on if any other interface is visible, builds the tests
 #    (`cargo test --locked --workspace --features security --no-run`), runs them,
 #    and prints one timing line: setup, build and test seconds. Before the build it runs
-#    scripts/test_house_check.py (the house checker's own tests, a few seconds); a failure
-#    there fails the script too, after the cargo tests have run.
+#    scripts/test_house_check.py (the house checker's own tests, a few seconds) and
+#    scripts/house_check.py on this tree; a failure there fails the script too, after the
+#    cargo tests have run.
 #    DVL_GAPFILL_TEST_FEATURES="" builds without the feature (tests/it/security.rs is
 #    then compiled out); DVL_GAPFILL_TEST_PACKAGES="a b" tests those packages only.
 # Usage: scripts/test.sh [extra cargo test args]   the whole suite
@@ -145,9 +146,11 @@ if [ "${1:-}" = "--quick" ]; then
 else
   run_tests() { cargo test --locked "${scope[@]}" "${feat[@]}" "$@"; }
 fi
-# the house checker's own tests (fixture trees, the circle of 7f6428c; no cargo)
+# the house checker's own tests (fixture trees, the circle of 7f6428c; no cargo), then the
+# house rules on this tree (no import circle, no file over 600 lines, no core fn over 80)
 house=0
 python3 scripts/test_house_check.py || house=$?
+python3 scripts/house_check.py > /dev/null || { house=$?; python3 scripts/house_check.py | grep -v "^ " >&2 || true; }
 # build first, then run, so the timing line tells the two apart
 t_build=$SECONDS
 run_tests --no-run "$@"
@@ -157,7 +160,7 @@ status=0
 run_tests "$@" || status=$?
 say "timing: setup ${DVL_GAPFILL_SETUP_S:-0} s, build ${build_s} s, tests $((SECONDS - t_tests)) s (exit ${status})"
 if [ "$house" != "0" ]; then
-  say "scripts/test_house_check.py failed (exit ${house})"
+  say "scripts/test_house_check.py or scripts/house_check.py failed (exit ${house})"
   if [ "$status" = "0" ]; then status=$house; fi
 fi
 exit "$status"

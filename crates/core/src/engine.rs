@@ -297,7 +297,10 @@ impl Engine {
         if clean.pattern.measured_count() >= 3 {
             self.last_solved_stamp = Some(clean.stamp);
         }
-        self.est.learn_base(clean, est.velocity.as_ref().ok(), self.calib.beam_noise_ratio());
+        // only the state_space method reads its base: the others pay nothing for it
+        if self.est.config().method == Method::StateSpace {
+            self.est.learn_base(clean, est.velocity.as_ref().ok(), self.calib.beam_noise_ratio());
+        }
         if let Ok(v) = est.velocity {
             let next = window_entry(clean, est, v, age, &self.window);
             self.window.push(next);

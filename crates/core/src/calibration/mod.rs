@@ -18,6 +18,7 @@
 //! method with `κ = ρ = 1`.
 
 mod evidence;
+mod outage_report;
 mod pooled;
 mod rollout;
 mod self_score;
@@ -25,7 +26,7 @@ mod self_score;
 #[allow(unused_imports)] // the constants the module docs and the engine's tests name
 pub(crate) use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN};
 pub use evidence::{MIN_EVIDENCE, SWITCH_Z};
-pub use rollout::OutageScaleReport;
+pub use outage_report::OutageScaleReport;
 #[allow(unused_imports)]
 pub(crate) use rollout::{AGE_EDGES_S, ROLLOUT_MAX_S};
 pub use self_score::PatternReport;

@@ -95,10 +95,10 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
+use super::outage_report::OutageScaleReport;
 use super::self_score::{slot, CANDIDATES};
 use super::Truth;
 use crate::config::CalibrationConfig;
-use crate::fixed::{push_fixed_or_dash, Fixed};
 use crate::outcome::Method;
 use crate::pattern::Pattern;
 use crate::window::Window;
@@ -229,28 +229,6 @@ pub(crate) struct RolloutScore {
     pub sq_error_m2ps2: f64,
     /// The plain hold beside it (`None` when the method is the hold).
     pub hold: Option<HoldScore>,
-}
-
-/// The learnt outage scale of one missing-beam count, method and age bucket.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct OutageScaleReport {
-    /// Missing beams (2 or 3).
-    pub missing: usize,
-    /// The method.
-    pub method: Method,
-    /// Age bucket, s: (from, to].
-    pub age_from_s: f64,
-    /// Upper edge, s.
-    pub age_to_s: f64,
-    /// Effective scores behind it (long memory).
-    pub evidence: f64,
-    /// Mean NEES/dimension (long memory), `None` when not scored.
-    pub nees_per_dim: Option<f64>,
-    /// The scale applied.
-    pub scale: f64,
-    /// The patterns of this missing count whose outages of this age the
-    /// guard fills with the plain hold instead of this method (names).
-    pub hold_instead: Vec<String>,
 }
 
 /// One statistic in both memories: τ and [`KAPPA_LONG_MEMORY`]·τ.
@@ -574,31 +552,6 @@ impl Rollouts {
             }
         }
         out
-    }
-}
-
-impl OutageScaleReport {
-    /// One line for `/diagnostics` and replay's summary.
-    pub fn text(&self) -> String {
-        use std::fmt::Write as _;
-        // one buffer: the diagnostics write 24 of these every period
-        let mut s = String::with_capacity(96);
-        let _ = write!(
-            s,
-            "{} missing, {}, age {}-{} s: {} scores, raw NEES/dim ",
-            self.missing,
-            self.method.name(),
-            Fixed(self.age_from_s, 2),
-            Fixed(self.age_to_s, 0),
-            Fixed(self.evidence, 0)
-        );
-        push_fixed_or_dash(&mut s, self.nees_per_dim, 2);
-        let _ = write!(s, ", cov x{}", Fixed(self.scale, 2));
-        if !self.hold_instead.is_empty() {
-            s.push_str(", worse than the hold, hold fills ");
-            s.push_str(&self.hold_instead.join(" "));
-        }
-        s
     }
 }
 

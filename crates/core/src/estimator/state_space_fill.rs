@@ -43,11 +43,11 @@ impl Estimator {
         self.finish(belief.velocity, Some(belief.covariance), measured, Some(Fill::StateSpace))
     }
 
-    /// Teaches the base a recorded ping `c` published as `published` (only
-    /// with the `state_space` method: the others never read it). A clean
-    /// four-beam ping's solve is the published velocity.
+    /// Teaches the base a recorded ping `c` published as `published` (the
+    /// engine calls it only with the `state_space` method: the others never
+    /// read the base). A clean four-beam ping's solve is the published velocity.
     pub(crate) fn learn_base(&mut self, c: &CleanSample, published: Option<&Vector3<f64>>, beam_var_scale: f64) {
-        if self.config.method != crate::outcome::Method::StateSpace || c.pattern.measured_count() == 0 {
+        if c.pattern.measured_count() == 0 {
             return;
         }
         let var = Self::beam_variances(c, beam_var_scale);
