@@ -4,7 +4,8 @@
 //! The quick 0.03 m/s cell is the situation (a slow, steady vehicle,
 //! about 3 Hz, 3 cm/s of beam noise): there the moving average beats the
 //! plain hold in the open directions, because the hold carries one noisy ping
-//! into the fill and the average six. No figure is pinned beyond loose bounds.
+//! into the fill and the average six; the state-space base, which learns the
+//! two noises, beats both. No figure is pinned beyond loose bounds.
 
 use std::path::PathBuf;
 
@@ -44,6 +45,14 @@ fn on_the_noisy_quick_cell_the_average_beats_the_hold_and_every_figure_is_sane()
         }
         let ratio = r.ratio(missing).and_then(|x| x.ratio).unwrap();
         assert!(ratio.is_finite() && ratio > 0.0, "{ratio}");
+        // the state-space base weighs history against the present by their learnt noises: on
+        // this cell it beats both limits it lies between, with a covariance near consistent
+        let state_space = r.score(Method::StateSpace, missing).unwrap();
+        let best_other = [Method::Hold, Method::AdaptiveHold, Method::Average].map(rmse).into_iter().fold(f64::INFINITY, f64::min);
+        let x = state_space.open_rmse_mps.unwrap();
+        assert!(x < 0.95 * best_other, "{missing} missing: state_space {x:.4} vs the best of the holds and the average {best_other:.4}");
+        let nees = state_space.nees_per_dim.unwrap();
+        assert!((0.5..2.0).contains(&nees), "{missing} missing: state_space NEES/dim {nees:.2}");
     }
 }
 

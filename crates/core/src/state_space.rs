@@ -12,13 +12,18 @@
 //! through an outage, with the correlations between directions.
 //!
 //! # What is learnt, and how fast ([`LevelNoise`])
-//! Over consecutive clean four-beam solves `u_k` one DVL period apart,
-//! `Δu_k = u_k − u_{k−1}` gives, per axis, `E[Δu²] = q·Δt + 2r` and
-//! `E[Δu_k·Δu_{k−1}] = −r`, `r` the solve's own noise variance. Both moments
-//! are exponentially forgetting means over [`LevelNoise::MEMORY_PAIRS`] pairs
-//! (about a minute at 10 Hz), their samples clipped at 9× the mean once
-//! [`LevelNoise::MIN_PAIRS`] are in (heavy tails are the screener's job), and
-//! both noises have floors. A four-beam residual sees only the beam error
+//! Over clean four-beam solves `u_k`, the one-period differences
+//! `Δu_k = u_k − u_{k−1}` give, per axis, `E[Δu_k·Δu_{k−1}] = −r`, `r` the
+//! solve's own noise variance, and the differences over about a second
+//! ([`PROCESS_HORIZON_S`], `L` periods) give `E[(u_k − u_{k−L})²] = q·L·Δt + 2r`:
+//! over one period the walk hides in the noise of a fast, noisy DVL, over a
+//! second it shows. `q` is pooled over the axes and taken at its estimate's
+//! upper one-σ limit, so that where the walk cannot be told from the noise the
+//! filter leans to the present (towards the hold) instead of freezing. The
+//! moments are exponentially forgetting means over [`LevelNoise::MEMORY_PAIRS`]
+//! pairs, their samples clipped at 9× the scale once [`LevelNoise::MIN_PAIRS`]
+//! are in (heavy tails are the screener's job), and both noises have floors.
+//! A four-beam residual sees only the beam error
 //! orthogonal to the velocity; the time series also sees the part common to
 //! all beams, which goes into the velocity unseen: that is why `r` is learnt
 //! from it and not from the residual. Until it is learnt the configured beam
@@ -65,7 +70,12 @@ pub(crate) struct LevelNoise {
     mean_lag1_mps2: Vector3<f64>,
     /// Running mean of the horizon difference squared per axis, m²/s², and its time span, s.
     mean_far_sq_mps2: Vector3<f64>,
+    /// Running mean of the squared horizon difference's square (pooled over
+    /// the axes), m⁴/s⁴: the spread of the walk's estimate.
+    mean_far_fourth_mps4: f64,
     mean_far_dt_s: f64,
+    /// The lag, in periods, the horizon differences are taken at.
+    far_lag: f64,
     /// Pairs seen for each moment (memory and warm-up).
     near_pairs: f64,
     far_pairs: f64,
@@ -126,7 +136,10 @@ impl LevelNoise {
                 let scale = 9.0 * self.mean_far_sq_mps2[a];
                 forget(&mut self.mean_far_sq_mps2[a], d[a] * d[a], self.far_pairs, scale);
             }
+            let fourth = (d.map(|x| x * x)).mean().powi(2);
+            forget(&mut self.mean_far_fourth_mps4, fourth, self.far_pairs, f64::INFINITY);
             forget(&mut self.mean_far_dt_s, stamp - t_far, self.far_pairs, f64::INFINITY);
+            self.far_lag = lag;
         }
         self.recent.push_back((stamp, *u_mps));
         while self.recent.front().is_some_and(|(t, _)| stamp - t > (lag + 1.0) * period_s) {
@@ -142,7 +155,14 @@ impl LevelNoise {
         let solve_var_mps2 = (-self.mean_lag1_mps2).map(|r| r.max(R_FLOOR_MPS2));
         // pooled over the axes: one axis's difference of two noisy moments can come out at zero,
         // and a walk taken as frozen on one axis makes the prediction lag there with a tiny σ
-        let walk_mps2 = (self.mean_far_sq_mps2 - 2.0 * solve_var_mps2).mean();
+        // its estimate's upper one-σ limit: where the walk cannot be told from the solves' noise
+        // (a noisy, fast-pinging DVL) the filter leans to the present, nearer the hold, instead of
+        // freezing on a walk estimated at zero. Overlapping differences share their samples: the
+        // effective count is the pairs over the lag.
+        let far_sq = self.mean_far_sq_mps2.mean();
+        let spread = (self.mean_far_fourth_mps4 - far_sq * far_sq).max(0.0);
+        let n_eff = (self.far_pairs.min(2.0 * Self::MEMORY_PAIRS) / self.far_lag.max(1.0)).max(1.0);
+        let walk_mps2 = (self.mean_far_sq_mps2 - 2.0 * solve_var_mps2).mean() + (spread / n_eff).sqrt();
         let process_mps2_per_s = Vector3::repeat((walk_mps2 / self.mean_far_dt_s).max(Q_FLOOR_MPS2_PER_S));
         Some(LearntNoise { solve_var_mps2, process_mps2_per_s })
     }
