@@ -6,7 +6,7 @@
 //! by the acceleration times the period, so it can name the wrong beam. Between
 //! two clean neighbours the velocity is known to second order, so a driver that
 //! may publish a suspect ping one DVL period late does better. The whole of it
-//! is here: the decision ([`should_defer`], [`next_solve`], [`two_sided`]), the
+//! is here: the decision ([`can_defer`], [`should_defer`], [`next_solve`], [`two_sided`]), the
 //! deferred ping a driver keeps ([`Deferral`]) and the rule that releases it.
 //!
 //! 1. The driver offers each ping to its [`Deferral`], which keeps it when the
@@ -59,22 +59,24 @@ pub(crate) struct NeighbourSolve {
     pub(crate) velocity: Vector3<f64>,
 }
 
-/// True when the ping `clean` should wait for the next one: deferring is on
-/// at the configured DVL period, the window has a velocity to predict from,
-/// the stamp needs no time reset, and the ping is suspect
+/// True when any ping may wait for the next one: deferring is on at the
+/// configured DVL period and the window has a velocity to predict from (the
+/// cheap half of the decision, asked before a ping is validated).
+pub(crate) fn can_defer(config: &EngineConfig, window: &Window) -> bool {
+    config.fault.defers_at(config.sample_period_s) && window.last().is_some()
+}
+
+/// True when the ping `clean` should wait for the next one, where
+/// [`can_defer`] holds: its stamp needs no time reset and it is suspect
 /// ([`Screener::is_suspect`], judged in `ctx`).
 pub(crate) fn should_defer(
-    config: &EngineConfig,
     window: &Window,
     screener: &Screener,
     geometry: &BeamGeometry,
     clean: &CleanSample,
     ctx: ResidualContext,
 ) -> bool {
-    config.fault.defers_at(config.sample_period_s)
-        && window.last().is_some()
-        && window.check(clean.stamp) == TimeEvent::Ok
-        && screener.is_suspect(geometry, clean, ctx)
+    window.check(clean.stamp) == TimeEvent::Ok && screener.is_suspect(geometry, clean, ctx)
 }
 
 /// The four-beam solve of `next` (validated, judged in `ctx`) when it can be

@@ -206,12 +206,11 @@ impl Engine {
     /// with a window to predict from and no time reset, on a DVL whose period
     /// is at most `fault.lookahead_max_s`. Changes nothing.
     pub fn defers(&self, s: &DvlSample) -> bool {
-        let cfg = self.est.config();
-        if !cfg.fault.defers_at(cfg.sample_period_s) || self.window.last().is_none() {
+        if !defer::can_defer(self.est.config(), &self.window) {
             return false;
         }
         let Ok(clean) = self.est.clean(s) else { return false };
-        defer::should_defer(cfg, &self.window, &self.screener, self.est.geometry(), &clean, self.context(s))
+        defer::should_defer(&self.window, &self.screener, self.est.geometry(), &clean, self.context(s))
     }
 
     /// The four-beam solve of `next` when it can be the far side of a
