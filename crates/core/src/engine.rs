@@ -114,7 +114,7 @@ impl Engine {
         self.calib.observe(&mut self.est, &self.window, &ping);
         self.record(clean, est, age_s);
         if ping.is_reference() {
-            self.calib.start_rollouts(clean.stamp, &self.window);
+            self.calib.start_rollouts(clean.stamp, &self.window, &self.est);
         }
         Ok(self.answer(&screened, planned, StepFacts { time_event, age_s, error_velocity }))
     }
@@ -296,8 +296,9 @@ impl Engine {
         if clean.pattern.measured_count() >= 3 {
             self.last_solved_stamp = Some(clean.stamp);
         }
-        // only the state_space method reads its base: the others pay nothing for it
-        if self.est.config().method == Method::StateSpace {
+        // only the state_space method and the default one (a self-scoring candidate) read the
+        // base: the others pay nothing for it
+        if matches!(self.est.config().method, Method::StateSpace | Method::Model) {
             self.est.learn_base(clean, est.velocity.as_ref().ok(), self.calib.beam_noise_ratio());
         }
         if let Ok(v) = est.velocity {

@@ -35,7 +35,7 @@
 //! makes the prediction lag, which `q` learnt over the last minute prices in
 //! on average, not per manoeuvre.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::pattern::Pattern;
@@ -193,9 +193,9 @@ impl VelocityBelief {
     }
 
     /// The belief conditioned on the measured beams of `pattern` (each of
-    /// variance `beam_var_mps2[i]`), in Joseph form (stays symmetric and
-    /// positive semi-definite); itself when nothing is measured or the
-    /// innovation's covariance is singular.
+    /// variance `beam_var_mps2[i]`, independent), one beam at a time (exact
+    /// for independent noises), in Joseph form (stays symmetric and positive
+    /// semi-definite); itself when nothing is measured.
     pub(crate) fn condition_on_beams(
         &self,
         geometry: &BeamGeometry,
@@ -203,40 +203,55 @@ impl VelocityBelief {
         beams: &[f64; BEAMS],
         beam_var_mps2: &[f64; BEAMS],
     ) -> VelocityBelief {
-        let rows: Vec<usize> = pattern.measured_beams().collect();
-        if rows.is_empty() {
-            return *self;
+        let mut b = *self;
+        for i in pattern.measured_beams() {
+            b = b.condition_on_row(&geometry.row(i), beams[i], beam_var_mps2[i]);
         }
-        let h = DMatrix::from_fn(rows.len(), 3, |r, c| geometry.row(rows[r])[c]);
-        let y = DVector::from_fn(rows.len(), |r, _| beams[rows[r]]);
-        let noise = DMatrix::from_fn(rows.len(), rows.len(), |r, c| if r == c { beam_var_mps2[rows[r]] } else { 0.0 });
-        self.condition(&h, &y, &noise)
+        b
     }
 
     /// The belief conditioned on a velocity measurement `u_mps` with per-axis
-    /// noise variance `var_mps2` (a four-beam solve).
+    /// noise variance `var_mps2` (a four-beam solve), one axis at a time.
     pub(crate) fn condition_on_velocity(&self, u_mps: &Vector3<f64>, var_mps2: &Vector3<f64>) -> VelocityBelief {
-        let h = DMatrix::identity(3, 3);
-        let y = DVector::from_column_slice(u_mps.as_slice());
-        let noise = DMatrix::from_diagonal(&DVector::from_column_slice(var_mps2.as_slice()));
-        self.condition(&h, &y, &noise)
+        let mut b = *self;
+        for a in 0..3 {
+            b = b.condition_on_row(&Vector3::ith(a, 1.0), u_mps[a], var_mps2[a]);
+        }
+        b
     }
 
-    /// The Kalman update with rows `h`, measurements `y` and their noise `noise`.
-    fn condition(&self, h: &DMatrix<f64>, y: &DVector<f64>, noise: &DMatrix<f64>) -> VelocityBelief {
-        let p = DMatrix::from_fn(3, 3, |r, c| self.covariance[(r, c)]);
-        let s = h * &p * h.transpose() + noise;
-        let Some(s_inv) = s.try_inverse() else { return *self };
-        let k = &p * h.transpose() * s_inv;
-        let v = DVector::from_column_slice(self.velocity.as_slice());
-        let v_new = &v + &k * (y - h * &v);
-        let i_kh = DMatrix::identity(3, 3) - &k * h;
-        let p_new = &i_kh * &p * i_kh.transpose() + &k * noise * k.transpose();
-        VelocityBelief {
-            stamp: self.stamp,
-            velocity: Vector3::from_fn(|r, _| v_new[r]),
-            covariance: Matrix3::from_fn(|r, c| 0.5 * (p_new[(r, c)] + p_new[(c, r)])),
+    /// The Kalman update with one row `h`, its measurement `y` and noise
+    /// variance `noise`, in Joseph form; itself when the innovation's variance
+    /// is not positive and finite (fixed-size: it runs for every shadow fill).
+    fn condition_on_row(&self, h: &Vector3<f64>, y: f64, noise: f64) -> VelocityBelief {
+        let ph = self.covariance * h;
+        let s = h.dot(&ph) + noise;
+        if !(s > 0.0 && s.is_finite()) {
+            return *self;
         }
+        let k = ph / s;
+        let velocity = self.velocity + k * (y - h.dot(&self.velocity));
+        let i_kh = Matrix3::identity() - k * h.transpose();
+        let p = i_kh * self.covariance * i_kh.transpose() + k * k.transpose() * noise;
+        VelocityBelief { stamp: self.stamp, velocity, covariance: 0.5 * (p + p.transpose()) }
+    }
+
+    /// The open-direction covariance scaled by `kappa` (`open` an orthonormal
+    /// basis of the open directions): `(I + (√κ − 1)Π) P (I + (√κ − 1)Π)`,
+    /// `Π = open·openᵀ`, so the open block is `κ` times, the measured block
+    /// unchanged, and the result stays positive semi-definite.
+    pub(crate) fn scale_open(&self, open: &DMatrix<f64>, kappa: f64) -> VelocityBelief {
+        if kappa == 1.0 || open.ncols() == 0 || !(kappa > 0.0 && kappa.is_finite()) {
+            return *self;
+        }
+        let mut proj = Matrix3::zeros();
+        for c in 0..open.ncols() {
+            let u = Vector3::new(open[(0, c)], open[(1, c)], open[(2, c)]);
+            proj += u * u.transpose();
+        }
+        let t = Matrix3::identity() + proj * (kappa.sqrt() - 1.0);
+        let p = t * self.covariance * t;
+        VelocityBelief { covariance: 0.5 * (p + p.transpose()), ..*self }
     }
 }
 
@@ -301,6 +316,27 @@ impl StateSpaceBase {
         Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(noise, ping)))
     }
 
+    /// The shadow fills of the four-beam `ping` (had only one or two of its
+    /// beams been measured): for each such pattern, by pattern bits, the
+    /// belief carried to the ping's stamp and conditioned on its measured
+    /// beams, as [`StateSpaceBase::fill`] would give. The prediction is made
+    /// once and each one-beam posterior is reused for the pairs: ten scalar
+    /// updates for the ten patterns. `None` before the first solved ping.
+    pub(crate) fn shadow_fills(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<[Option<VelocityBelief>; 16]> {
+        let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
+        let var = beam_variances(noise, ping);
+        let rows: [Vector3<f64>; BEAMS] = std::array::from_fn(|i| geometry.row(i));
+        let single: [VelocityBelief; BEAMS] = std::array::from_fn(|i| prior.condition_on_row(&rows[i], ping.beams[i], var[i]));
+        let mut out = [None; 16];
+        for i in 0..BEAMS {
+            out[15 & !(1usize << i)] = Some(single[i]);
+            for j in i + 1..BEAMS {
+                out[15 & !((1usize << i) | (1 << j))] = Some(single[i].condition_on_row(&rows[j], ping.beams[j], var[j]));
+            }
+        }
+        Some(out)
+    }
+
     /// Records a ping: a clean four-beam ping (`solve` its least-squares
     /// velocity) teaches the noises and updates the belief as a velocity
     /// measurement; a ping with fewer beams updates it with its beams; the
@@ -323,6 +359,11 @@ impl StateSpaceBase {
             }
             _ => prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(&noise, ping)),
         });
+    }
+
+    /// The belief after the last ping recorded (`None` before the first solved one).
+    pub(crate) fn belief(&self) -> Option<VelocityBelief> {
+        self.belief
     }
 
     /// Forgets the belief (a gap or a time reset), keeping what it learnt of
@@ -364,6 +405,7 @@ fn solve_covariance(geometry: &BeamGeometry, ping: &BeamPing<'_>) -> Matrix3<f64
 mod tests {
     use super::*;
     use crate::geometry::GeometryConfig;
+    use nalgebra::DVector;
     use rand::{rngs::StdRng, SeedableRng};
     use rand_distr::{Distribution, Normal};
 

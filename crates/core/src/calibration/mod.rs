@@ -41,9 +41,10 @@ use crate::faults::residual_chi2;
 use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
+use crate::state_space::VelocityBelief;
 use crate::window::Window;
 use rollout::{HoldScore, OutageSpan, RolloutScore, Rollouts};
-use self_score::{SelfScore, ShadowError};
+use self_score::{SelfScore, ShadowError, SLOTS};
 
 /// One ping as the calibrator observes it, before it enters the window.
 #[derive(Debug, Clone, Copy)]
@@ -162,7 +163,7 @@ impl Calibrator {
             }
         });
         let hold_start = if guard { HoldStart::HoldTrack } else { HoldStart::LastVelocity };
-        (FillPlan { method, open_cov_scale: kappa, beam_var_scale: self.beam_noise_ratio(), hold_start }, live)
+        (FillPlan { method, open_cov_scale: kappa, beam_var_scale: self.beam_noise_ratio(), hold_start, belief: None }, live)
     }
 
     /// Learns from `ping` against the engine's window `w` (before the ping
@@ -204,10 +205,10 @@ impl Calibrator {
 
     /// Starts roll-outs from the four-beam ping at `stamp` that has just
     /// entered the engine's window `w`.
-    pub(crate) fn start_rollouts(&mut self, stamp: f64, w: &Window) {
+    pub(crate) fn start_rollouts(&mut self, stamp: f64, w: &Window, est: &Estimator) {
         if self.active() {
             let (score, configured) = (&self.score, self.configured);
-            self.rollouts.start(stamp, w, |p| score.method(p, configured));
+            self.rollouts.start(stamp, w, est.base_belief(), |p| score.method(p, configured));
         }
     }
 
@@ -236,27 +237,29 @@ impl Calibrator {
     /// against window `w`, scored against its solve `truth` (its covariance
     /// with ρ applied); `age` is what the outage age would have been.
     fn shadow_score(&mut self, est: &mut Estimator, w: &Window, c: &CleanSample, truth: &Truth, age: f64) {
+        // the state-space base's fills of every open pattern, from one prediction
+        let base_fills = est.state_space_shadows(c, age);
         for p in Pattern::partial() {
             let masked = c.masked(p);
-            let mut errs = [None; 3];
-            let open_k = 3usize.saturating_sub(p.measured_count());
-            let mut cands = [None; 3];
+            let mut errs = [None; SLOTS];
+            let mut cands = [None; SLOTS];
             for (j, m) in self.score.candidates(p) {
                 cands[j] = Some(m);
             }
             for (j, m) in cands.iter().enumerate().filter_map(|(j, m)| m.map(|m| (j, m))) {
-                let a = if p.measured_count() >= 3 { 0.0 } else { age };
-                let e = est.fill(&masked, a, w, &FillPlan::fixed(m));
-                let Ok(v) = e.velocity else { continue };
-                let dv = v - truth.velocity_mps;
-                let beam_se: f64 = p.missing_beams().map(|i| (e.beams[i] - c.beams[i]).powi(2)).sum();
-                let nees = match e.covariance {
-                    Some(cov) if open_k > 0 => {
-                        Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2))
-                    }
-                    _ => None,
+                let fill = if m == Method::StateSpace {
+                    base_fills.as_ref().and_then(|f| f[p.bits() as usize]).map(|b| ShadowFill {
+                        velocity_mps: b.velocity,
+                        covariance_m2ps2: Some(b.covariance),
+                        beams_mps: est.geometry().beams_from_velocity(&b.velocity),
+                    })
+                } else {
+                    let a = if p.measured_count() >= 3 { 0.0 } else { age };
+                    let e = est.fill(&masked, a, w, &FillPlan::fixed(m));
+                    e.velocity.ok().map(|v| ShadowFill { velocity_mps: v, covariance_m2ps2: e.covariance, beams_mps: e.beams })
                 };
-                errs[j] = Some(ShadowError { sq_error: dv.norm_squared() + beam_se, nees });
+                let Some(fill) = fill else { continue };
+                errs[j] = Some(shadow_error(est, p, c, truth, &fill));
             }
             self.score.update(p, c.stamp, &errs);
         }
@@ -272,14 +275,14 @@ impl Calibrator {
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
             let step = RollStep { pattern: r.pattern, method: r.method, age_s: age };
-            let Some((v, Some(cov))) = roll_step(est, &self.score, c, step, &mut r.window) else {
+            let Some((v, Some(cov))) = roll_step(est, &self.score, c, step, (&mut r.window, &mut r.belief)) else {
                 failed.push(r.id);
                 continue;
             };
             let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov, truth);
             let hold = r.hold_window.as_mut().and_then(|w| {
                 let step = RollStep { method: Method::Hold, ..step };
-                let (v, cov) = roll_step(est, &self.score, c, step, w)?;
+                let (v, cov) = roll_step(est, &self.score, c, step, (w, &mut None))?;
                 let nees_per_dim = rollout::score_fill(est.open_basis(r.pattern), &v, &cov?, truth);
                 Some(HoldScore { nees_per_dim, sq_error_m2ps2: (v - truth.velocity_mps).norm_squared() })
             });
@@ -296,16 +299,17 @@ impl Calibrator {
     fn carry_rollouts(&mut self, est: &mut Estimator, w: &Window, c: &CleanSample, last_solved_stamp: Option<f64>) {
         if let Some(t0) = last_solved_stamp {
             let method = self.score.method(c.pattern, self.configured);
-            self.rollouts.mirror_outage(c.pattern, OutageSpan { stamp_s: c.stamp, last_solved_stamp_s: t0 }, w, method);
+            let span = OutageSpan { stamp_s: c.stamp, last_solved_stamp_s: t0 };
+            self.rollouts.mirror_outage(c.pattern, span, w, est.base_belief(), method);
         }
         self.rollouts.keep_through(c.stamp, c.pattern);
         let mut failed = Vec::new();
         for r in self.rollouts.active_mut() {
             let age = c.stamp - r.start_stamp;
             let step = RollStep { pattern: r.pattern, method: r.method, age_s: age };
-            let method_ok = roll_step(est, &self.score, c, step, &mut r.window).is_some();
+            let method_ok = roll_step(est, &self.score, c, step, (&mut r.window, &mut r.belief)).is_some();
             let hold_step = RollStep { method: Method::Hold, ..step };
-            let hold_ok = r.hold_window.as_mut().is_none_or(|w| roll_step(est, &self.score, c, hold_step, w).is_some());
+            let hold_ok = r.hold_window.as_mut().is_none_or(|w| roll_step(est, &self.score, c, hold_step, (w, &mut None)).is_some());
             if !(method_ok && hold_ok) {
                 failed.push(r.id);
             }
@@ -334,24 +338,58 @@ impl Calibrator {
     }
 }
 
+/// One shadow fill: what a method would have published had the pattern's beams been missing.
+#[derive(Debug, Clone, Copy)]
+struct ShadowFill {
+    /// The velocity, m/s.
+    velocity_mps: Vector3<f64>,
+    /// Its covariance, (m/s)², uncalibrated.
+    covariance_m2ps2: Option<Matrix3<f64>>,
+    /// The completed beams, m/s (the missing ones filled).
+    beams_mps: [f64; crate::geometry::BEAMS],
+}
+
+/// The score of `fill` of pattern `p` on the four-beam ping `c` whose solve
+/// is `truth`: the squared velocity error plus the filled beams', and the
+/// open-direction NEES.
+fn shadow_error(est: &Estimator, p: Pattern, c: &CleanSample, truth: &Truth, fill: &ShadowFill) -> ShadowError {
+    let dv = fill.velocity_mps - truth.velocity_mps;
+    let beam_se: f64 = p.missing_beams().map(|i| (fill.beams_mps[i] - c.beams[i]).powi(2)).sum();
+    let open_k = 3usize.saturating_sub(p.measured_count());
+    let nees = match fill.covariance_m2ps2 {
+        Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2)),
+        _ => None,
+    };
+    ShadowError { sq_error: dv.norm_squared() + beam_se, nees }
+}
+
 /// One roll-out step on ping `c`: hides `step.pattern`, fills it with
-/// `step.method` at outage age `step.age_s` against the roll-out's window `w`
-/// (under that method's κ, without the roll-out scale) and feeds the fill into
-/// `w`, as the engine does in a real outage. The fill's velocity and
-/// covariance; `None` when it has no velocity (nothing is fed then).
+/// `step.method` at outage age `step.age_s` against the roll-out's window and
+/// base belief `state` (under that method's κ, without the roll-out scale) and
+/// feeds the fill into both, as the engine does in a real outage. The fill's
+/// velocity and covariance; `None` when it has no velocity (nothing is fed
+/// then), or a `state_space` roll-out has no belief of its own.
 fn roll_step(
     est: &mut Estimator,
     score: &SelfScore,
     c: &CleanSample,
     step: RollStep,
-    w: &mut Window,
+    state: (&mut Window, &mut Option<VelocityBelief>),
 ) -> Option<(Vector3<f64>, Option<Matrix3<f64>>)> {
     let RollStep { pattern: p, method, age_s: age } = step;
+    let (w, belief) = state;
     let masked = c.masked(p);
     let kappa = score.outage_kappa(p, method, Method::Model);
-    let e = est.fill(&masked, age, w, &FillPlan::scaled(method, kappa));
+    let state_space = method == Method::StateSpace;
+    if state_space && belief.is_none() {
+        return None;
+    }
+    let e = est.fill(&masked, age, w, &FillPlan { belief: *belief, ..FillPlan::scaled(method, kappa) });
     let v = e.velocity.ok()?;
     let next = window_entry(&masked, &e, v, age, w);
     w.push(next);
+    if state_space {
+        *belief = est.carry_belief(*belief, &masked, 1.0);
+    }
     Some((v, e.covariance))
 }

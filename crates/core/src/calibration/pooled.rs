@@ -17,6 +17,7 @@
 //! bank's 2-missing fills overconfident at 10 Hz, docs/journal.md 2026-12-24),
 //! and a shrink waits for the pattern's own evidence.
 
+use super::self_score::SLOTS;
 use super::evidence::{forgetting, scale_from, scale_of_memories, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
 
 /// Groups: patterns with 1, 2 or 3 missing beams.
@@ -30,12 +31,12 @@ const GROUPS: usize = 3;
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct Group {
     last_stamp: Option<f64>,
-    nees: [Ew; 3],
-    nees_long: [Ew; 3],
-    nees_k: [usize; 3],
+    nees: [Ew; SLOTS],
+    nees_long: [Ew; SLOTS],
+    nees_k: [usize; SLOTS],
     /// The ping being gathered: its stamp, and per candidate Σ NEES/k and count.
     pending_stamp: Option<f64>,
-    pending: [(f64, u32); 3],
+    pending: [(f64, u32); SLOTS],
 }
 
 impl Group {
@@ -44,7 +45,7 @@ impl Group {
         let Some(stamp) = self.pending_stamp.take() else { return };
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
-        for j in 0..3 {
+        for j in 0..SLOTS {
             self.nees[j].decay(lambda);
             self.nees_long[j].decay(lambda_long);
             let (sum, n) = std::mem::take(&mut self.pending[j]);
@@ -74,7 +75,7 @@ impl PooledNees {
     /// when the next stamp arrives.
     pub(crate) fn add(&mut self, missing: usize, stamp: f64, tau_s: f64, j: usize, nees_per_dim: f64, k: usize) {
         let Some(g) = self.group_mut(missing) else { return };
-        if j >= 3 {
+        if j >= SLOTS {
             return;
         }
         if g.pending_stamp != Some(stamp) {

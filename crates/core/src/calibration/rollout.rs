@@ -96,11 +96,12 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
 use super::outage_report::OutageScaleReport;
-use super::self_score::{slot, CANDIDATES};
+use super::self_score::{slot, CANDIDATES, SLOTS};
 use super::Truth;
 use crate::config::CalibrationConfig;
 use crate::outcome::Method;
 use crate::pattern::Pattern;
+use crate::state_space::VelocityBelief;
 use crate::window::Window;
 
 /// Longest roll-out, s of DVL time.
@@ -150,6 +151,10 @@ pub(crate) struct Rollout {
     /// The plain hold's window beside it (the engine's at the start, then the
     /// hold's fills); `None` when the method is the plain hold itself.
     pub hold_window: Option<Window>,
+    /// The state-space base's belief, carried as the roll-out fills (the
+    /// engine's at the start; `None` when the base had none): a `state_space`
+    /// roll-out predicts from it, not from the base, which sees the pings whole.
+    pub belief: Option<VelocityBelief>,
     /// A mirror of a real outage ([`Rollouts::mirror_outage`]): it ends once
     /// it is scored, on the first full ping after the outage.
     pub mirror: bool,
@@ -251,7 +256,7 @@ impl Memories {
 }
 
 /// Per age bucket and method slot.
-type Cells = [[Memories; 3]; BUCKETS];
+type Cells = [[Memories; SLOTS]; BUCKETS];
 
 /// Running roll-outs and their statistics.
 #[derive(Debug, Clone)]
@@ -412,9 +417,9 @@ impl Rollouts {
 
     /// Starts roll-outs on the full ping at `stamp` (after it entered
     /// `window`) until [`Self::concurrent`] run (mirrors of real outages not
-    /// counted), in rotation over the patterns; `method_of` gives the method
-    /// the engine would fill with.
-    pub(super) fn start(&mut self, stamp: f64, window: &Window, method_of: impl Fn(Pattern) -> Method) {
+    /// counted), in rotation over the patterns, with the base's `belief`
+    /// after it; `method_of` gives the method the engine would fill with.
+    pub(super) fn start(&mut self, stamp: f64, window: &Window, belief: Option<VelocityBelief>, method_of: impl Fn(Pattern) -> Method) {
         let n = self.patterns.len();
         let mut tries = 0;
         while self.active.iter().filter(|r| !r.mirror).count() < self.concurrent && tries < n {
@@ -424,7 +429,7 @@ impl Rollouts {
             if self.active.iter().any(|r| r.pattern == p && !r.mirror) {
                 continue;
             }
-            self.push(p, method_of(p), stamp, window, false);
+            self.push(p, method_of(p), stamp, (window, belief), false);
         }
     }
 
@@ -437,21 +442,24 @@ impl Rollouts {
     /// than the stretches of full pings between them, which is all a
     /// roll-out from a full ping can use. Nothing when `p` is not rolled out,
     /// the outage at `stamp` is older than a roll-out's length, or a roll-out
-    /// of `p` from that ping already runs (it is the same one).
-    pub(super) fn mirror_outage(&mut self, p: Pattern, span: OutageSpan, window: &Window, method: Method) {
+    /// of `p` from that ping already runs (it is the same one). `belief` is the
+    /// base's, as the engine's window, before the ping.
+    pub(super) fn mirror_outage(&mut self, p: Pattern, span: OutageSpan, window: &Window, belief: Option<VelocityBelief>, method: Method) {
         let OutageSpan { stamp_s: stamp, last_solved_stamp_s: last_solved_stamp } = span;
         let running = self.active.iter().any(|r| r.pattern == p && r.start_stamp == last_solved_stamp);
         if self.pattern_index(p).is_some() && !running && stamp - last_solved_stamp < self.max_age_s {
-            self.push(p, method, last_solved_stamp, window, true);
+            self.push(p, method, last_solved_stamp, (window, belief), true);
         }
     }
 
-    /// Adds a roll-out.
-    fn push(&mut self, pattern: Pattern, method: Method, start_stamp: f64, window: &Window, mirror: bool) {
+    /// Adds a roll-out from the engine's window and the base's belief.
+    fn push(&mut self, pattern: Pattern, method: Method, start_stamp: f64, from: (&Window, Option<VelocityBelief>), mirror: bool) {
+        let (window, belief) = from;
         let hold_window = (method != Method::Hold).then(|| window.clone());
         let id = self.next_id;
         self.next_id += 1;
-        self.active.push(Rollout { id, pattern, method, start_stamp, window: window.clone(), hold_window, mirror, bucket_acc: None });
+        let window = window.clone();
+        self.active.push(Rollout { id, pattern, method, start_stamp, window, hold_window, belief, mirror, bucket_acc: None });
     }
 
     /// The scale `γ` on the open-direction covariance of pattern `p` filled by
@@ -590,7 +598,7 @@ mod tests {
         let w = Window::new(WindowConfig::default());
         for i in 0..n {
             let t0 = 10.0 * i as f64;
-            r.start(t0, &w, |_| Method::Model);
+            r.start(t0, &w, None, |_| Method::Model);
             let rollout_id = id_of(r, m12());
             for &a in ages {
                 let sc = RolloutScore { rollout_id, age_s: a, nees_per_dim: nees, sq_error_m2ps2: 0.0, hold: None };
@@ -606,7 +614,7 @@ mod tests {
         let w = Window::new(WindowConfig::default());
         for i in 0..n {
             let t0 = 20.0 * i as f64;
-            r.start(t0, &w, |_| Method::Model);
+            r.start(t0, &w, None, |_| Method::Model);
             let rollout_id = id_of(r, m12());
             let wiggle = if i % 2 == 0 { 1.1 } else { 0.9 };
             let hold = Some(HoldScore { nees_per_dim: 1.0, sq_error_m2ps2: hold_se });
@@ -676,8 +684,8 @@ mod tests {
     fn a_mirror_of_a_real_outage_is_scored_once_on_the_full_ping_that_ends_it() {
         let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
-        r.mirror_outage(m12(), span(1.0, 0.0), &w, Method::Model);
-        r.mirror_outage(m12(), span(1.0, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(1.0, 0.0), &w, None, Method::Model);
+        r.mirror_outage(m12(), span(1.0, 0.0), &w, None, Method::Model);
         assert_eq!(r.active_mut().len(), 1, "one mirror per pattern and outage");
         r.keep_through(5.0, m12());
         assert_eq!(r.active_mut().len(), 1, "the outage's own pings carry it");
@@ -687,11 +695,11 @@ mod tests {
         assert!(r.active_mut().is_empty(), "ended once scored");
         let old = r.report().into_iter().find(|x| x.age_from_s == 8.0).map_or(0.0, |x| x.evidence);
         assert!(old > 0.0, "its score counts at its age, 8-16 s");
-        r.mirror_outage(m12(), span(12.0, 11.0), &w, Method::Model);
-        r.start(12.0, &w, |_| Method::Model);
+        r.mirror_outage(m12(), span(12.0, 11.0), &w, None, Method::Model);
+        r.start(12.0, &w, None, |_| Method::Model);
         assert_eq!(r.active_mut().len(), 11, "mirrors do not take the regular roll-outs' places");
         r.abort();
-        r.mirror_outage(m12(), span(ROLLOUT_MAX_S, 0.0), &w, Method::Model);
+        r.mirror_outage(m12(), span(ROLLOUT_MAX_S, 0.0), &w, None, Method::Model);
         assert!(r.active_mut().is_empty(), "no mirror of an outage older than a roll-out");
     }
 
@@ -699,7 +707,7 @@ mod tests {
     fn partial_pings_end_only_the_roll_outs_that_need_a_beam_they_lack() {
         let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
-        r.start(0.0, &w, |_| Method::Model);
+        r.start(0.0, &w, None, |_| Method::Model);
         r.keep_through(1.0, m12());
         let mut left: Vec<String> = r.active_mut().iter().map(|x| x.pattern.name()).collect();
         left.sort();
@@ -712,16 +720,16 @@ mod tests {
     fn roll_outs_rotate_end_at_their_length_and_abort() {
         let mut r = Rollouts::new(CalibrationConfig::default(), 1.0, 30.0);
         let w = Window::new(WindowConfig::default());
-        r.start(0.0, &w, |_| Method::Model);
+        r.start(0.0, &w, None, |_| Method::Model);
         assert_eq!(r.active_mut().len(), 10, "1 Hz: all ten one-/two-beam patterns at once");
         r.record(ROLLOUT_MAX_S - 1.0, &[], &[]);
         assert_eq!(r.active_mut().len(), 10);
         r.record(ROLLOUT_MAX_S, &[], &[]);
         assert!(r.active_mut().is_empty(), "ended at the roll-out length");
         let mut fast = Rollouts::new(CalibrationConfig::default(), 0.1, 30.0);
-        fast.start(0.0, &w, |_| Method::Model);
+        fast.start(0.0, &w, None, |_| Method::Model);
         fast.record(0.1, &[], &[]);
-        fast.start(0.1, &w, |_| Method::Model);
+        fast.start(0.1, &w, None, |_| Method::Model);
         assert_eq!(fast.active_mut().len(), 1, "10 Hz: one at a time");
         fast.abort();
         assert!(fast.active_mut().is_empty());

@@ -101,7 +101,19 @@ pub(crate) fn model_shadows_per_ping(period_s: f64) -> u64 {
 }
 
 /// The methods the self-scoring chooses among, in slot order.
-pub(crate) const CANDIDATES: [Method; 3] = [Method::Hold, Method::AdaptiveHold, Method::Model];
+pub(crate) const CANDIDATES: [Method; SLOTS] = [Method::Hold, Method::AdaptiveHold, Method::Model, Method::StateSpace];
+
+/// How many candidates the self-scoring chooses among.
+pub(crate) const SLOTS: usize = 4;
+
+/// The model's slot in [`CANDIDATES`] (its evidence forgets at the pass budget's rate).
+const MODEL_SLOT: usize = 2;
+
+/// The state-space base's slot in [`CANDIDATES`].
+pub(crate) const STATE_SPACE_SLOT: usize = 3;
+
+/// Pairs of candidates, `SLOTS·(SLOTS − 1)/2`.
+const PAIRS: usize = SLOTS * (SLOTS - 1) / 2;
 
 impl CalibrationConfig {
     /// Models shadow-scored per full ping at ping period `period_s`:
@@ -150,16 +162,16 @@ impl ShadowError {
 struct PatternScore {
     last_stamp: Option<f64>,
     /// Per candidate: squared error.
-    err: [Ew; 3],
+    err: [Ew; SLOTS],
     /// Per candidate: NEES/k.
-    nees: [Ew; 3],
+    nees: [Ew; SLOTS],
     /// Per candidate: NEES/k over [`KAPPA_LONG_MEMORY`] × τ.
-    nees_long: [Ew; 3],
-    nees_k: [usize; 3],
-    /// Paired differences e²_a − e²_b for the pairs (0,1), (0,2), (1,2).
-    pair: [Ew; 3],
+    nees_long: [Ew; SLOTS],
+    nees_k: [usize; SLOTS],
+    /// Paired differences e²_a − e²_b for the pairs a < b, in the order of [`pair_index`].
+    pair: [Ew; PAIRS],
     /// Which candidates were scored.
-    seen: [bool; 3],
+    seen: [bool; SLOTS],
     /// The current choice (slot), `None` = the default one.
     chosen: Option<usize>,
 }
@@ -186,15 +198,17 @@ struct PairedDiff {
     n_eff: f64,
 }
 
+/// The index of the pair of slots `a ≠ b` in [`PatternScore::pair`] (the
+/// pairs `(lo, hi)`, `lo < hi`, in lexicographic order: (0,1), (0,2), …) and
+/// the sign that turns its `e²_lo − e²_hi` into `e²_a − e²_b`.
 fn pair_index(a: usize, b: usize) -> (usize, f64) {
-    match (a, b) {
-        (0, 1) => (0, 1.0),
-        (1, 0) => (0, -1.0),
-        (0, 2) => (1, 1.0),
-        (2, 0) => (1, -1.0),
-        (1, 2) => (2, 1.0),
-        _ => (2, -1.0),
-    }
+    let (lo, hi, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+    (lo * (2 * SLOTS - lo - 1) / 2 + (hi - lo - 1), sign)
+}
+
+/// The pairs of slots `(lo, hi)`, `lo < hi`, in the order of [`pair_index`].
+fn slot_pairs() -> impl Iterator<Item = (usize, usize)> {
+    (0..SLOTS).flat_map(|a| (a + 1..SLOTS).map(move |b| (a, b)))
 }
 
 impl PatternScore {
@@ -223,17 +237,20 @@ impl PatternScore {
     /// without a pass budget; under one, the share of the budget-free model
     /// shadows that still run), so they keep as many effective pings as
     /// without a budget, over a longer time. The NEES means forget in time.
-    fn update(&mut self, stamp: f64, rate: Forgetting, errs: &[Option<ShadowError>; 3]) {
+    fn update(&mut self, stamp: f64, rate: Forgetting, errs: &[Option<ShadowError>; SLOTS]) {
         let Forgetting { tau_s, model_rate } = rate;
         let lambda = forgetting(&mut self.last_stamp, stamp, tau_s);
         let lambda_long = lambda.powf(1.0 / KAPPA_LONG_MEMORY);
         let lambda_model = if model_rate < 1.0 { lambda.powf(model_rate) } else { lambda };
-        for j in 0..3 {
-            // slot 2 is the model; pairs 1 and 2 are (hold, model) and (adaptive hold, model)
-            self.err[j].decay(if j == 2 { lambda_model } else { lambda });
+        for j in 0..SLOTS {
+            self.err[j].decay(if j == MODEL_SLOT { lambda_model } else { lambda });
             self.nees[j].decay(lambda);
             self.nees_long[j].decay(lambda_long);
-            self.pair[j].decay(if j == 0 { lambda } else { lambda_model });
+        }
+        for (a, b) in slot_pairs() {
+            // a pair with the model forgets at the model's rate
+            let with_model = a == MODEL_SLOT || b == MODEL_SLOT;
+            self.pair[pair_index(a, b).0].decay(if with_model { lambda_model } else { lambda });
         }
         for (j, e) in errs.iter().enumerate() {
             let Some(e) = e else { continue };
@@ -245,7 +262,7 @@ impl PatternScore {
                 self.nees_k[j] = k;
             }
         }
-        for (a, b) in [(0, 1), (0, 2), (1, 2)] {
+        for (a, b) in slot_pairs() {
             if let (Some(x), Some(y)) = (errs[a], errs[b]) {
                 self.pair[pair_index(a, b).0].add(x.sq_error - y.sq_error);
             }
@@ -265,7 +282,7 @@ impl PatternScore {
     /// mean, standard error and effective count of e²_challenger − e²_inc
     /// ([`PatternScore::paired`]).
     fn challengers(&self, inc: usize) -> impl Iterator<Item = (usize, PairedDiff)> + '_ {
-        (0..3).filter(move |&c| c != inc && self.seen[c] && self.seen[inc]).map(move |c| (c, self.paired(c, inc)))
+        (0..SLOTS).filter(move |&c| c != inc && self.seen[c] && self.seen[inc]).map(move |c| (c, self.paired(c, inc)))
     }
 
     /// Re-decides the choice from the incumbent `inc`.
@@ -316,7 +333,7 @@ pub struct PatternReport {
     pub decision_z: Option<f64>,
     /// RMS error (√ mean squared error, m/s) per candidate in [`CANDIDATES`]
     /// order; `None` when not scored.
-    pub rms: [Option<f64>; 3],
+    pub rms: [Option<f64>; SLOTS],
     /// The method in use for this pattern (with the default method).
     pub chosen: Method,
     /// Whether the choice is still the default one (the model where loaded,
@@ -445,7 +462,8 @@ impl SelfScore {
     }
 
     /// The candidates to score for `p` on the current full ping: the holds
-    /// always; the model where one is loaded, for [`CalibrationConfig::model_shadows`]
+    /// always; the state-space base where the pattern leaves a direction open
+    /// (with three beams every method but the model is the same solve); the model where one is loaded, for [`CalibrationConfig::model_shadows`]
     /// patterns per full ping in rotation (an LSTM pass costs far more than a
     /// hold fill; the measured costs are in docs/performance.md).
     pub(super) fn candidates(&self, p: Pattern) -> impl Iterator<Item = (usize, Method)> + '_ {
@@ -453,13 +471,22 @@ impl SelfScore {
         let rotation = (self.full_pings.saturating_sub(1) * self.model_shadows) % 14;
         let due = (turn + 14 - rotation) % 14 < self.model_shadows;
         let model = self.has_model[p.bits() as usize & 15] && due;
-        CANDIDATES.into_iter().enumerate().filter(move |(_, m)| *m != Method::Model || model)
+        let open = p.measured_count() <= 2;
+        CANDIDATES.into_iter().enumerate().filter(move |(_, m)| match m {
+            Method::Model => model,
+            Method::StateSpace => open,
+            _ => true,
+        })
     }
 
-    /// The default choice's slot: the model where one is loaded, else the plain hold.
+    /// The default choice's slot: the model where one is loaded, else the
+    /// state-space base where a direction is open, else (three beams, one solve
+    /// for every method) the plain hold.
     fn default_slot(&self, p: Pattern) -> usize {
         if self.has_model[p.bits() as usize & 15] {
-            2
+            MODEL_SLOT
+        } else if p.measured_count() <= 2 {
+            STATE_SPACE_SLOT
         } else {
             0
         }
@@ -467,7 +494,7 @@ impl SelfScore {
 
     /// Adds one full ping's shadow errors for `p` (in [`CANDIDATES`] order)
     /// and re-decides the choice.
-    pub(super) fn update(&mut self, p: Pattern, stamp: f64, errs: &[Option<ShadowError>; 3]) {
+    pub(super) fn update(&mut self, p: Pattern, stamp: f64, errs: &[Option<ShadowError>; SLOTS]) {
         if !self.enabled() || !p.is_partial() || !stamp.is_finite() {
             return;
         }
@@ -592,20 +619,20 @@ mod tests {
         let mut s = SelfScore::new(CalibrationConfig::default(), 1.0, |_| false);
         // 5 minutes of fills 4× overconfident (a manoeuvring stretch), 1 Hz
         for k in 0..300 {
-            s.update(p, k as f64, &[nees(4.0), nees(4.0), None]);
+            s.update(p, k as f64, &[nees(4.0), nees(4.0), None, None]);
         }
         let widened = s.kappa(p, Method::Hold, Method::Model);
         assert!((widened - 4.0).abs() < 0.1, "{widened}");
         // then 3 minutes of calm fills (NEES/k 0.1): the τ mean says shrink, the long memory does not yet
         for k in 300..480 {
-            s.update(p, k as f64, &[nees(0.1), nees(0.1), None]);
+            s.update(p, k as f64, &[nees(0.1), nees(0.1), None, None]);
         }
         let after_calm = s.kappa(p, Method::Hold, Method::Model);
         assert!(after_calm > 1.0, "shrank too soon: {after_calm}");
         // a fresh score that only saw the calm stretch shrinks
         let mut fresh = SelfScore::new(CalibrationConfig::default(), 1.0, |_| false);
         for k in 0..600 {
-            fresh.update(p, k as f64, &[nees(0.1), nees(0.1), None]);
+            fresh.update(p, k as f64, &[nees(0.1), nees(0.1), None, None]);
         }
         let calm = fresh.kappa(p, Method::Hold, Method::Model);
         assert!(calm < 0.2, "{calm}");
@@ -622,7 +649,7 @@ mod tests {
             s.observe_residual(t as f64, 1.0);
             for p in Pattern::partial() {
                 let k = p.missing_count() - 1;
-                let mut errs = [shadow(1.0, k), shadow(1.0, k), None];
+                let mut errs = [shadow(1.0, k), shadow(1.0, k), None, None];
                 if s.candidates(p).any(|(_, m)| m == Method::Model) {
                     errs[2] = shadow(3.0, k);
                 }
@@ -647,7 +674,7 @@ mod tests {
         // the model is clearly worse than the hold: after enough pings the hold takes over
         for k in 0..200 {
             let j = if k % 2 == 0 { 1.0 } else { 0.5 };
-            s.update(p, k as f64 * 0.1, &[err(0.001 * j), err(0.0012 * j), err(0.004 * j)]);
+            s.update(p, k as f64 * 0.1, &[err(0.001 * j), err(0.0012 * j), err(0.004 * j), None]);
             if k < 20 {
                 assert_eq!(s.method(p, Method::Model), Method::Model, "{k}");
             }
@@ -667,7 +694,7 @@ mod tests {
             s.observe_residual(t as f64, 1.0);
             let j = 1.0 + 0.5 * (t as f64 * 0.7).sin();
             let model = s.candidates(p).any(|(_, m)| m == Method::Model).then(|| model_sq(t as f64));
-            s.update(p, t as f64, &[e(0.002 * j), e(0.0015 * j), model.and_then(e)]);
+            s.update(p, t as f64, &[e(0.002 * j), e(0.0015 * j), model.and_then(e), None]);
         }
         s
     }
@@ -709,7 +736,7 @@ mod tests {
             let e = if k % 2 == 0 { 0.02 } else { 0.0 };
             // hold and adaptive hold alternate being better: no significant winner
             let (a, b) = if k % 4 < 2 { (e, 0.01) } else { (0.01, e) };
-            s.update(p, k as f64, &[Some(ShadowError { sq_error: a, nees: Some((1.0, 1)) }), err(b), None]);
+            s.update(p, k as f64, &[Some(ShadowError { sq_error: a, nees: Some((1.0, 1)) }), err(b), None, None]);
         }
         assert_eq!(s.method(p, Method::Model), Method::Hold);
         assert_eq!(s.kappa(p, Method::Hold, Method::Model), 1.0);
@@ -720,7 +747,7 @@ mod tests {
         let p = Pattern::from_missing(&[0]);
         let mut s = SelfScore::new(CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, 1.0, |_| false);
         for k in 0..100 {
-            s.update(p, k as f64, &[err(1.0), err(0.0), None]);
+            s.update(p, k as f64, &[err(1.0), err(0.0), None, None]);
         }
         assert_eq!(s.method(p, Method::Model), Method::Model);
         assert_eq!(s.kappa(p, Method::Hold, Method::Model), 1.0);

@@ -26,7 +26,7 @@ use crate::model::{GapModel, HoldBase, Isa, ModelBank, PassCounts, PassMemo, Scr
 use crate::outcome::{Estimate, Fallback, Fill, Method, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
-use crate::state_space::StateSpaceBase;
+use crate::state_space::{StateSpaceBase, VelocityBelief};
 use crate::window::{BeamSource, Window, WindowSample};
 
 mod model_pass;
@@ -61,12 +61,15 @@ pub(crate) struct FillPlan {
     pub(crate) beam_var_scale: f64,
     /// Where a 1–2-beam hold starts.
     pub(crate) hold_start: HoldStart,
+    /// The belief a `state_space` fill starts from: a roll-out's own (its
+    /// outage replayed on pings the base has seen whole); `None` = the base's.
+    pub(crate) belief: Option<VelocityBelief>,
 }
 
 impl FillPlan {
     /// `method` with the static calibration (κ = ρ = 1), held from the last velocity.
     pub(crate) fn fixed(method: Method) -> Self {
-        FillPlan { method, open_cov_scale: 1.0, beam_var_scale: 1.0, hold_start: HoldStart::LastVelocity }
+        FillPlan { method, open_cov_scale: 1.0, beam_var_scale: 1.0, hold_start: HoldStart::LastVelocity, belief: None }
     }
 
     /// `method` with the open directions' covariance scaled by `kappa`.
@@ -274,7 +277,7 @@ impl Estimator {
             return self.solved_fill(c, w, measured, plan);
         }
         if plan.method == Method::StateSpace {
-            return self.state_space_fill(c, age, measured, plan.beam_var_scale);
+            return self.state_space_fill(c, age, measured, plan);
         }
         // 1–2 measured beams: physics hold, optionally corrected by the model.
         let Some(last) = w.last() else {

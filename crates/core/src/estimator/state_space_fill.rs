@@ -4,12 +4,12 @@
 
 use nalgebra::Vector3;
 
-use super::{CompletedBeams, Estimator};
+use super::{CompletedBeams, Estimator, FillPlan};
 use crate::geometry::BEAMS;
 use crate::outcome::{Estimate, Fill, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
-use crate::state_space::{BeamPing, StandIns};
+use crate::state_space::{BeamPing, StandIns, VelocityBelief};
 use crate::window::BeamSource;
 
 impl Estimator {
@@ -23,19 +23,19 @@ impl Estimator {
         c.weights.map(|w| if w > 0.0 { beam_var_scale / w } else { 0.0 })
     }
 
-    /// One or two measured beams with the `state_space` method: the base's
-    /// belief carried to the ping and conditioned on its beams; the measured
-    /// beams stay as measured, the missing ones are the velocity's projection.
-    pub(super) fn state_space_fill(&self, c: &CleanSample, age: f64, mut measured: CompletedBeams, beam_var_scale: f64) -> Estimate {
+    /// One or two measured beams with the `state_space` method: the belief
+    /// (`plan.belief`, a roll-out's own, else the base's) carried to the ping
+    /// and conditioned on its beams, its open directions' covariance times
+    /// `plan.open_cov_scale` (κ); the measured beams stay as measured, the
+    /// missing ones are the velocity's projection.
+    pub(super) fn state_space_fill(&self, c: &CleanSample, age: f64, mut measured: CompletedBeams, plan: &FillPlan) -> Estimate {
         if age > self.config.max_outage_s {
             return super::withheld(Withheld::OutageTooLong, measured);
         }
-        let var = Self::beam_variances(c, beam_var_scale);
-        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
-        let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
-        let Some(belief) = self.base.fill(&self.geometry, &ping, &noise) else {
+        let Some(belief) = self.carry_belief(plan.belief, c, plan.beam_var_scale) else {
             return super::withheld(Withheld::NoHistory, measured);
         };
+        let belief = belief.scale_open(self.open_basis(c.pattern), plan.open_cov_scale);
         for i in c.pattern.missing_beams() {
             measured.beams_mps[i] = self.geometry.row(i).dot(&belief.velocity);
             measured.source[i] = BeamSource::Filled;
@@ -43,9 +43,42 @@ impl Estimator {
         self.finish(belief.velocity, Some(belief.covariance), measured, Some(Fill::StateSpace))
     }
 
+    /// `from` (the base's belief when `None`) carried to `c`'s stamp and
+    /// conditioned on its beams (variance × `beam_var_scale`): what a fill of
+    /// `c` starts from, and what a roll-out keeps as its belief after it.
+    /// `None` before the base's first solved ping.
+    pub(crate) fn carry_belief(&self, from: Option<VelocityBelief>, c: &CleanSample, beam_var_scale: f64) -> Option<VelocityBelief> {
+        let var = Self::beam_variances(c, beam_var_scale);
+        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
+        match from {
+            Some(b) => Some(b.predict(c.stamp, &noise.process_mps2_per_s).condition_on_beams(&self.geometry, c.pattern, &c.beams, &var)),
+            None => self.base.fill(&self.geometry, &ping, &noise),
+        }
+    }
+
+    /// The base's belief after the last ping it learnt (a roll-out's start).
+    pub(crate) fn base_belief(&self) -> Option<VelocityBelief> {
+        self.base.belief()
+    }
+
+    /// The base's shadow fills of the four-beam ping `c` for every pattern
+    /// with one or two measured beams, by pattern bits, at the static
+    /// calibration (ρ = κ = 1, as the other shadow fills);
+    /// `None` before the base's first solved ping or past the outage limit at `age`.
+    pub(crate) fn state_space_shadows(&self, c: &CleanSample, age: f64) -> Option<[Option<VelocityBelief>; 16]> {
+        if age > self.config.max_outage_s {
+            return None;
+        }
+        let var = Self::beam_variances(c, 1.0);
+        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
+        self.base.shadow_fills(&self.geometry, &ping, &noise)
+    }
+
     /// Teaches the base a recorded ping `c` published as `published` (the
-    /// engine calls it only with the `state_space` method: the others never
-    /// read the base). A clean four-beam ping's solve is the published velocity.
+    /// engine calls it only where the base is read: the `state_space` method,
+    /// and the default one, whose self-scoring has it as a candidate). A clean four-beam ping's solve is the published velocity.
     pub(crate) fn learn_base(&mut self, c: &CleanSample, published: Option<&Vector3<f64>>, beam_var_scale: f64) {
         if c.pattern.measured_count() == 0 {
             return;

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use dvl_gapfill_core::engine::{Engine, EngineConfig, Fallback};
+use dvl_gapfill_core::engine::{CalibrationConfig, Engine, EngineConfig, Fallback};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig};
 use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_core::pattern::Pattern;
@@ -19,7 +19,10 @@ fn shipped() -> ModelBank {
 fn fallbacks(rate_hz: f64) -> Vec<Option<Fallback>> {
     let bank = shipped();
     assert_eq!(bank.len(), 14, "{:?}", bank.problems);
-    let mut e = Engine::new(EngineConfig::default(), bank).unwrap();
+    // the configured model method without self-scoring: what the rate check alone decides
+    // (the self-scoring would leave a refused model for another method)
+    let cfg = EngineConfig { self_score: CalibrationConfig { tau_s: 0.0, ..CalibrationConfig::default() }, ..EngineConfig::default() };
+    let mut e = Engine::new(cfg, bank).unwrap();
     let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
     let mut sim = Simulator::new(SimConfig { rate_hz, beam_noise_mps: 0.01, ..SimConfig::default() }, g);
     let hide = Pattern::from_missing(&[0, 1]);
