@@ -162,6 +162,12 @@ impl Calibrator {
                 hold_rms_mps: r.rms_of(Method::Hold),
             }
         });
+        if method == Method::StateSpace {
+            // the filter's covariance may only widen: its open directions are corrected by the
+            // ping's own measured beams, so its shadow errors are correlated with the four-beam
+            // reference's noise and the reference-debiased NEES reads low (κ would collapse)
+            kappa = kappa.max(1.0);
+        }
         let hold_start = if guard { HoldStart::HoldTrack } else { HoldStart::LastVelocity };
         (FillPlan { method, open_cov_scale: kappa, beam_var_scale: self.beam_noise_ratio(), hold_start, belief: None }, live)
     }
@@ -379,8 +385,10 @@ fn roll_step(
     let RollStep { pattern: p, method, age_s: age } = step;
     let (w, belief) = state;
     let masked = c.masked(p);
-    let kappa = score.outage_kappa(p, method, Method::Model);
     let state_space = method == Method::StateSpace;
+    let kappa = score.outage_kappa(p, method, Method::Model);
+    // as in the plan: the filter's covariance may only widen
+    let kappa = if state_space { kappa.max(1.0) } else { kappa };
     if state_space && belief.is_none() {
         return None;
     }
