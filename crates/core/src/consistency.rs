@@ -32,19 +32,38 @@ pub fn open_nees(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>) ->
 /// works on fixed-size matrices (no allocation; the same arithmetic as the
 /// dynamic form, pinned bit for bit by a unit test).
 pub(crate) fn open_nees_debiased(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> (f64, usize) {
+    let parts = open_nees_parts(open, err, cov, ref_cov);
+    (parts.raw - parts.reference, parts.dim)
+}
+
+/// The two terms of [`open_nees_debiased`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct NeesParts {
+    /// `eₒᵀ Sₒ⁻¹ eₒ` (infinite when `Sₒ` is singular).
+    pub(crate) raw: f64,
+    /// `tr(Sₒ⁻¹ Rₒ)`: what the reference's own noise adds to `raw` on average
+    /// (0 when `Sₒ` is singular); over `dim`, how noisy the reference is
+    /// against the fill.
+    pub(crate) reference: f64,
+    /// The open dimension.
+    pub(crate) dim: usize,
+}
+
+/// [`NeesParts`] of `err` under `cov` against a reference of covariance `ref_cov` in `open`'s directions.
+pub(crate) fn open_nees_parts(open: &DMatrix<f64>, err: &Vector3<f64>, cov: &Matrix3<f64>, ref_cov: &Matrix3<f64>) -> NeesParts {
     macro_rules! fixed {
         ($k:literal) => {{
             let o = SMatrix::<f64, 3, $k>::from_fn(|r, c| open[(r, c)]);
             let ot = o.transpose();
             let (eo, so, ro) = (ot * err, ot * cov * o, ot * ref_cov * o);
             match so.try_inverse() {
-                Some(si) => ((eo.transpose() * si * eo)[(0, 0)] - (si * ro).trace(), $k),
-                None => (f64::INFINITY, $k),
+                Some(si) => NeesParts { raw: (eo.transpose() * si * eo)[(0, 0)], reference: (si * ro).trace(), dim: $k },
+                None => NeesParts { raw: f64::INFINITY, reference: 0.0, dim: $k },
             }
         }};
     }
     match open.ncols() {
-        0 => (0.0, 0),
+        0 => NeesParts { raw: 0.0, reference: 0.0, dim: 0 },
         1 => fixed!(1),
         2 => fixed!(2),
         _ => fixed!(3),

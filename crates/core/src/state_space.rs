@@ -322,7 +322,7 @@ impl StateSpaceBase {
     /// beams, as [`StateSpaceBase::fill`] would give. The prediction is made
     /// once and each one-beam posterior is reused for the pairs: ten scalar
     /// updates for the ten patterns. `None` before the first solved ping.
-    pub(crate) fn shadow_fills(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<[Option<VelocityBelief>; 16]> {
+    pub(crate) fn shadow_fills(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<ShadowBeliefs> {
         let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
         let var = beam_variances(noise, ping);
         let rows: [Vector3<f64>; BEAMS] = std::array::from_fn(|i| geometry.row(i));
@@ -334,7 +334,7 @@ impl StateSpaceBase {
                 out[15 & !((1usize << i) | (1 << j))] = Some(single[i].condition_on_row(&rows[j], ping.beams[j], var[j]));
             }
         }
-        Some(out)
+        Some(ShadowBeliefs { prior, by_pattern: out })
     }
 
     /// Records a ping: a clean four-beam ping (`solve` its least-squares
@@ -372,6 +372,29 @@ impl StateSpaceBase {
         self.belief = None;
         if noises_too {
             self.noise.reset();
+        }
+    }
+}
+
+/// The base's shadow fills of one four-beam ping ([`StateSpaceBase::shadow_fills`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ShadowBeliefs {
+    /// The prediction at the ping's stamp, before any beam.
+    pub(crate) prior: VelocityBelief,
+    /// By pattern bits: the prediction conditioned on the pattern's measured beams (one or two).
+    pub(crate) by_pattern: [Option<VelocityBelief>; 16],
+}
+
+impl ShadowBeliefs {
+    /// The covariance of a shadow fill's error with the error of a reference
+    /// of covariance `ref_cov` made from the same ping's beams (all four, of the
+    /// noise that covariance says): the fill took `K·H` of the measured beams'
+    /// noise, so `C = K·H·R` with `K·H = (P⁻ − P⁺)·P⁻⁻¹`. Zero when the prior
+    /// is singular.
+    pub(crate) fn error_cross_covariance(&self, post: &VelocityBelief, ref_cov: &Matrix3<f64>) -> Matrix3<f64> {
+        match self.prior.covariance.try_inverse() {
+            Some(prior_inv) => (self.prior.covariance - post.covariance) * prior_inv * ref_cov,
+            None => Matrix3::zeros(),
         }
     }
 }

@@ -41,7 +41,7 @@ use crate::faults::residual_chi2;
 use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
-use crate::state_space::VelocityBelief;
+use crate::state_space::{ShadowBeliefs, VelocityBelief};
 use crate::window::Window;
 use rollout::{HoldScore, OutageSpan, RolloutScore, Rollouts};
 use self_score::{SelfScore, ShadowError, SLOTS};
@@ -162,12 +162,6 @@ impl Calibrator {
                 hold_rms_mps: r.rms_of(Method::Hold),
             }
         });
-        if method == Method::StateSpace {
-            // the filter's covariance may only widen: its open directions are corrected by the
-            // ping's own measured beams, so its shadow errors are correlated with the four-beam
-            // reference's noise and the reference-debiased NEES reads low (κ would collapse)
-            kappa = kappa.max(1.0);
-        }
         let hold_start = if guard { HoldStart::HoldTrack } else { HoldStart::LastVelocity };
         (FillPlan { method, open_cov_scale: kappa, beam_var_scale: self.beam_noise_ratio(), hold_start, belief: None }, live)
     }
@@ -254,7 +248,7 @@ impl Calibrator {
             }
             for (j, m) in cands.iter().enumerate().filter_map(|(j, m)| m.map(|m| (j, m))) {
                 let fill = if m == Method::StateSpace {
-                    base_fills.as_ref().and_then(|f| f[p.bits() as usize]).map(|b| ShadowFill {
+                    base_fills.as_ref().and_then(|f| f.by_pattern[p.bits() as usize]).map(|b| ShadowFill {
                         velocity_mps: b.velocity,
                         covariance_m2ps2: Some(b.covariance),
                         beams_mps: est.geometry().beams_from_velocity(&b.velocity),
@@ -265,7 +259,11 @@ impl Calibrator {
                     e.velocity.ok().map(|v| ShadowFill { velocity_mps: v, covariance_m2ps2: e.covariance, beams_mps: e.beams })
                 };
                 let Some(fill) = fill else { continue };
-                errs[j] = Some(shadow_error(est, p, c, truth, &fill));
+                let mut e = shadow_error(est, p, c, truth, &fill);
+                if let (Method::StateSpace, Some(shadows)) = (m, &base_fills) {
+                    e.nees = state_space_nees(est, p, truth, &fill, shadows);
+                }
+                errs[j] = Some(e);
             }
             self.score.update(p, c.stamp, &errs);
         }
@@ -369,6 +367,22 @@ fn shadow_error(est: &Estimator, p: Pattern, c: &CleanSample, truth: &Truth, fil
     ShadowError { sq_error: dv.norm_squared() + beam_se, nees }
 }
 
+/// The open-direction NEES of the state-space base's shadow `fill` of `p`,
+/// with the reference's noise taken out as it reaches the difference: the
+/// base's open directions are corrected by the ping's own measured beams
+/// (through the prediction's correlations), so its error shares noise with
+/// the four-beam reference, `Cov(fill − ref) = P + R − C − Cᵀ`
+/// ([`ShadowBeliefs::error_cross_covariance`]); taking out `R` alone reads low
+/// where the beams are noisy (κ collapsed on the noisy-DVL bench).
+fn state_space_nees(est: &Estimator, p: Pattern, truth: &Truth, fill: &ShadowFill, shadows: &ShadowBeliefs) -> Option<(f64, usize)> {
+    let cov = fill.covariance_m2ps2?;
+    let post = shadows.by_pattern[p.bits() as usize]?;
+    let cross = shadows.error_cross_covariance(&post, &truth.covariance_m2ps2);
+    let reaching = truth.covariance_m2ps2 - cross - cross.transpose();
+    let dv = fill.velocity_mps - truth.velocity_mps;
+    Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &reaching))
+}
+
 /// One roll-out step on ping `c`: hides `step.pattern`, fills it with
 /// `step.method` at outage age `step.age_s` against the roll-out's window and
 /// base belief `state` (under that method's κ, without the roll-out scale) and
@@ -387,8 +401,6 @@ fn roll_step(
     let masked = c.masked(p);
     let state_space = method == Method::StateSpace;
     let kappa = score.outage_kappa(p, method, Method::Model);
-    // as in the plan: the filter's covariance may only widen
-    let kappa = if state_space { kappa.max(1.0) } else { kappa };
     if state_space && belief.is_none() {
         return None;
     }

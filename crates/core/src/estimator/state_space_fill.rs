@@ -9,7 +9,7 @@ use crate::geometry::BEAMS;
 use crate::outcome::{Estimate, Fill, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
-use crate::state_space::{BeamPing, StandIns, VelocityBelief};
+use crate::state_space::{BeamPing, ShadowBeliefs, StandIns, VelocityBelief};
 use crate::window::BeamSource;
 
 impl Estimator {
@@ -66,7 +66,7 @@ impl Estimator {
     /// with one or two measured beams, by pattern bits, at the static
     /// calibration (ρ = κ = 1, as the other shadow fills);
     /// `None` before the base's first solved ping or past the outage limit at `age`.
-    pub(crate) fn state_space_shadows(&self, c: &CleanSample, age: f64) -> Option<[Option<VelocityBelief>; 16]> {
+    pub(crate) fn state_space_shadows(&self, c: &CleanSample, age: f64) -> Option<ShadowBeliefs> {
         if age > self.config.max_outage_s {
             return None;
         }

@@ -382,7 +382,12 @@ fn at_10_hz_the_outage_guard_acts_with_the_default_memory_when_outages_are_frequ
     let hold = outage_errors_from(&mut Engine::new(cfg(Method::Hold), ModelBank::empty()).unwrap(), &data, (hide, 30, 100), 12_000, 2.2);
     let lines: Vec<String> = guarded.outage_scales().iter().map(|r| r.text()).collect();
     let chosen = guarded.self_score().into_iter().find(|r| r.pattern == hide).map(|r| r.chosen);
-    eprintln!("single-ping choice {chosen:?}; outage MSE guarded {:.4e}, model {:.4e}, hold {:.4e}; {lines:#?}", mse(&gu), mse(&fo), mse(&hold));
+    eprintln!(
+        "single-ping choice {chosen:?}; outage MSE guarded {:.4e}, model {:.4e}, hold {:.4e}; {lines:#?}",
+        mse(&gu),
+        mse(&fo),
+        mse(&hold)
+    );
     assert!(mse(&fo) > 2.0 * mse(&hold), "the model must be clearly wrong in outages");
     // at 10 Hz with precise beams the state-space base beats this model on single pings, so the
     // self-scoring may leave it before the guard has to (the 1 Hz test above pins the guard itself)
