@@ -66,10 +66,12 @@ dvl_gapfill:
       backend: fused
     engine:
       # Fill method: model (default; corrects its model's base hold, plain or adaptive as the model
-      # file says, and falls back to that hold; the adaptive hold where no model) |
-      # hold | adaptive_hold (hold from the jitter-adaptive reference, no learning) | average | virtual_beam |
-      # state_space (experimental, issue #39: a random-walk Kalman filter of the velocity whose
-      # noises are learnt online from the DVL's own four-beam pings; docs/journal.md, 2026-12-25).
+      # file says, and falls back to that hold; with self-scoring on it chooses per pattern among
+      # the holds, the model and the state-space base, and starts from the state-space base where
+      # no model is loaded) | hold | adaptive_hold (hold from the jitter-adaptive reference, no
+      # learning) | average | virtual_beam | state_space (a random-walk Kalman filter of the
+      # velocity, updated with every ping's accepted beams, whose solve and process noises are
+      # learnt online from the DVL's own four-beam pings, about a minute of memory: docs/estimator.md).
       method: model
       # The DVL's nominal ping period, s (0.001..60). Default 1 (MissBeamNet, 1 Hz); 0.1 for a
       # 10 Hz DVL. The history keeps every ping as it comes (native rate); this is the time
@@ -78,8 +80,9 @@ dvl_gapfill:
       # header stamps), else it is refused with one diagnostic: train for this DVL.
       sample_period_s: 1.0
       # Online self-scoring (method model only): on every 4-beam ping the hold, the adaptive
-      # hold and the model are scored on shadow fills of every partial pattern; per pattern
-      # the significant winner fills (until then the default choice: the model where loaded, else the plain hold)
+      # hold, the model and (1-2 beams) the state-space base are scored on shadow fills of every
+      # partial pattern; per pattern the significant winner fills (until then the default choice:
+      # the model where loaded, else the state-space base, the plain hold with 3 beams)
       # and the covariance is scaled so its running NEES stays at its dimension (the scale
       # widens within this time, shrinks only as fast as a 10x longer memory allows). Shadow
       # roll-outs (replayed outages of up to 16 s on full pings, the window fed by their own

@@ -46,7 +46,7 @@ string reason
 string exclusion
 
 # Live self-scoring of this sample's pattern (default method "model" with self-scoring on; see docs/estimator.md).
-# Method chosen for this pattern and outage age [-]: "model", "adaptive_hold" or "hold"; empty with 0 or 4 measured beams, no velocity, or self-scoring off.
+# Method chosen for this pattern and outage age [-]: "model", "adaptive_hold", "hold" or "state_space"; empty with 0 or 4 measured beams, no velocity, or self-scoring off.
 string method
 
 # True while that choice is still the prior: too few full pings or no decisive difference yet [-].

@@ -504,4 +504,75 @@ mod tests {
         assert_eq!(p.covariance, Matrix3::from_diagonal(&Vector3::new(2.0, 4.0, 6.0)));
         assert_eq!(b.predict(0.5, &Vector3::new(1.0, 1.0, 1.0)).covariance, Matrix3::zeros(), "never back in time");
     }
+
+    /// A base whose belief has correlations between directions, as after a few pings.
+    fn correlated_base() -> StateSpaceBase {
+        let cov = Matrix3::new(4e-4, 1e-4, -5e-5, 1e-4, 2e-4, 3e-5, -5e-5, 3e-5, 1e-4);
+        StateSpaceBase {
+            belief: Some(VelocityBelief { stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov }),
+            noise: LevelNoise::default(),
+        }
+    }
+
+    #[test]
+    fn the_shadow_fills_are_the_fills_of_each_masked_pattern() {
+        let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+        let base = correlated_base();
+        let beams = g.beams_from_velocity(&Vector3::new(1.02, 0.08, 0.01));
+        let var = [1e-4; BEAMS];
+        let full = BeamPing { stamp: 1.0, pattern: Pattern::ALL_MEASURED, beams: &beams, beam_var_mps2: &var };
+        let noise = NoiseInUse { process_mps2_per_s: Vector3::repeat(1e-4), solve_var_mps2: None, beam_var_mps2: None };
+        let shadows = base.shadow_fills(&g, &full, &noise).expect("a belief");
+        for p in Pattern::partial() {
+            let got = shadows.by_pattern[p.bits() as usize];
+            if p.measured_count() == 3 {
+                assert!(got.is_none(), "{p}");
+                continue;
+            }
+            let want = base.fill(&g, &BeamPing { pattern: p, ..full }, &noise).unwrap();
+            let got = got.expect("1-2 beams");
+            assert!((got.velocity - want.velocity).norm() < 1e-12 && (got.covariance - want.covariance).norm() < 1e-15, "{p}");
+        }
+    }
+
+    #[test]
+    fn with_the_cross_covariance_taken_out_the_shadow_nees_of_a_consistent_filter_is_its_dimension() {
+        // a consistent belief and beams as noisy as the reference's covariance says: the shadow
+        // fill's NEES against the same ping's four-beam solve, with only R taken out, is off
+        // (the fill took part of the measured beams' noise); with R − C − Cᵀ it is the dimension
+        let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
+        let p = Pattern::from_missing(&[0, 1]);
+        let open = g.open_basis(p);
+        // the prior's uncertainty mostly along one direction half open, half seen by beam 3
+        let u = Vector3::new(open[(0, 0)], open[(1, 0)], open[(2, 0)]);
+        let d = (u + g.row(2).normalize()).normalize();
+        let cov = (Matrix3::identity() * 0.05 + d * d.transpose()) * 4e-4;
+        let prior = VelocityBelief { stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov };
+        let base = StateSpaceBase { belief: Some(prior), noise: LevelNoise::default() };
+        let sigma = 0.01;
+        let var = [sigma * sigma; BEAMS];
+        let ref_cov = g.normal_matrix(Pattern::ALL_MEASURED, &[1.0 / (sigma * sigma); BEAMS]).try_inverse().unwrap();
+        let noise = NoiseInUse { process_mps2_per_s: Vector3::zeros(), solve_var_mps2: None, beam_var_mps2: None };
+        let chol = prior.covariance.cholesky().unwrap().l();
+        let mut rng = StdRng::seed_from_u64(11);
+        let n01 = Normal::new(0.0, 1.0).unwrap();
+        let (mut with_c, mut without_c, n) = (0.0, 0.0, 10_000);
+        for _ in 0..n {
+            let truth = prior.velocity + chol * Vector3::from_fn(|_, _| n01.sample(&mut rng));
+            let mut beams = g.beams_from_velocity(&truth);
+            for b in beams.iter_mut() {
+                *b += sigma * n01.sample(&mut rng);
+            }
+            let ping = BeamPing { stamp: 0.0, pattern: Pattern::ALL_MEASURED, beams: &beams, beam_var_mps2: &var };
+            let shadows = base.shadow_fills(&g, &ping, &noise).unwrap();
+            let post = shadows.by_pattern[p.bits() as usize].unwrap();
+            let err = post.velocity - g.solve_all(&beams);
+            let c = shadows.error_cross_covariance(&post, &ref_cov);
+            with_c += crate::consistency::open_nees_debiased(&open, &err, &post.covariance, &(ref_cov - c - c.transpose())).0;
+            without_c += crate::consistency::open_nees_debiased(&open, &err, &post.covariance, &ref_cov).0;
+        }
+        let (with_c, without_c) = (with_c / n as f64, without_c / n as f64);
+        assert!((with_c - 1.0).abs() < 0.1, "with C: {with_c}");
+        assert!((without_c - 1.0).abs() > 0.5, "without C: {without_c} (the correlation is what this pins)");
+    }
 }

@@ -1,7 +1,8 @@
 //! Online self-scoring ("shadow fills"): every ping with four measured beams
 //! is a labelled example for every partial pattern. On each such ping the
 //! engine computes, for each of the 14 partial patterns, what the plain hold,
-//! the adaptive hold and the pattern's model (when one is loaded) would have
+//! the adaptive hold, the pattern's model (when one is loaded) and, with one
+//! or two beams left, the state-space base ([`crate::state_space`]) would have
 //! filled had those beams been missing (the
 //! estimator's fills against the engine's own window, [`super::Calibrator`]), and scores each fill against
 //! the ping's four-beam solution. From the running scores it
@@ -67,7 +68,8 @@
 //!   scored on; the test's z beside it ([`PatternReport::decision_z`]).
 //! * Prior (too little evidence): the pattern's model when one is loaded (it
 //!   passed the geometry, rate and window checks and was selected against the
-//!   hold offline), the plain hold otherwise; `κ = 1`.
+//!   hold offline), else the state-space base where one or two beams are left
+//!   (the plain hold with three: one solve for every method); `κ = 1`.
 //!
 //! The four-beam reference carries its own noise; for a DVL whose beam noise
 //! is small against the fill error (as the A50's is; docs/journal.md,
@@ -337,7 +339,7 @@ pub struct PatternReport {
     /// The method in use for this pattern (with the default method).
     pub chosen: Method,
     /// Whether the choice is still the default one (the model where loaded,
-    /// else the plain hold): too little or no decisive evidence yet. Named
+    /// else the state-space base): too little or no decisive evidence yet. Named
     /// `prior` in JSON and `method_is_prior` in `GapFillStatus`.
     #[serde(rename = "prior")]
     pub default_choice: bool,
@@ -751,5 +753,29 @@ mod tests {
         }
         assert_eq!(s.method(p, Method::Model), Method::Model);
         assert_eq!(s.kappa(p, Method::Hold, Method::Model), 1.0);
+    }
+
+    #[test]
+    fn the_state_space_base_is_a_candidate_where_a_direction_is_open_and_the_start_where_no_model_is() {
+        let s = SelfScore::new(CalibrationConfig::default(), 1.0, |p| p == Pattern::from_missing(&[0, 1]));
+        let with_model = Pattern::from_missing(&[0, 1]);
+        let no_model = Pattern::from_missing(&[2, 3]);
+        let three_beams = Pattern::from_missing(&[0]);
+        assert_eq!(s.method(with_model, Method::Model), Method::Model);
+        assert_eq!(s.method(no_model, Method::Model), Method::StateSpace);
+        assert_eq!(s.method(three_beams, Method::Model), Method::Hold, "three beams: one solve for every method");
+        let has = |p: Pattern| s.candidates(p).any(|(_, m)| m == Method::StateSpace);
+        assert!(has(with_model) && has(no_model) && has(Pattern::from_missing(&[0, 1, 2])));
+        assert!(!has(three_beams));
+        assert_eq!(CANDIDATES[STATE_SPACE_SLOT], Method::StateSpace);
+        assert_eq!(CANDIDATES[MODEL_SLOT], Method::Model);
+        // every pair of slots has its own index
+        let mut seen = [false; PAIRS];
+        for (a, b) in slot_pairs() {
+            let (i, sign) = pair_index(a, b);
+            assert!(!seen[i] && sign == 1.0 && pair_index(b, a) == (i, -1.0));
+            seen[i] = true;
+        }
+        assert!(seen.iter().all(|&x| x));
     }
 }

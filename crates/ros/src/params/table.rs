@@ -71,7 +71,7 @@ pub fn table() -> Vec<ParamSpec> {
         ParamSpec { choices: &["fused", "candle"], ..p!("model.backend", Str, s("fused"), "", "model forward pass") },
         ParamSpec {
             choices: &Method::NAMES,
-            ..p!("engine.method", Str, s(e.method.name()), "", "fill method")
+            ..p!("engine.method", Str, s(e.method.name()), "", "fill method: model (default: self-scored per pattern among the holds, the model and the state-space base), hold, adaptive_hold, average, virtual_beam, state_space (a Kalman filter of the velocity whose noises are learnt from the DVL's four-beam pings)")
         },
         p!("engine.sample_period_s", Double, d(e.sample_period_s), "s", range = 0.001, 60.0, "the DVL's nominal ping period (default 1 s = MissBeamNet; 0.1 for a 10 Hz DVL); the history keeps every ping, models must declare this period within ±50 % (checked at load and against the stamps)"),
         p!("engine.self_score_tau_s", Double, d(e.self_score.tau_s), "s", range = 0.0, 86400.0, "forgetting time constant of the online shadow-fill scores that choose the default method's fill and scale its covariance per pattern, and of the shadow roll-outs that scale it in sustained outages per age and switch an outage to the plain hold where the chosen method is measurably worse; 0 = off"),
