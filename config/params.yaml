@@ -67,8 +67,7 @@ dvl_gapfill:
     engine:
       # Fill method: model (default; corrects its model's base hold, plain or adaptive as the model
       # file says, and falls back to that hold; with self-scoring on it chooses per pattern among
-      # the holds, the model and the state-space base, and starts from the state-space base where
-      # no model is loaded) | hold | adaptive_hold (hold from the jitter-adaptive reference, no
+      # the holds, the model and the state-space base) | hold | adaptive_hold (hold from the jitter-adaptive reference, no
       # learning) | average | virtual_beam | state_space (a random-walk Kalman filter of the
       # velocity, updated with every ping's accepted beams, whose solve and process noises are
       # learnt online from the DVL's own four-beam pings, about a minute of memory: docs/estimator.md).
@@ -82,7 +81,7 @@ dvl_gapfill:
       # Online self-scoring (method model only): on every 4-beam ping the hold, the adaptive
       # hold, the model and (1-2 beams) the state-space base are scored on shadow fills of every
       # partial pattern; per pattern the significant winner fills (until then the default choice:
-      # the model where loaded, else the state-space base, the plain hold with 3 beams)
+      # the model where loaded, else the plain hold)
       # and the covariance is scaled so its running NEES stays at its dimension (the scale
       # widens within this time, shrinks only as fast as a 10x longer memory allows). Shadow
       # roll-outs (replayed outages of up to 16 s on full pings, the window fed by their own

@@ -201,7 +201,7 @@ pub struct LiveChoice {
     /// estimator's own fallbacks, e.g. the model's warm-up: see [`StepOutput::fallback`]).
     pub method: Method,
     /// True while the choice is still the default one (the model where
-    /// loaded, else the state-space base): too few four-beam pings, or no decisive
+    /// loaded, else the plain hold): too few four-beam pings, or no decisive
     /// difference yet (`method_is_prior` in `GapFillStatus`; `prior` in JSON).
     #[serde(rename = "prior")]
     pub default_choice: bool,

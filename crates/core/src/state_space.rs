@@ -52,6 +52,14 @@ const Q_FLOOR_MPS2_PER_S: f64 = 1e-8;
 /// one-period difference is nearly all noise.
 const PROCESS_HORIZON_S: f64 = 1.0;
 
+/// How far apart, s, the solves are whose difference measures how the
+/// velocity drifts over an outage: a vehicle whose acceleration persists
+/// drifts faster than a walk over seconds (the drift grows as the time
+/// squared, not linearly), so a walk learnt over [`PROCESS_HORIZON_S`] would be
+/// overconfident in outages longer than that. Past that age the prediction
+/// grows at the larger of the two rates.
+const OUTAGE_HORIZON_S: f64 = 4.0;
+
 /// The two noises of the local-level model, learnt from clean four-beam
 /// solves (module docs): the solve noise from the lag-one covariance of
 /// one-period differences, the process noise from the differences over
@@ -76,6 +84,10 @@ pub(crate) struct LevelNoise {
     mean_far_dt_s: f64,
     /// The lag, in periods, the horizon differences are taken at.
     far_lag: f64,
+    /// Running mean of the [`OUTAGE_HORIZON_S`] difference squared (pooled over the axes), m²/s², and its time span, s.
+    mean_outage_sq_mps2: f64,
+    mean_outage_dt_s: f64,
+    outage_pairs: f64,
     /// Pairs seen for each moment (memory and warm-up).
     near_pairs: f64,
     far_pairs: f64,
@@ -88,6 +100,10 @@ pub(crate) struct LearntNoise {
     pub(crate) solve_var_mps2: Vector3<f64>,
     /// Process noise per axis, m²/s³ (variance growth per second).
     pub(crate) process_mps2_per_s: Vector3<f64>,
+    /// The growth per second past [`PROCESS_HORIZON_S`] since the last solve,
+    /// m²/s³: at least `process_mps2_per_s`, more where the drift over
+    /// [`OUTAGE_HORIZON_S`] says so.
+    pub(crate) outage_process_mps2_per_s: Vector3<f64>,
 }
 
 /// One step of an exponentially forgetting mean with `n` samples seen so
@@ -141,10 +157,24 @@ impl LevelNoise {
             forget(&mut self.mean_far_dt_s, stamp - t_far, self.far_pairs, f64::INFINITY);
             self.far_lag = lag;
         }
+        let outage_lag = (OUTAGE_HORIZON_S / period_s).round().max(lag + 1.0);
+        self.observe_outage_drift(stamp, u_mps, outage_lag * period_s, period_s);
         self.recent.push_back((stamp, *u_mps));
-        while self.recent.front().is_some_and(|(t, _)| stamp - t > (lag + 1.0) * period_s) {
+        while self.recent.front().is_some_and(|(t, _)| stamp - t > (outage_lag + 1.0) * period_s) {
             self.recent.pop_front();
         }
+    }
+
+    /// Learns the drift over `horizon_s` from `u_mps` at `stamp` and the recent solve that far back.
+    fn observe_outage_drift(&mut self, stamp: f64, u_mps: &Vector3<f64>, horizon_s: f64, period_s: f64) {
+        let Some(&(t_far, u_far)) = self.recent.iter().find(|(t, _)| ((stamp - t - horizon_s) / period_s).abs() < 0.5) else {
+            return;
+        };
+        self.outage_pairs += 1.0;
+        let sq = (u_mps - u_far).map(|x| x * x).mean();
+        let scale = 9.0 * self.mean_outage_sq_mps2;
+        forget(&mut self.mean_outage_sq_mps2, sq, self.outage_pairs, scale);
+        forget(&mut self.mean_outage_dt_s, stamp - t_far, self.outage_pairs, f64::INFINITY);
     }
 
     /// The noises once [`LevelNoise::MIN_PAIRS`] pairs of each kind are in, with their floors.
@@ -163,8 +193,17 @@ impl LevelNoise {
         let spread = (self.mean_far_fourth_mps4 - far_sq * far_sq).max(0.0);
         let n_eff = (self.far_pairs.min(2.0 * Self::MEMORY_PAIRS) / self.far_lag.max(1.0)).max(1.0);
         let walk_mps2 = (self.mean_far_sq_mps2 - 2.0 * solve_var_mps2).mean() + (spread / n_eff).sqrt();
-        let process_mps2_per_s = Vector3::repeat((walk_mps2 / self.mean_far_dt_s).max(Q_FLOOR_MPS2_PER_S));
-        Some(LearntNoise { solve_var_mps2, process_mps2_per_s })
+        let q = (walk_mps2 / self.mean_far_dt_s).max(Q_FLOOR_MPS2_PER_S);
+        let drift_q = if self.outage_pairs >= Self::MIN_PAIRS && self.mean_outage_dt_s > 0.0 {
+            (self.mean_outage_sq_mps2 - 2.0 * solve_var_mps2.mean()) / self.mean_outage_dt_s
+        } else {
+            q
+        };
+        Some(LearntNoise {
+            solve_var_mps2,
+            process_mps2_per_s: Vector3::repeat(q),
+            outage_process_mps2_per_s: Vector3::repeat(q.max(drift_q)),
+        })
     }
 
     /// Forgets everything (after a backwards jump in time).
@@ -178,6 +217,9 @@ impl LevelNoise {
 pub(crate) struct VelocityBelief {
     /// Stamp, s.
     pub(crate) stamp: f64,
+    /// Stamp of the last ping that saw every direction (three or four beams), s:
+    /// the prediction's age for the outage growth.
+    pub(crate) solved_stamp: f64,
     /// Velocity, m/s.
     pub(crate) velocity: Vector3<f64>,
     /// Its covariance, m²/s².
@@ -185,11 +227,15 @@ pub(crate) struct VelocityBelief {
 }
 
 impl VelocityBelief {
-    /// The belief carried to `stamp` by the random walk (`process` per axis,
-    /// m²/s³); never back in time.
-    pub(crate) fn predict(&self, stamp: f64, process_mps2_per_s: &Vector3<f64>) -> VelocityBelief {
-        let dt = (stamp - self.stamp).max(0.0);
-        VelocityBelief { stamp, velocity: self.velocity, covariance: self.covariance + Matrix3::from_diagonal(&(process_mps2_per_s * dt)) }
+    /// The belief carried to `stamp` by the random walk: its variance grows at
+    /// `noise.process_mps2_per_s` up to [`PROCESS_HORIZON_S`] since the last
+    /// solve, at `noise.outage_process_mps2_per_s` beyond; never back in time.
+    pub(crate) fn predict(&self, stamp: f64, noise: &NoiseInUse) -> VelocityBelief {
+        let (from, to) = (self.stamp - self.solved_stamp, stamp.max(self.stamp) - self.solved_stamp);
+        let near_s = (to.min(PROCESS_HORIZON_S) - from).max(0.0);
+        let far_s = (to - from.max(PROCESS_HORIZON_S)).max(0.0);
+        let growth = noise.process_mps2_per_s * near_s + noise.outage_process_mps2_per_s * far_s;
+        VelocityBelief { stamp: stamp.max(self.stamp), covariance: self.covariance + Matrix3::from_diagonal(&growth), ..*self }
     }
 
     /// The belief conditioned on the measured beams of `pattern` (each of
@@ -207,6 +253,9 @@ impl VelocityBelief {
         for i in pattern.measured_beams() {
             b = b.condition_on_row(&geometry.row(i), beams[i], beam_var_mps2[i]);
         }
+        if pattern.measured_count() >= 3 {
+            b.solved_stamp = b.stamp;
+        }
         b
     }
 
@@ -217,6 +266,7 @@ impl VelocityBelief {
         for a in 0..3 {
             b = b.condition_on_row(&Vector3::ith(a, 1.0), u_mps[a], var_mps2[a]);
         }
+        b.solved_stamp = b.stamp;
         b
     }
 
@@ -225,15 +275,17 @@ impl VelocityBelief {
     /// is not positive and finite (fixed-size: it runs for every shadow fill).
     fn condition_on_row(&self, h: &Vector3<f64>, y: f64, noise: f64) -> VelocityBelief {
         let ph = self.covariance * h;
-        let s = h.dot(&ph) + noise;
+        let prior_var = h.dot(&ph);
+        let innovation = y - h.dot(&self.velocity);
+        let s = prior_var + noise;
         if !(s > 0.0 && s.is_finite()) {
             return *self;
         }
         let k = ph / s;
-        let velocity = self.velocity + k * (y - h.dot(&self.velocity));
+        let velocity = self.velocity + k * innovation;
         let i_kh = Matrix3::identity() - k * h.transpose();
         let p = i_kh * self.covariance * i_kh.transpose() + k * k.transpose() * noise;
-        VelocityBelief { stamp: self.stamp, velocity, covariance: 0.5 * (p + p.transpose()) }
+        VelocityBelief { velocity, covariance: 0.5 * (p + p.transpose()), ..*self }
     }
 
     /// The open-direction covariance scaled by `kappa` (`open` an orthonormal
@@ -270,6 +322,8 @@ pub(crate) struct StateSpaceBase {
 pub(crate) struct NoiseInUse {
     /// Process noise per axis, m²/s³.
     pub(crate) process_mps2_per_s: Vector3<f64>,
+    /// Process noise past [`PROCESS_HORIZON_S`] since the last solve, m²/s³ ([`LearntNoise`]).
+    pub(crate) outage_process_mps2_per_s: Vector3<f64>,
     /// A four-beam solve's noise per axis, m²/s²; `None` until learnt (the
     /// beams' own variances stand in).
     pub(crate) solve_var_mps2: Option<Vector3<f64>>,
@@ -295,12 +349,18 @@ impl StateSpaceBase {
     pub(crate) fn noise_in_use(&self, geometry: &BeamGeometry, stand_ins: StandIns) -> NoiseInUse {
         let stand_in_q = stand_ins.hold_sigma_mps * stand_ins.hold_sigma_mps / stand_ins.period_s;
         match self.noise.learnt() {
-            None => NoiseInUse { process_mps2_per_s: Vector3::repeat(stand_in_q), solve_var_mps2: None, beam_var_mps2: None },
+            None => NoiseInUse {
+                process_mps2_per_s: Vector3::repeat(stand_in_q),
+                outage_process_mps2_per_s: Vector3::repeat(stand_in_q),
+                solve_var_mps2: None,
+                beam_var_mps2: None,
+            },
             Some(l) => {
                 let trace = geometry.normal_matrix(Pattern::ALL_MEASURED, &[1.0; BEAMS]).try_inverse().map_or(f64::NAN, |m| m.trace());
                 let beam_var = (3.0 * l.solve_var_mps2.mean() / trace).max(R_FLOOR_MPS2);
                 NoiseInUse {
                     process_mps2_per_s: l.process_mps2_per_s,
+                    outage_process_mps2_per_s: l.outage_process_mps2_per_s,
                     solve_var_mps2: Some(l.solve_var_mps2),
                     beam_var_mps2: beam_var.is_finite().then_some(beam_var),
                 }
@@ -312,7 +372,7 @@ impl StateSpaceBase {
     /// its beams (each beam's variance the larger of the learnt one and its
     /// own); `None` before the first solved ping.
     pub(crate) fn fill(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<VelocityBelief> {
-        let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
+        let prior = self.belief?.predict(ping.stamp, noise);
         Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(noise, ping)))
     }
 
@@ -323,7 +383,7 @@ impl StateSpaceBase {
     /// once and each one-beam posterior is reused for the pairs: ten scalar
     /// updates for the ten patterns. `None` before the first solved ping.
     pub(crate) fn shadow_fills(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<ShadowBeliefs> {
-        let prior = self.belief?.predict(ping.stamp, &noise.process_mps2_per_s);
+        let prior = self.belief?.predict(ping.stamp, noise);
         let var = beam_variances(noise, ping);
         let rows: [Vector3<f64>; BEAMS] = std::array::from_fn(|i| geometry.row(i));
         let single: [VelocityBelief; BEAMS] = std::array::from_fn(|i| prior.condition_on_row(&rows[i], ping.beams[i], var[i]));
@@ -347,10 +407,15 @@ impl StateSpaceBase {
         }
         let noise = self.noise_in_use(geometry, stand_ins);
         let Some(belief) = self.belief else {
-            self.belief = solve.map(|u| VelocityBelief { stamp: ping.stamp, velocity: *u, covariance: solve_covariance(geometry, ping) });
+            self.belief = solve.map(|u| VelocityBelief {
+                stamp: ping.stamp,
+                solved_stamp: ping.stamp,
+                velocity: *u,
+                covariance: solve_covariance(geometry, ping),
+            });
             return;
         };
-        let prior = belief.predict(ping.stamp, &noise.process_mps2_per_s);
+        let prior = belief.predict(ping.stamp, &noise);
         self.belief = Some(match (solve, noise.solve_var_mps2) {
             (Some(u), Some(r)) => {
                 // the residual sees part of the beam noise: it floors what the time series says
@@ -481,7 +546,12 @@ mod tests {
     fn conditioning_on_precise_beams_keeps_the_open_directions_of_the_prediction() {
         let g = BeamGeometry::new(GeometryConfig::missbeamnet()).unwrap();
         let truth = Vector3::new(1.0, 0.2, 0.1);
-        let prior = VelocityBelief { stamp: 0.0, velocity: Vector3::new(0.9, 0.25, 0.1), covariance: Matrix3::identity() * 0.01 };
+        let prior = VelocityBelief {
+            stamp: 0.0,
+            solved_stamp: 0.0,
+            velocity: Vector3::new(0.9, 0.25, 0.1),
+            covariance: Matrix3::identity() * 0.01,
+        };
         let p = Pattern::from_missing(&[0, 1]);
         let post = prior.condition_on_beams(&g, p, &g.beams_from_velocity(&truth), &[1e-12; BEAMS]);
         for i in p.measured_beams() {
@@ -498,18 +568,30 @@ mod tests {
     }
 
     #[test]
-    fn a_prediction_grows_by_the_process_noise_times_the_time() {
-        let b = VelocityBelief { stamp: 1.0, velocity: Vector3::zeros(), covariance: Matrix3::zeros() };
-        let p = b.predict(3.0, &Vector3::new(1.0, 2.0, 3.0));
-        assert_eq!(p.covariance, Matrix3::from_diagonal(&Vector3::new(2.0, 4.0, 6.0)));
-        assert_eq!(b.predict(0.5, &Vector3::new(1.0, 1.0, 1.0)).covariance, Matrix3::zeros(), "never back in time");
+    fn a_prediction_grows_by_the_process_noise_times_the_time_and_faster_past_the_horizon() {
+        let noise = |q: Vector3<f64>, outage: Vector3<f64>| NoiseInUse {
+            process_mps2_per_s: q,
+            outage_process_mps2_per_s: outage,
+            solve_var_mps2: None,
+            beam_var_mps2: None,
+        };
+        let b = VelocityBelief { stamp: 1.0, solved_stamp: 1.0, velocity: Vector3::zeros(), covariance: Matrix3::zeros() };
+        let n = noise(Vector3::new(1.0, 2.0, 3.0), Vector3::new(10.0, 20.0, 30.0));
+        // within the horizon: the walk's rate
+        assert_eq!(b.predict(1.5, &n).covariance, Matrix3::from_diagonal(&Vector3::new(0.5, 1.0, 1.5)));
+        // 2 s after the solve: 1 s at the walk's rate, 1 s at the outage rate
+        assert_eq!(b.predict(3.0, &n).covariance, Matrix3::from_diagonal(&Vector3::new(11.0, 22.0, 33.0)));
+        // stepping through an outage adds up to the same
+        let stepped = b.predict(1.5, &n).predict(2.5, &n).predict(3.0, &n);
+        assert!((stepped.covariance - b.predict(3.0, &n).covariance).norm() < 1e-12);
+        assert_eq!(b.predict(0.5, &n).covariance, Matrix3::zeros(), "never back in time");
     }
 
     /// A base whose belief has correlations between directions, as after a few pings.
     fn correlated_base() -> StateSpaceBase {
         let cov = Matrix3::new(4e-4, 1e-4, -5e-5, 1e-4, 2e-4, 3e-5, -5e-5, 3e-5, 1e-4);
         StateSpaceBase {
-            belief: Some(VelocityBelief { stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov }),
+            belief: Some(VelocityBelief { stamp: 0.0, solved_stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov }),
             noise: LevelNoise::default(),
         }
     }
@@ -521,7 +603,12 @@ mod tests {
         let beams = g.beams_from_velocity(&Vector3::new(1.02, 0.08, 0.01));
         let var = [1e-4; BEAMS];
         let full = BeamPing { stamp: 1.0, pattern: Pattern::ALL_MEASURED, beams: &beams, beam_var_mps2: &var };
-        let noise = NoiseInUse { process_mps2_per_s: Vector3::repeat(1e-4), solve_var_mps2: None, beam_var_mps2: None };
+        let noise = NoiseInUse {
+            process_mps2_per_s: Vector3::repeat(1e-4),
+            outage_process_mps2_per_s: Vector3::repeat(1e-4),
+            solve_var_mps2: None,
+            beam_var_mps2: None,
+        };
         let shadows = base.shadow_fills(&g, &full, &noise).expect("a belief");
         for p in Pattern::partial() {
             let got = shadows.by_pattern[p.bits() as usize];
@@ -547,12 +634,17 @@ mod tests {
         let u = Vector3::new(open[(0, 0)], open[(1, 0)], open[(2, 0)]);
         let d = (u + g.row(2).normalize()).normalize();
         let cov = (Matrix3::identity() * 0.05 + d * d.transpose()) * 4e-4;
-        let prior = VelocityBelief { stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov };
+        let prior = VelocityBelief { stamp: 0.0, solved_stamp: 0.0, velocity: Vector3::new(1.0, 0.1, 0.0), covariance: cov };
         let base = StateSpaceBase { belief: Some(prior), noise: LevelNoise::default() };
         let sigma = 0.01;
         let var = [sigma * sigma; BEAMS];
         let ref_cov = g.normal_matrix(Pattern::ALL_MEASURED, &[1.0 / (sigma * sigma); BEAMS]).try_inverse().unwrap();
-        let noise = NoiseInUse { process_mps2_per_s: Vector3::zeros(), solve_var_mps2: None, beam_var_mps2: None };
+        let noise = NoiseInUse {
+            process_mps2_per_s: Vector3::zeros(),
+            outage_process_mps2_per_s: Vector3::zeros(),
+            solve_var_mps2: None,
+            beam_var_mps2: None,
+        };
         let chol = prior.covariance.cholesky().unwrap().l();
         let mut rng = StdRng::seed_from_u64(11);
         let n01 = Normal::new(0.0, 1.0).unwrap();

@@ -68,8 +68,8 @@
 //!   scored on; the test's z beside it ([`PatternReport::decision_z`]).
 //! * Prior (too little evidence): the pattern's model when one is loaded (it
 //!   passed the geometry, rate and window checks and was selected against the
-//!   hold offline), else the state-space base where one or two beams are left
-//!   (the plain hold with three: one solve for every method); `κ = 1`.
+//!   hold offline), the plain hold otherwise (the state-space base replaces
+//!   it on evidence); `κ = 1`.
 //!
 //! The four-beam reference carries its own noise; for a DVL whose beam noise
 //! is small against the fill error (as the A50's is; docs/journal.md,
@@ -110,9 +110,6 @@ pub(crate) const SLOTS: usize = 4;
 
 /// The model's slot in [`CANDIDATES`] (its evidence forgets at the pass budget's rate).
 const MODEL_SLOT: usize = 2;
-
-/// The state-space base's slot in [`CANDIDATES`].
-pub(crate) const STATE_SPACE_SLOT: usize = 3;
 
 /// Pairs of candidates, `SLOTS·(SLOTS − 1)/2`.
 const PAIRS: usize = SLOTS * (SLOTS - 1) / 2;
@@ -339,7 +336,7 @@ pub struct PatternReport {
     /// The method in use for this pattern (with the default method).
     pub chosen: Method,
     /// Whether the choice is still the default one (the model where loaded,
-    /// else the state-space base): too little or no decisive evidence yet. Named
+    /// else the plain hold): too little or no decisive evidence yet. Named
     /// `prior` in JSON and `method_is_prior` in `GapFillStatus`.
     #[serde(rename = "prior")]
     pub default_choice: bool,
@@ -482,13 +479,12 @@ impl SelfScore {
     }
 
     /// The default choice's slot: the model where one is loaded, else the
-    /// state-space base where a direction is open, else (three beams, one solve
-    /// for every method) the plain hold.
+    /// plain hold (the state-space base replaces it on evidence: started from
+    /// it, the real A50's 2 s outages came out overconfident before any
+    /// evidence, docs/journal.md 2026-12-25).
     fn default_slot(&self, p: Pattern) -> usize {
         if self.has_model[p.bits() as usize & 15] {
             MODEL_SLOT
-        } else if p.measured_count() <= 2 {
-            STATE_SPACE_SLOT
         } else {
             0
         }
@@ -756,18 +752,17 @@ mod tests {
     }
 
     #[test]
-    fn the_state_space_base_is_a_candidate_where_a_direction_is_open_and_the_start_where_no_model_is() {
+    fn the_state_space_base_is_a_candidate_where_a_direction_is_open() {
         let s = SelfScore::new(CalibrationConfig::default(), 1.0, |p| p == Pattern::from_missing(&[0, 1]));
         let with_model = Pattern::from_missing(&[0, 1]);
         let no_model = Pattern::from_missing(&[2, 3]);
         let three_beams = Pattern::from_missing(&[0]);
         assert_eq!(s.method(with_model, Method::Model), Method::Model);
-        assert_eq!(s.method(no_model, Method::Model), Method::StateSpace);
+        assert_eq!(s.method(no_model, Method::Model), Method::Hold, "until evidence: the plain hold");
         assert_eq!(s.method(three_beams, Method::Model), Method::Hold, "three beams: one solve for every method");
         let has = |p: Pattern| s.candidates(p).any(|(_, m)| m == Method::StateSpace);
         assert!(has(with_model) && has(no_model) && has(Pattern::from_missing(&[0, 1, 2])));
         assert!(!has(three_beams));
-        assert_eq!(CANDIDATES[STATE_SPACE_SLOT], Method::StateSpace);
         assert_eq!(CANDIDATES[MODEL_SLOT], Method::Model);
         // every pair of slots has its own index
         let mut seen = [false; PAIRS];

@@ -52,7 +52,7 @@ impl Estimator {
         let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
         let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
         match from {
-            Some(b) => Some(b.predict(c.stamp, &noise.process_mps2_per_s).condition_on_beams(&self.geometry, c.pattern, &c.beams, &var)),
+            Some(b) => Some(b.predict(c.stamp, &noise).condition_on_beams(&self.geometry, c.pattern, &c.beams, &var)),
             None => self.base.fill(&self.geometry, &ping, &noise),
         }
     }
