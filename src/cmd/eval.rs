@@ -7,8 +7,9 @@ use dvl_gapfill_core::model::{Backend, Expectation, ModelBank};
 use dvl_gapfill_tools::data::{self, MissionRule};
 use dvl_gapfill_tools::eval::{acceptance, evaluate_in, markdown, sim_records, EvalOptions};
 
-use super::replay::InputConfigArgs;
+use super::params::ParamArgs;
 use crate::error::CliError;
+use dvl_gapfill_ros::params::NodeConfig;
 use dvl_gapfill_ros::pipeline::resolve_model_dir;
 use dvl_gapfill_tools::bag::read_bag;
 use dvl_gapfill_tools::replay::pooled::{pooled_table, score_recording, Pool};
@@ -71,21 +72,24 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = dvl_gapfill_core::engine::DEFAULT_PASSES_PER_PING)]
     pub self_score_passes: u32,
     /// Also score a recording (repeatable; `.mcap`, `.db3` or a bag folder) by
-    /// masked replay through the node pipeline with --config (random:0.3 with
+    /// masked replay through the node pipeline with --config/--ros-args (random:0.3 with
     /// seeds 1-3, 2 s outages every 8 s): one table per recording. Without the
     /// CSV (--data missing) only these tables are made.
     #[arg(long = "bag")]
     pub bags: Vec<PathBuf>,
-    /// ROS params file for --bag: geometry, input topic and type, model_dir
-    /// (--models is not used for recordings).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    /// The node configuration for --bag (geometry, input topic and type, model_dir; --models
+    /// is not used for recordings): `--config FILE` and `--ros-args`, as the node resolves them.
+    /// Checked on every run, used only with --bag.
+    #[command(flatten)]
+    pub params: ParamArgs,
 }
 
 /// `dvl_gapfill eval`.
 pub fn run(a: &EvalArgs) -> Result<(), CliError> {
+    // a bad parameter is refused (exit 2) whether or not --bag uses it
+    let config = a.params.resolve()?;
     if !a.bags.is_empty() {
-        score_bags(a)?;
+        score_bags(a, &config)?;
         if a.sim.is_none() && !a.data.exists() {
             eprintln!("note: {} not found: recordings only", a.data.display());
             return Ok(());
@@ -179,16 +183,17 @@ fn print_checks(result: &[dvl_gapfill_tools::eval::Row]) -> Result<(), CliError>
 }
 
 /// One masked-replay table per recording of `--bag`.
-fn score_bags(a: &EvalArgs) -> Result<(), CliError> {
-    let config = InputConfigArgs { config: a.config.clone(), ..InputConfigArgs::default() }.resolve()?;
-    let dir = resolve_model_dir(config.model_dir.as_deref())
-        .map_err(|e| CliError::Usage(e.to_string()))?
-        .ok_or_else(|| CliError::Usage("--bag: the configuration sets no model_dir (empty); set one in --config".into()))?;
+fn score_bags(a: &EvalArgs, config: &NodeConfig) -> Result<(), CliError> {
+    let dir = resolve_model_dir(config.model_dir.as_deref()).map_err(|e| CliError::Usage(e.to_string()))?.ok_or_else(|| {
+        CliError::Usage(
+            "--bag: the configuration sets no model_dir (empty); set one in --config or with --ros-args -p model_dir:=DIR".into(),
+        )
+    })?;
     for path in &a.bags {
         let name = path.display().to_string();
         let bag = read_bag(path).map_err(ReplayError::from)?;
         let mut pool = Pool::default();
-        score_recording(&bag, &name, &config, &dir, &mut pool)?;
+        score_recording(&bag, &name, config, &dir, &mut pool)?;
         println!("### {name} (masked replay, model_dir {})\n\n{}", dir.display(), pooled_table(&pool.scores()));
     }
     Ok(())

@@ -6,5 +6,6 @@ pub mod demo;
 pub mod eval;
 pub mod monitor;
 pub mod node;
+pub mod params;
 pub mod replay;
 pub mod train;

@@ -44,7 +44,7 @@ pub fn run(a: &MonitorArgs) -> Result<(), CliError> {
     if !(a.speed.is_finite() && a.speed > 0.0) {
         return Err(CliError::Usage(format!("--speed {} must be a positive number", a.speed)));
     }
-    let mut config = super::replay::InputConfigArgs { config: a.config.clone(), ..Default::default() }.resolve()?;
+    let mut config = super::params::ParamArgs { config: a.config.clone(), ros_args: None }.resolve()?;
     let (tx, rx) = mpsc::channel();
     let source = match &a.bag {
         Some(b) => {

@@ -1,7 +1,6 @@
 //! The `node` subcommand (its clap arguments and its runner).
 
-use dvl_gapfill_ros::params::{ConfigError, NodeConfig, RosEnv};
-use dvl_gapfill_rosargs::RosArgs;
+use dvl_gapfill_ros::params::RosEnv;
 
 use crate::error::CliError;
 
@@ -18,11 +17,7 @@ pub struct NodeArgs {
 
 /// Runs the node until Ctrl-C.
 pub fn run_node(args: &NodeArgs) -> Result<(), CliError> {
-    let ros = RosArgs::parse(&args.ros_args).map_err(ConfigError::from)?;
-    if !ros.other.is_empty() {
-        return Err(CliError::UnexpectedArgs(ros.other.clone()));
-    }
-    let config = NodeConfig::from_args(&ros, &RosEnv::from_process())?;
+    let config = super::params::config_from_ros_argv(&args.ros_args, &RosEnv::from_process())?;
     if args.check {
         println!("{config:#?}");
         return Ok(());

@@ -3,21 +3,21 @@
 use std::path::PathBuf;
 
 use dvl_gapfill_core::model::write_atomic;
-use dvl_gapfill_ros::params::{InputType, NodeConfig, RosEnv};
-use dvl_gapfill_rosargs::RosArgs;
+use dvl_gapfill_ros::params::{InputType, NodeConfig};
 use dvl_gapfill_tools::bag::{read_bag, McapBagWriter};
 use dvl_gapfill_tools::outputs::{check_apart, StagedFile};
 use dvl_gapfill_tools::replay::{csv_bag, replay, resolve_topic, MaskSpec, ReplayOptions, ReplayOutput};
 use dvl_gapfill_tools::report::write_report;
 
+use super::params::ParamArgs;
 use crate::error::CliError;
 
-/// The input part of an offline run's node configuration: a ROS params file, then the input flags.
+/// The input part of an offline run's node configuration: `--config` and `--ros-args`, then the input flags.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct InputConfigArgs {
-    /// ROS params file, as the node reads it (e.g. config/params.yaml or a preset).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
+    /// `--config FILE` and `--ros-args ...`, as the node resolves them.
+    #[command(flatten)]
+    pub params: ParamArgs,
     /// Input DVL topic (overrides input.topic).
     #[arg(long)]
     pub input_topic: Option<String>,
@@ -26,7 +26,7 @@ pub struct InputConfigArgs {
     pub input_type: Option<String>,
 }
 
-/// The node configuration of an offline run: a ROS params file, then flags.
+/// The node configuration of an offline run: `--config` and `--ros-args`, then flags.
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct NodeConfigArgs {
     /// The params file and the input flags.
@@ -85,15 +85,9 @@ pub struct ReplayArgs {
 }
 
 impl InputConfigArgs {
-    /// The node configuration: `--config` (a ROS params file) then the input flags.
+    /// The node configuration: `--config` and `--ros-args` (as the node resolves them), then the input flags.
     pub fn resolve(&self) -> Result<NodeConfig, CliError> {
-        let mut ros: Vec<String> = vec!["--ros-args".into()];
-        if let Some(c) = &self.config {
-            ros.push("--params-file".into());
-            ros.push(c.display().to_string());
-        }
-        let args = RosArgs::parse(&ros).map_err(dvl_gapfill_ros::params::ConfigError::from)?;
-        let mut cfg = NodeConfig::from_args(&args, &RosEnv::default())?;
+        let mut cfg = self.params.resolve()?;
         if let Some(t) = &self.input_topic {
             cfg.input_topic = t.clone();
         }
@@ -111,7 +105,7 @@ pub fn path_or_empty(s: &str) -> Result<PathBuf, std::convert::Infallible> {
 }
 
 impl NodeConfigArgs {
-    /// The node configuration: `--config` (a ROS params file) then the flags.
+    /// The node configuration: `--config` and `--ros-args`, then the flags.
     pub fn resolve(&self) -> Result<NodeConfig, CliError> {
         let mut cfg = self.input.resolve()?;
         if let Some(t) = &self.depth_topic {

@@ -39,7 +39,8 @@ pub struct TrainArgs {
     /// input topic and type of --config. Cannot be mixed with --train.
     #[arg(long = "bag")]
     pub bags: Vec<PathBuf>,
-    /// With --bag: the params file giving the recordings' geometry, input topic and type.
+    /// With --bag: the node configuration giving the recordings' geometry, input topic and type
+    /// (`--config FILE` and `--ros-args`, as the node resolves them; checked on every run).
     #[command(flatten)]
     pub input: InputConfigArgs,
     /// Keep this recording (by file or folder name without extension) out of
@@ -225,6 +226,8 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
         std::env::set_var("RAYON_NUM_THREADS", "1");
     }
     let mut opts = a.opts.clone();
+    // a bad parameter is refused (exit 2) whether or not --bag uses it
+    let config = a.input.resolve()?;
     let prep = match (a.bags.is_empty(), a.train.is_empty()) {
         (false, false) => {
             return Err(CliError::Usage(
@@ -234,7 +237,7 @@ pub fn run(a: &TrainArgs) -> Result<(), CliError> {
         (false, true) if !a.holdout_missions.is_empty() => {
             return Err(CliError::Usage("--holdout-missions works on --train CSV files; for recordings use --holdout NAME".into()))
         }
-        (false, true) => prepare_bags(a, a.input.resolve()?, &mut opts)?,
+        (false, true) => prepare_bags(a, config, &mut opts)?,
         (true, _) => prepare_csv(a)?,
     };
     let pats = patterns(&a.patterns)?;

@@ -19,6 +19,7 @@ mod model_files;
 mod node_dds;
 mod node_params;
 mod noisy_bench;
+mod offline_params;
 mod rclpy_interop;
 mod replay_bags;
 mod replay_live;
