@@ -165,6 +165,12 @@ fn the_scripted_demo_shows_every_kind_of_sample_the_same_on_every_run_and_matche
     assert!(kind(4, "measured") >= 10, "full pings:\n{text}");
     assert!(kind(2, "measured") >= 1, "a one-beam exact solve:\n{text}");
     assert!(kind(3, "model") >= 2 && kind(4, "model") >= 5, "2- and 3-missing model fills, an outage:\n{text}");
+    // the faulty beam: its legend says it was excluded, its row shows X and the DVL's own solve's error
+    let spike = text.lines().position(|l| l.contains("-- beam 3 spiked") && l.contains(": excluded (residual)")).expect(&text);
+    let row = text.lines().nth(spike + 1).unwrap_or_default();
+    assert!(row.trim_start().starts_with("8.0 ") && row.contains(" 1M2M3X4M ") && row.contains("  dvl "), "{row}");
+    let w: Vec<f64> = row.split_whitespace().rev().step_by(2).take(2).map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+    assert!(w[0] > 3.0 * w[1], "the DVL's own solve ({}) is far worse than the node's ({}): {row}", w[0], w[1]);
     let first = text.lines().find(|l| l.starts_with("demo:")).and_then(|l| l.split("first twist after ").nth(1)).unwrap_or_default();
     let first_s: f64 = first.split(' ').next().unwrap_or_default().parse().unwrap_or(f64::INFINITY);
     // 2 s on an idle machine (the check: `timeout 25 dvl_gapfill demo`); the suite runs

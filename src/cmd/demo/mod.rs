@@ -1,8 +1,9 @@
 //! The `demo` subcommand: a simulated DVL, the node and a console view, on
 //! loopback only. By default a scripted 20 s cycle of beam losses shows every
 //! kind of sample (full pings, a one-beam exact solve, two- and three-missing
-//! model fills, an outage whose σ grows, the recovery), the same lines on
-//! every run; `--scenario random` keeps random dropouts.
+//! model fills, an outage whose σ grows, the recovery, and a faulty beam
+//! excluded), the same lines on every run; `--scenario random` keeps random dropouts.
+//! The script is [`script`], the table's lines [`line`].
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -23,14 +24,12 @@ use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 use crate::error::CliError;
 
-/// What the simulated DVL does with its beams.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Scenario {
-    /// A fixed 20 s cycle of beam losses ([`SCRIPT`]): the same lines on every run.
-    Scripted,
-    /// Random single-beam dropouts and 1.5–8 s multi-beam outages (`--seed`).
-    Random,
-}
+mod line;
+mod script;
+
+use line::{demo_line, demo_titles, Known, DEMO_LEGEND};
+pub use script::Scenario;
+use script::{next_ping, Legend, PingClock, SCRIPT_CYCLE_S};
 
 /// `dvl_gapfill demo`: simulated DVL + node + live console view, loopback only.
 #[derive(Debug, Clone, clap::Args)]
@@ -68,33 +67,6 @@ pub struct DemoArgs {
     pub quiet: bool,
 }
 
-/// Length of the scripted cycle, s.
-pub const SCRIPT_CYCLE_S: f64 = 20.0;
-
-/// The scripted cycle: `(start_s, duration_s, missing beams (0-based), legend)`;
-/// every other ping measures all four beams. The first 7 s fill the model's
-/// window (6 pings) at 1 Hz; each event ends with a full ping.
-pub const SCRIPT: [(f64, f64, &[usize], &str); 6] = [
-    (7.0, 1.0, &[1], "beam 2 lost for one ping: the velocity is solved exactly from the other three"),
-    (9.0, 1.0, &[0, 1], "beams 1+2 lost: the m12 model fills the direction the two measured beams leave open"),
-    (11.0, 1.0, &[2, 3], "beams 3+4 lost: the m34 model"),
-    (13.0, 1.0, &[0, 2, 3], "three beams lost: the m134 model fills two open directions"),
-    (15.0, 4.0, &[0, 1, 2], "outage: beams 1-3 lost for 4 s; the model fills and sigma grows with the outage's age"),
-    (19.0, 1.0, &[], "all four beams back: measured again, the outage is over"),
-];
-
-/// The scripted pattern at `t_s` into the run, and the event's legend on its first ping.
-pub fn scripted(t_s: f64, period_s: f64) -> (Pattern, Option<&'static str>) {
-    let phase = t_s.rem_euclid(SCRIPT_CYCLE_S);
-    for (start, dur, missing, legend) in SCRIPT {
-        if phase >= start - 1e-9 && phase < start + dur - 1e-9 {
-            let first = phase < start + period_s - 1e-9;
-            return (Pattern::from_missing(missing), first.then_some(legend));
-        }
-    }
-    (Pattern::ALL_MEASURED, None)
-}
-
 /// The demo's simulated DVL: 5 mm/s beam noise; random dropouts only in the random scenario.
 fn demo_sim_config(args: &DemoArgs, rate_hz: f64) -> SimConfig {
     let random = args.scenario == Scenario::Random;
@@ -107,28 +79,6 @@ fn demo_sim_config(args: &DemoArgs, rate_hz: f64) -> SimConfig {
         outage_s: [1.5, 8.0],
         ..SimConfig::default()
     }
-}
-
-/// Where the demo's run stands when it sends a ping.
-#[derive(Debug, Clone, Copy)]
-struct PingClock {
-    /// Pings sent so far (this one's index from 0).
-    index: u64,
-    /// The ping rate, Hz.
-    rate_hz: f64,
-}
-
-/// The next simulated ping (number `clock.index` at `clock.rate_hz`): scripted
-/// losses applied (and their legend), or the simulator's own.
-fn next_ping(sim: &mut Simulator, scenario: Scenario, clock: PingClock) -> (SimPing, Option<&'static str>) {
-    let PingClock { index: i, rate_hz } = clock;
-    let mut ping = sim.next_ping();
-    if scenario == Scenario::Random {
-        return (ping, None);
-    }
-    let (pattern, legend) = scripted(i as f64 / rate_hz, 1.0 / rate_hz);
-    ping.pattern = pattern;
-    (ping, legend)
 }
 
 /// The node configuration of the demo: defaults or a preset, loopback only, no security.
@@ -218,7 +168,7 @@ fn print_demo_header(config: &NodeConfig, args: &DemoArgs, rate_hz: f64) {
         config.domain_id, config.input_topic, config.twist_topic
     );
     println!("{DEMO_LEGEND}");
-    println!("{:>10} {:>6} {:>8} {:^9} {:>26} {:>20} {:>7}", "stamp", "ptn", "fill", "beams", "velocity [m/s]", "sigma [m/s]", "err");
+    println!("{}", demo_titles());
 }
 
 /// What the demo's peer saw.
@@ -232,23 +182,32 @@ struct DemoRun {
 /// Lines waiting for their twist and status (they come on two readers in either order).
 #[derive(Default)]
 struct Pending {
-    truth: HashMap<(i32, u32), nalgebra::Vector3<f64>>,
-    legends: HashMap<(i32, u32), &'static str>,
+    known: HashMap<(i32, u32), Known>,
+    legends: HashMap<(i32, u32), Legend>,
     twists: HashMap<(i32, u32), TwistWithCovarianceStamped>,
     statuses: HashMap<(i32, u32), GapFillStatus>,
 }
 
 impl Pending {
+    /// Remembers what the demo sent as ping `key`: its truth, its four-beam solve's error, its legend.
+    fn sent(&mut self, key: (i32, u32), ping: &SimPing, geometry: &BeamGeometry, legend: Option<Legend>) {
+        let dvl_err_mps = (ping.pattern == Pattern::ALL_MEASURED).then(|| (geometry.solve_all(&ping.beams) - ping.velocity).norm());
+        self.known.insert(key, Known { truth: Some(ping.velocity), dvl_err_mps });
+        if let Some(l) = legend {
+            self.legends.insert(key, l);
+        }
+    }
+
     /// The console lines of the sample `key` (its legend first), forgetting it.
     fn lines(&mut self, key: (i32, u32), status: &GapFillStatus, twist: Option<&TwistWithCovarianceStamped>) -> Vec<String> {
-        let mut out: Vec<String> = self.legends.remove(&key).map(|l| format!("{:>10} -- {l}", "")).into_iter().collect();
-        out.push(demo_line(status, twist, self.truth.remove(&key)));
+        let mut out: Vec<String> = self.legends.remove(&key).map(|l| format!("{:>10} -- {}", "", l.text(status))).into_iter().collect();
+        out.push(demo_line(status, twist, self.known.remove(&key).unwrap_or_default()));
         out
     }
 
     /// Bounded memory: forgets everything once a map holds 1000 samples nobody answered.
     fn trim(&mut self) {
-        if self.truth.len() > 1000 || self.twists.len() > 1000 || self.statuses.len() > 1000 {
+        if self.known.len() > 1000 || self.twists.len() > 1000 || self.statuses.len() > 1000 {
             *self = Pending::default();
         }
     }
@@ -289,7 +248,7 @@ async fn demo_peer(config: &NodeConfig, geometry: BeamGeometry, args: &DemoArgs,
         _ = settled => {}
         _ = &mut spinner => return Err(dds("spinner", "stopped during discovery".into())),
     }
-    let mut sim = Simulator::new(demo_sim_config(args, rate_hz), geometry);
+    let mut sim = Simulator::new(demo_sim_config(args, rate_hz), geometry.clone());
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / (rate_hz * args.speed)));
     let stop_after = args.duration.map(Duration::from_secs_f64);
     let mut pending = Pending::default();
@@ -317,8 +276,7 @@ async fn demo_peer(config: &NodeConfig, geometry: BeamGeometry, args: &DemoArgs,
                 let (ping, legend) = next_ping(&mut sim, args.scenario, PingClock { index: run.sent, rate_hz });
                 let msg = fake::dvl_beams(&ping, "dvl_link");
                 let key = (msg.header.stamp.sec, msg.header.stamp.nanosec);
-                pending.truth.insert(key, ping.velocity);
-                if let Some(l) = legend { pending.legends.insert(key, l); }
+                pending.sent(key, &ping, &geometry, legend);
                 if publisher.async_publish(msg).await.is_ok() { run.sent += 1; }
             }
             Some(Ok((t, _))) = tw_stream.next() => {
@@ -345,56 +303,6 @@ async fn demo_peer(config: &NodeConfig, geometry: BeamGeometry, args: &DemoArgs,
     Ok(run)
 }
 
-/// The demo's column legend, printed above the table.
-pub const DEMO_LEGEND: &str =
-    "columns: stamp = ping time [s]; ptn = missing-beam pattern (full, m2 = beam 2 missing, m23 = beams 2+3 ...); \
-fill = how the velocity was completed (measured, model, hold, average, virtual_beam); beams = per beam 1..4: M measured, F filled, - lost; \
-velocity and sigma = published twist and its 1-sigma per axis; err = |published - simulated truth| [m/s]";
-
-/// One console line: stamp, pattern, fill, per-beam state (`M` measured, `F`
-/// filled, `-` lost), velocity, σ and the error against the simulator's truth.
-pub fn demo_line(s: &GapFillStatus, twist: Option<&TwistWithCovarianceStamped>, truth: Option<nalgebra::Vector3<f64>>) -> String {
-    let beams: String = s
-        .beam_source
-        .iter()
-        .enumerate()
-        .map(|(i, b)| {
-            format!(
-                "{}{}",
-                i + 1,
-                match *b {
-                    GapFillStatus::SOURCE_MEASURED => 'M',
-                    GapFillStatus::SOURCE_FILLED => 'F',
-                    _ => '-',
-                }
-            )
-        })
-        .collect::<Vec<_>>()
-        .join("");
-    let stamp = s.header.stamp.to_secs_f64() % 100_000.0;
-    match twist {
-        Some(t) => {
-            let l = &t.twist.twist.linear;
-            let c = &t.twist.covariance;
-            let err = truth
-                .map(|v| format!("{:.3}", ((l.x - v.x).powi(2) + (l.y - v.y).powi(2) + (l.z - v.z).powi(2)).sqrt()))
-                .unwrap_or_default();
-            format!(
-                "{stamp:>10.1} {:>6} {:>8} {beams:^9} [{:>7.3},{:>7.3},{:>7.3}] [{:.3},{:.3},{:.3}] {err:>7}",
-                s.pattern,
-                s.fill,
-                l.x,
-                l.y,
-                l.z,
-                c[0].sqrt(),
-                c[7].sqrt(),
-                c[14].sqrt()
-            )
-        }
-        None => format!("{stamp:>10.1} {:>6} {:>8} {beams:^9} {:>26} {}", s.pattern, s.fill, "(no velocity)", s.reason),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -415,25 +323,5 @@ mod tests {
         assert!(matches!(run_demo(&a), Err(CliError::Usage(_))));
         let a = DemoArgs { duration: Some(1.0), rate_hz: Some(0.0), ..a };
         assert!(matches!(run_demo(&a), Err(CliError::Usage(_))));
-    }
-
-    #[test]
-    fn the_script_shows_every_kind_of_sample_within_its_20_s_cycle_at_1_and_10_hz() {
-        for rate_hz in [1.0, 10.0] {
-            let period = 1.0 / rate_hz;
-            let n = (SCRIPT_CYCLE_S * rate_hz).round() as usize;
-            let pings: Vec<_> = (0..n).map(|i| scripted(i as f64 * period, period)).collect();
-            let count = |m: usize| pings.iter().filter(|(p, _)| p.missing_count() == m).count();
-            assert!(count(1) >= 1 && count(2) >= 2 && count(3) as f64 >= 4.0 * rate_hz, "{rate_hz} Hz");
-            // every event is announced once, on its first ping
-            assert_eq!(pings.iter().filter(|(_, l)| l.is_some()).count(), SCRIPT.len(), "{rate_hz} Hz");
-            // the model's window (6 pings) is full before the first loss
-            assert!(pings[..6].iter().all(|(p, _)| *p == Pattern::ALL_MEASURED));
-            // the outage is one stretch of 4 s
-            let outage: Vec<_> = pings.iter().enumerate().filter(|(_, (p, _))| p.missing_count() == 3 && p.measured_count() == 1).collect();
-            assert!(outage.len() as f64 >= 4.0 * rate_hz - 0.5, "{rate_hz} Hz: {}", outage.len());
-        }
-        // the cycle repeats
-        assert_eq!(scripted(27.0, 1.0), scripted(7.0, 1.0));
     }
 }
