@@ -56,10 +56,10 @@ dvl_gapfill:
       # Median |error velocity| (4-beam samples), m/s, above which diagnostics warn "wrong preset?" (0..10). Default 0.2.
       max_error_velocity_mps: 0.2
     # Directory with lstm_<pattern>.safetensors models; `shipped` = the models shipped with
-    # dvl_gapfill (models/ beside the binary, ../share/dvl_gapfill/models, or the source
-    # tree's models/ for a binary built there); `shipped/<bank>` = a bank shipped in a
-    # subfolder there (shipped/water_linked_a50: the A50 preset's); empty = physics hold
-    # only. Default shipped.
+    # dvl_gapfill (share/dvl_gapfill/models of an installed package, from bin/ or lib/dvl_gapfill/,
+    # models/ beside the binary, or the source tree's models/ for a binary built there);
+    # `shipped/<bank>` = a bank shipped in a subfolder there (shipped/water_linked_a50: the
+    # A50 preset's); empty = physics hold only. Default shipped.
     model_dir: shipped
     model:
       # Model forward pass: fused (default) | candle.

@@ -44,6 +44,9 @@ esac
 VENV=${1:-$default_venv}
 mkdir -p "$VENV"
 VENV=$(cd "$VENV" && pwd)
+# the venv holds ROS packages' share/<pkg>/package.xml: a `colcon build` of the repository
+# (scripts/colcon_check.py) must not take them for workspace sources
+touch "$VENV/COLCON_IGNORE"
 INSTALL=$VENV/dvl_gapfill_msgs
 MARINE_MSGS=$ROOT/tests/data/msg_defs/marine_acoustic_msgs/msg
 STAMP_FILE=$VENV/.ros2_setup.stamp

@@ -11,7 +11,8 @@
 #    - pip, pinned: the independent Python peers (rosbags, cyclonedds, numpy);
 #    - `cargo fetch --locked`: every crate of Cargo.lock, test-only and
 #      `security` crates included;
-#    - scripts/ros2_setup.sh, when it exists (the ROS 2 Jazzy venv).
+#    - scripts/ros2_setup.sh, when it exists (the ROS 2 Jazzy venv), and colcon in that venv,
+#      pinned (COLCON_PINS, a few seconds), for scripts/colcon_check.py.
 #    DVL_GAPFILL_SKIP_SETUP=1 skips this step; DVL_GAPFILL_SETUP_ONLY=1 stops after it.
 # 2. Re-runs itself under `unshare -n` (`unshare -rn` when not root; needs root or
 #    unprivileged user namespaces), brings up lo with multicast routed on it,
@@ -20,7 +21,11 @@
 #    and prints one timing line: setup, build and test seconds. Before the build it runs
 #    scripts/test_house_check.py (the house checker's own tests, a few seconds) and
 #    scripts/house_check.py on this tree; a failure there fails the script too, after the
-#    cargo tests have run.
+#    cargo tests have run. After a full run's cargo tests, scripts/colcon_check.py builds the
+#    repository with `colcon build` in a temporary workspace (msg/ and ros_package/; cargo
+#    offline on the tests' own build, so it mostly links; about 40 s) and checks the install
+#    tree; its seconds are in the timing line. Only a run without arguments does it (not --quick,
+#    not with cargo test arguments or DVL_GAPFILL_TEST_PACKAGES); DVL_GAPFILL_SKIP_COLCON=1 skips it.
 #    DVL_GAPFILL_TEST_FEATURES="" builds without the feature (tests/it/security.rs is
 #    then compiled out); DVL_GAPFILL_TEST_PACKAGES="a b" tests those packages only.
 # Usage: scripts/test.sh [extra cargo test args]   the whole suite
@@ -32,6 +37,13 @@ cd "$(dirname "$0")/.."
 # pinned Python peers nobody here wrote: rosbags (wire format, bags; make_bags.py
 # also imports numpy) and Cyclone DDS (live interop, tests/it/cyclone_peer.rs)
 PIP_PINS=(rosbags==0.11.9 cyclonedds==11.0.1 numpy==2.4.6)
+# colcon from PyPI for scripts/colcon_check.py, installed into the ROS 2 venv (its ament_cmake
+# builds the packages): the top three and everything they pull in, pinned
+COLCON_PINS=(colcon-core==0.21.3 colcon-ros==0.5.0 colcon-cmake==0.2.30
+  colcon-library-path==0.2.1 colcon-pkg-config==0.1.0 colcon-python-setup-py==0.2.9
+  colcon-recursive-crawl==0.2.3 colcon-test-result==0.3.8 coverage==7.18.0 distlib==0.4.5
+  pytest-cov==7.1.0 pytest-repeat==0.9.4 pytest-rerunfailures==16.7)
+ROS2_VENV_DIR=target/ros2-venv
 
 say() { echo "scripts/test.sh: $*" >&2; }
 
@@ -61,9 +73,9 @@ missing_apt() {
   fi
 }
 
-# pip pins that are not installed at exactly that version
+# pip pins (arguments) that the interpreter $PY does not have at exactly that version
 missing_pip() {
-  python3 - "${PIP_PINS[@]}" <<'EOF'
+  "${PY:-python3}" - "$@" <<'EOF'
 import sys
 from importlib import metadata
 for pin in sys.argv[1:]:
@@ -91,7 +103,7 @@ setup() {
     say "python3 is missing: the Python peers need Python 3 with pip"
     return 1
   fi
-  pip=$(missing_pip)
+  pip=$(missing_pip "${PIP_PINS[@]}")
   if [ -n "$pip" ]; then
     # shellcheck disable=SC2086 # one pin per word
     set -- $pip
@@ -102,6 +114,14 @@ setup() {
   cargo fetch --locked
   if [ -f scripts/ros2_setup.sh ]; then
     bash scripts/ros2_setup.sh
+    pip=$(PY=$ROS2_VENV_DIR/bin/python missing_pip "${COLCON_PINS[@]}")
+    if [ -n "$pip" ]; then
+      # shellcheck disable=SC2086 # one pin per word
+      set -- $pip
+      say "installing into $ROS2_VENV_DIR" "$@"
+      "$ROS2_VENV_DIR/bin/python" -m pip install --quiet --disable-pip-version-check --only-binary=:all: \
+        -c "$ROS2_VENV_DIR/ros2-jazzy-lock.txt" "$@"
+    fi
   fi
 }
 
@@ -135,7 +155,9 @@ if [ -n "${DVL_GAPFILL_TEST_PACKAGES:-}" ]; then
   scope=()
   for p in $DVL_GAPFILL_TEST_PACKAGES; do scope+=(-p "$p"); done
 fi
+quick=0
 if [ "${1:-}" = "--quick" ]; then
+  quick=1
   # the inner loop: every crate's unit tests and the core's integration tests
   # (no DDS peers, no recordings, no soak)
   shift
@@ -158,7 +180,17 @@ build_s=$((SECONDS - t_build))
 t_tests=$SECONDS
 status=0
 run_tests "$@" || status=$?
-say "timing: setup ${DVL_GAPFILL_SETUP_S:-0} s, build ${build_s} s, tests $((SECONDS - t_tests)) s (exit ${status})"
+tests_s=$((SECONDS - t_tests))
+# the repository as a ROS 2 workspace source: one colcon build, the install tree checked
+colcon_s=0
+if [ "$quick" = "0" ] && [ "$#" = "0" ] && [ -z "${DVL_GAPFILL_TEST_PACKAGES:-}" ] && [ "${DVL_GAPFILL_SKIP_COLCON:-}" != "1" ]; then
+  t_colcon=$SECONDS
+  colcon=0
+  DVL_GAPFILL_COLCON_FEATURES="$features" bash -c ". '$ROS2_VENV_DIR/env.sh' && exec python scripts/colcon_check.py" || colcon=$?
+  colcon_s=$((SECONDS - t_colcon))
+  if [ "$colcon" != "0" ] && [ "$status" = "0" ]; then status=$colcon; fi
+fi
+say "timing: setup ${DVL_GAPFILL_SETUP_S:-0} s, build ${build_s} s, tests ${tests_s} s, colcon ${colcon_s} s (exit ${status})"
 if [ "$house" != "0" ]; then
   say "scripts/test_house_check.py or scripts/house_check.py failed (exit ${house})"
   if [ "$status" = "0" ]; then status=$house; fi

@@ -31,7 +31,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Run the live ROS 2 node: `dvl_gapfill node --ros-args --params-file config/params.yaml ...`.
+    /// Run the live ROS 2 node: `dvl_gapfill node --ros-args --params-file config/params.yaml ...`
+    /// (`dvl_gapfill --ros-args ...` is the same, as `ros2 run dvl_gapfill dvl_gapfill --ros-args ...`).
     #[command(after_help = NODE_ENV_HELP)]
     Node(NodeArgs),
     /// Simulated DVL -> node -> live console view, loopback only, no ROS install needed.
@@ -48,8 +49,19 @@ enum Command {
     Monitor(cmd::monitor::MonitorArgs),
 }
 
+/// The command line, with `node` put in front of a leading `--ros-args`: how a ROS 2
+/// executable is started (`ros2 run dvl_gapfill dvl_gapfill --ros-args ...`, a launch file's
+/// `Node` without `arguments`).
+fn argv() -> Vec<std::ffi::OsString> {
+    let mut argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    if argv.get(1).is_some_and(|a| a == "--ros-args") {
+        argv.insert(1, "node".into());
+    }
+    argv
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(argv());
     if !matches!(cli.command, Command::Node(_) | Command::Demo(_)) {
         // offline tools: warnings (a missing model folder, an undecodable message) reach stderr
         logging::init(Some("warn"));

@@ -20,6 +20,7 @@ pub fn run_node(args: &NodeArgs) -> Result<(), CliError> {
     let config = super::params::config_from_ros_argv(&args.ros_args, &RosEnv::from_process())?;
     if args.check {
         println!("{config:#?}");
+        println!("{}", models_line(&config));
         return Ok(());
     }
     crate::logging::init_node(config.log_level.as_deref());
@@ -29,6 +30,20 @@ pub fn run_node(args: &NodeArgs) -> Result<(), CliError> {
     }))?;
     log::info!("stopped: {report:?}");
     Ok(())
+}
+
+/// What `node --check` says of the model bank: the folder `model_dir` names and how
+/// many models load from it (the node's own loader, with its checks).
+fn models_line(config: &dvl_gapfill_ros::params::NodeConfig) -> String {
+    use dvl_gapfill_ros::pipeline::{load_models, resolve_model_dir};
+    match resolve_model_dir(config.model_dir.as_deref()) {
+        Ok(Some(dir)) => {
+            let shown = dir.canonicalize().unwrap_or_else(|_| dir.clone());
+            format!("models: {} ({} loaded)", shown.display(), load_models(config).len())
+        }
+        Ok(None) => "models: none (model_dir is empty: physics hold only)".into(),
+        Err(e) => format!("models: none ({e})"),
+    }
 }
 
 #[cfg(test)]

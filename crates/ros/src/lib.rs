@@ -8,9 +8,11 @@
 //! * [`node`]: the ROS 2 glue over ros2-client / RustDDS: topics, QoS,
 //!   parameters, the event loop.
 //! * [`fake`]: a simulated DVL publisher for the demo and tests.
+//! * [`shipped`]: where the shipped model banks and config files are (installed or source tree).
 #![warn(missing_docs)]
 
 pub mod fake;
 pub mod node;
 pub mod params;
 pub mod pipeline;
+pub mod shipped;

@@ -49,7 +49,8 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// A preset of config/presets (name, e.g. `water_linked_a50`, or a YAML path): its
-    /// geometry, ping rate and model bank. Names are looked up under ./config/presets.
+    /// geometry, ping rate and model bank. Names are looked up under ./config/presets, then
+    /// in the presets shipped with the binary (an installed share/dvl_gapfill/config/presets).
     #[arg(long, value_name = "NAME|FILE")]
     pub preset: Option<String>,
     /// Wall-clock speed-up (stamps unchanged: the node sees the same DVL), e.g. 10 plays
@@ -111,7 +112,8 @@ fn demo_config(args: &DemoArgs) -> Result<NodeConfig, CliError> {
     Ok(config)
 }
 
-/// The file of preset `p`: a path as given, else `config/presets/<p>.yaml`.
+/// The file of preset `p`: a path as given, else `config/presets/<p>.yaml` under the
+/// current folder, else the shipped one (an installed package's share/dvl_gapfill/config).
 fn preset_file(p: &str) -> Result<PathBuf, CliError> {
     let direct = PathBuf::from(p);
     if direct.is_file() {
@@ -121,10 +123,12 @@ fn preset_file(p: &str) -> Result<PathBuf, CliError> {
     if named.is_file() {
         return Ok(named);
     }
-    Err(CliError::Usage(format!(
-        "--preset {p}: no file {p} and no {} (run from the repository root, or give the preset's path)",
-        named.display()
-    )))
+    dvl_gapfill_ros::shipped::file(&named).ok_or_else(|| {
+        CliError::Usage(format!(
+            "--preset {p}: no file {p}, no {} here and none shipped with this binary (give the preset's path)",
+            named.display()
+        ))
+    })
 }
 
 /// Runs the demo: simulated DvlBeams on DDS → node → console view.

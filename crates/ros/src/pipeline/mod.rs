@@ -27,16 +27,15 @@ use crate::params::NodeConfig;
 /// The `model_dir` value that means "the models shipped with dvl_gapfill".
 pub const SHIPPED_MODELS: &str = "shipped";
 
-/// Where the shipped models are, relative to the running executable: an
-/// installed `<prefix>/share/dvl_gapfill/models` (binary in `<prefix>/bin`),
+/// Where the shipped models are, relative to the running executable
+/// ([`crate::shipped::roots`]): an installed `<prefix>/share/dvl_gapfill/models`
+/// (binary in `<prefix>/bin` or, as `colcon build` installs it, `<prefix>/lib/dvl_gapfill`),
 /// `models/` beside the binary, or the source tree's `models/` for a binary
 /// built there (`target/<profile>/dvl_gapfill`). The first folder that holds a
 /// model file wins; `None` when there is none.
 pub fn shipped_model_dir() -> Option<PathBuf> {
-    let exe = std::env::current_exe().ok()?;
-    let dir = exe.parent()?;
-    let candidates = [dir.join("../share/dvl_gapfill/models"), dir.join("models"), dir.join("../../models")];
-    candidates.into_iter().find(|d| d.join(format!("{}.safetensors", model::file_stem(Pattern::partial()[0]))).is_file())
+    let first = format!("{}.safetensors", model::file_stem(Pattern::partial()[0]));
+    crate::shipped::roots().into_iter().map(|r| r.join("models")).find(|d| d.join(&first).is_file())
 }
 
 /// The model folder `model_dir` names: [`SHIPPED_MODELS`] resolved by
@@ -60,7 +59,7 @@ pub fn resolve_model_dir(model_dir: Option<&Path>) -> Result<Option<PathBuf>, Mo
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ModelDirError {
     /// No shipped model folder next to the executable.
-    #[error("model_dir `shipped`: no models/ folder found beside the executable, in ../share/dvl_gapfill/models or in the source tree: set model_dir to the folder with the lstm_<pattern>.safetensors files (physics hold only until then)")]
+    #[error("model_dir `shipped`: no models/ folder found beside the executable, in its ../share/dvl_gapfill/models or ../../share/dvl_gapfill/models (installed) or in the source tree: set model_dir to the folder with the lstm_<pattern>.safetensors files (physics hold only until then)")]
     ShippedNotFound,
 }
 
