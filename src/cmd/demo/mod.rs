@@ -19,7 +19,6 @@ use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_ros::fake;
 use dvl_gapfill_ros::node::{advertise, make_context, qos_profile, spawn, subscribe, NodeError};
 use dvl_gapfill_ros::params::{InputType, NodeConfig, QosConfig, Reliability, RosEnv};
-use dvl_gapfill_rosargs::RosArgs;
 use dvl_gapfill_sim::{SimConfig, SimPing, Simulator};
 
 use crate::error::CliError;
@@ -89,9 +88,8 @@ fn demo_config(args: &DemoArgs) -> Result<NodeConfig, CliError> {
         None => NodeConfig::defaults(&env)?,
         Some(p) => {
             let file = preset_file(p)?;
-            let ros = RosArgs::parse(&["--ros-args".to_string(), "--params-file".to_string(), file.display().to_string()])
-                .map_err(dvl_gapfill_ros::params::ConfigError::from)?;
-            NodeConfig::from_args(&ros, &env)?
+            let argv = ["--ros-args".to_string(), "--params-file".to_string(), file.display().to_string()];
+            super::params::config_from_ros_argv(&argv, &env)?
         }
     };
     config.domain_id = match args.domain {
