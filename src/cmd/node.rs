@@ -1,7 +1,6 @@
 //! The `node` subcommand (its clap arguments and its runner).
 
-use dvl_gapfill_ros::params::{ConfigError, NodeConfig, RosEnv};
-use dvl_gapfill_rosargs::RosArgs;
+use dvl_gapfill_ros::params::RosEnv;
 
 use crate::error::CliError;
 
@@ -18,13 +17,10 @@ pub struct NodeArgs {
 
 /// Runs the node until Ctrl-C.
 pub fn run_node(args: &NodeArgs) -> Result<(), CliError> {
-    let ros = RosArgs::parse(&args.ros_args).map_err(ConfigError::from)?;
-    if !ros.other.is_empty() {
-        return Err(CliError::UnexpectedArgs(ros.other.clone()));
-    }
-    let config = NodeConfig::from_args(&ros, &RosEnv::from_process())?;
+    let config = super::params::config_from_ros_argv(&args.ros_args, &RosEnv::from_process())?;
     if args.check {
         println!("{config:#?}");
+        println!("{}", models_line(&config));
         return Ok(());
     }
     crate::logging::init_node(config.log_level.as_deref());
@@ -34,6 +30,20 @@ pub fn run_node(args: &NodeArgs) -> Result<(), CliError> {
     }))?;
     log::info!("stopped: {report:?}");
     Ok(())
+}
+
+/// What `node --check` says of the model bank: the folder `model_dir` names and how
+/// many models load from it (the node's own loader, with its checks).
+fn models_line(config: &dvl_gapfill_ros::params::NodeConfig) -> String {
+    use dvl_gapfill_ros::pipeline::{load_models, resolve_model_dir};
+    match resolve_model_dir(config.model_dir.as_deref()) {
+        Ok(Some(dir)) => {
+            let shown = dir.canonicalize().unwrap_or_else(|_| dir.clone());
+            format!("models: {} ({} loaded)", shown.display(), load_models(config).len())
+        }
+        Ok(None) => "models: none (model_dir is empty: physics hold only)".into(),
+        Err(e) => format!("models: none ({e})"),
+    }
 }
 
 #[cfg(test)]
