@@ -17,7 +17,8 @@
 //! 7. let the calibrator learn from the ping (before it enters the window;
 //!    a ping with an excluded beam is no four-beam reference);
 //! 8. record it in the window; from a four-beam ping, start roll-outs;
-//! 9. answer ([`StepOutput`]).
+//! 9. answer ([`StepOutput`]; withheld when a covariance in it is not finite
+//!    or not positive semi-definite: [`crate::output_guard`]).
 //!
 //! The types a driver hands in and gets back are re-exported here
 //! (`engine::{Engine, EngineConfig, DvlSample, StepOutput, …}`).
@@ -35,6 +36,7 @@ use crate::estimator::{window_entry, Estimator, FillPlan};
 use crate::faults::{self, Prediction, ResidualContext, Screened, Screener};
 use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
+use crate::output_guard;
 use crate::pattern::Pattern;
 use crate::window::{BeamSource, TimeEvent, Window};
 use nalgebra::{DMatrix, Matrix3, Matrix4};
@@ -239,7 +241,7 @@ impl Engine {
                 let last = NeighbourSolve { stamp: last.stamp, velocity: last.velocity };
                 defer::two_sided(&last, n, clean.stamp, per_period, cfg.sample_period_s)
             }
-            None => self.screener.one_sided(last, s, clean.stamp, per_period, cfg.sample_period_s),
+            None => self.screener.one_sided(last, &clean, per_period, cfg.sample_period_s),
         });
         (self.screener.screen(self.est.geometry(), clean, self.context(s), prediction.as_ref()), prediction)
     }
@@ -312,12 +314,13 @@ impl Engine {
         let StepFacts { time_event: ev, age_s: age, error_velocity } = facts;
         let ok = est.velocity.is_ok();
         let clean = &screened.sample;
-        StepOutput {
+        output_guard::guarded(StepOutput {
             stamp: clean.stamp,
             pattern: clean.pattern,
             beams: est.beams,
             source: est.source,
             rejected: clean.rejected,
+            device_velocity_rejected: clean.device_velocity_rejected,
             excluded: screened.why,
             velocity: est.velocity.ok(),
             covariance: if ok { est.covariance } else { None },
@@ -331,7 +334,7 @@ impl Engine {
             error_velocity,
             time_event: ev,
             live: if ok { live } else { None },
-        }
+        })
     }
 
     /// The configuration in force.

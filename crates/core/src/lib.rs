@@ -25,6 +25,8 @@
 //!   patterns, the history ring buffer, the adaptive hold training shares, NEES
 //!   and χ².
 //! * [`fixed`]: fast fixed-point number text, identical to `{:.N}`.
+//! * [`output_guard`]: the last check on an answer's covariances (finite,
+//!   positive semi-definite), which drivers apply to what they publish too.
 //!
 //! The simulated DVL that tests, the demo and benchmarks use is its own crate
 //! (`dvl_gapfill_sim`), so the engine builds without `rand`.
@@ -53,6 +55,7 @@ pub mod fixed;
 pub mod geometry;
 pub mod model;
 mod outcome;
+pub mod output_guard;
 pub mod pattern;
 mod sample;
 mod state_space;

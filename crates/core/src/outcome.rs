@@ -112,6 +112,9 @@ pub enum Withheld {
     OutageTooLong,
     /// The completed velocity exceeded `max_speed_mps`.
     Implausible,
+    /// The covariance to publish was not finite or not positive semi-definite
+    /// ([`crate::output_guard`]); `invalid_covariance` on the wire and in JSON.
+    InvalidCovariance,
 }
 
 /// Why the model was not used where the method asked for it.
@@ -149,6 +152,11 @@ pub struct StepOutput {
     pub source: [BeamSource; BEAMS],
     /// Beams marked valid but rejected.
     pub rejected: [Option<BeamReject>; BEAMS],
+    /// Why the DVL's own velocity in the sample was refused as evidence (not
+    /// finite, or faster than `max_beam_mps`: [`crate::sample::CleanSample`]);
+    /// `None` when none came or it was used. Left out of JSON when `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_velocity_rejected: Option<BeamReject>,
     /// Why beams were excluded as faulty ([`crate::faults`]; the beams are
     /// [`BeamSource::Excluded`] in `source`, and `pattern` counts them missing);
     /// `None` when none was.

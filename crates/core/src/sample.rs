@@ -90,6 +90,28 @@ pub enum BeamReject {
 /// forward raw PD0 values unmasked put it in the beam velocity of a lost beam.
 pub const BAD_VELOCITY_SENTINEL_MPS: f64 = -32.768;
 
+/// True when a beam's own σ (m/s) can weigh it: finite, and between
+/// [`MIN_BEAM_SIGMA_MPS`] and `max_beam_mps` (a σ larger than any beam the
+/// engine takes says nothing; a tiny one would overflow its weight 1/σ²).
+pub(crate) fn usable_sigma(sigma_mps: f64, max_beam_mps: f64) -> bool {
+    sigma_mps.is_finite() && (MIN_BEAM_SIGMA_MPS..=max_beam_mps).contains(&sigma_mps)
+}
+
+/// The smallest beam σ a message may carry, m/s (a micrometre per second:
+/// far below any DVL's noise, far above where 1/σ² overflows).
+pub(crate) const MIN_BEAM_SIGMA_MPS: f64 = 1e-6;
+
+/// Why the DVL's own velocity `v` (m/s) is refused as evidence: not finite, or
+/// faster than `max_beam_mps` (the limit of a beam); `None` when it is usable.
+fn device_velocity_reject(v: &[f64; 3], max_beam_mps: f64) -> Option<BeamReject> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return Some(BeamReject::NotFinite);
+    }
+    // the norm by its largest component first: |v|² of a finite 1e300 overflows
+    let largest = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    (largest > max_beam_mps || v.iter().map(|x| x * x).sum::<f64>().sqrt() > max_beam_mps).then_some(BeamReject::TooLarge)
+}
+
 /// A sample after validation: what the estimator works on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CleanSample {
@@ -107,13 +129,22 @@ pub struct CleanSample {
     pub depth: Option<f64>,
     /// Rejections.
     pub rejected: [Option<BeamReject>; BEAMS],
+    /// The DVL's own velocity ([`DvlSample::device_velocity_mps`]), m/s, when
+    /// it came finite and no faster than `max_beam_mps` (the limit of a beam);
+    /// the evidence the faulty-beam screening uses.
+    pub device_velocity_mps: Option<[f64; 3]>,
+    /// Why a device velocity that came was refused (`not_finite`, or
+    /// `too_large`: |v| above `max_beam_mps`); `None` when none came or it is used.
+    pub device_velocity_rejected: Option<BeamReject>,
 }
 
 impl CleanSample {
     /// Validates a raw sample: rejects non-finite and absurd beams (|y| above
     /// `max_beam_mps`) and the −32.768 m/s sentinel (as missing, with the
-    /// reason), and non-finite altitude/depth (as unknown); a beam without a
-    /// usable σ of its own gets `default_sigma_mps`.
+    /// reason), a non-finite or absurd device velocity (|v| above
+    /// `max_beam_mps`, as none, with the reason), and non-finite altitude/depth
+    /// (as unknown); a beam without a usable σ of its own ([`usable_sigma`])
+    /// gets `default_sigma_mps`.
     pub fn from_sample(s: &DvlSample, max_beam_mps: f64, default_sigma_mps: f64) -> Result<CleanSample, EngineError> {
         if !s.stamp.is_finite() {
             return Err(EngineError::BadStamp(s.stamp));
@@ -133,12 +164,13 @@ impl CleanSample {
                 } else {
                     beams[i] = y;
                     measured[i] = true;
-                    let sigma = s.beam_sigma[i].filter(|x| x.is_finite() && *x > 0.0).unwrap_or(default_sigma_mps);
+                    let sigma = s.beam_sigma[i].filter(|&x| usable_sigma(x, max_beam_mps)).unwrap_or(default_sigma_mps);
                     weights[i] = 1.0 / (sigma * sigma);
                 }
             }
         }
         let finite = |x: Option<f64>| x.filter(|v| v.is_finite());
+        let device_velocity_rejected = s.device_velocity_mps.and_then(|v| device_velocity_reject(&v, max_beam_mps));
         Ok(CleanSample {
             stamp: s.stamp,
             pattern: Pattern::from_measured(&measured),
@@ -147,6 +179,8 @@ impl CleanSample {
             altitude: finite(s.altitude),
             depth: finite(s.depth),
             rejected,
+            device_velocity_mps: s.device_velocity_mps.filter(|_| device_velocity_rejected.is_none()),
+            device_velocity_rejected,
         })
     }
 
@@ -160,5 +194,42 @@ impl CleanSample {
         }
         c.pattern = Pattern::from_bits(c.pattern.bits() | p.bits()).unwrap_or(p);
         c
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_device(v: [f64; 3]) -> DvlSample {
+        DvlSample { device_velocity_mps: Some(v), ..DvlSample::new(1.0, [Some(0.1); BEAMS]) }
+    }
+
+    #[test]
+    fn an_absurd_or_non_finite_device_velocity_is_refused_with_the_reason_like_a_beam() {
+        let ok = CleanSample::from_sample(&with_device([1.0, -0.2, 0.05]), 20.0, 0.01).unwrap();
+        assert_eq!((ok.device_velocity_mps, ok.device_velocity_rejected), (Some([1.0, -0.2, 0.05]), None));
+        for (v, why) in [
+            ([0.0, 0.0, 1e300], BeamReject::TooLarge),
+            ([-1e300, 1e300, 1e300], BeamReject::TooLarge),
+            ([15.0, 15.0, 0.0], BeamReject::TooLarge),
+            ([f64::NAN, 0.0, 0.0], BeamReject::NotFinite),
+            ([0.0, f64::NEG_INFINITY, 0.0], BeamReject::NotFinite),
+        ] {
+            let c = CleanSample::from_sample(&with_device(v), 20.0, 0.01).unwrap();
+            assert_eq!((c.device_velocity_mps, c.device_velocity_rejected), (None, Some(why)), "{v:?}");
+            assert_eq!(c.pattern, Pattern::ALL_MEASURED, "the beams are not touched");
+        }
+        let none = CleanSample::from_sample(&DvlSample::new(1.0, [Some(0.1); BEAMS]), 20.0, 0.01).unwrap();
+        assert_eq!((none.device_velocity_mps, none.device_velocity_rejected), (None, None));
+    }
+
+    #[test]
+    fn a_beam_sigma_outside_1e_6_to_max_beam_mps_is_unknown_so_its_weight_stays_finite() {
+        let mut s = DvlSample::new(1.0, [Some(0.1); BEAMS]);
+        s.beam_sigma = [Some(1e-160), Some(1e3), Some(0.02), Some(f64::NAN)];
+        let c = CleanSample::from_sample(&s, 20.0, 0.01).unwrap();
+        let default_weight = 1.0 / (0.01f64 * 0.01);
+        assert_eq!(c.weights, [default_weight, default_weight, 1.0 / (0.02f64 * 0.02), default_weight]);
     }
 }

@@ -112,13 +112,13 @@ impl Screener {
         self.innovation.var_per_period(stand_in_mps2)
     }
 
-    /// The one-sided prediction for the ping `s` at `stamp` from the window's
-    /// `last` entry: its velocity, the one-period variance `per_period_mps2`
-    /// times the periods of `period_s` since (at least one), and the DVL's own
-    /// velocity once it has agreed.
-    pub(crate) fn one_sided(&self, last: &WindowSample, s: &DvlSample, stamp: f64, per_period_mps2: f64, period_s: f64) -> Prediction {
-        let device = if self.config.device_velocity { self.device_agreement.prediction(s.device_velocity_mps) } else { None };
-        let periods = ((stamp - last.stamp) / period_s).max(1.0);
+    /// The one-sided prediction for the ping `c` from the window's `last`
+    /// entry: its velocity, the one-period variance `per_period_mps2` times the
+    /// periods of `period_s` since (at least one), and the DVL's own velocity
+    /// (as validated: [`CleanSample::device_velocity_mps`]) once it has agreed.
+    pub(crate) fn one_sided(&self, last: &WindowSample, c: &CleanSample, per_period_mps2: f64, period_s: f64) -> Prediction {
+        let device = if self.config.device_velocity { self.device_agreement.prediction(c.device_velocity_mps) } else { None };
+        let periods = ((c.stamp - last.stamp) / period_s).max(1.0);
         Prediction { velocity: last.velocity, beam_var_mps2: per_period_mps2 * periods, periods, device, two_sided: false }
     }
 
@@ -145,12 +145,13 @@ impl Screener {
         }
     }
 
-    /// Learns how the DVL's own velocity in `s` agrees with the four-beam
-    /// solve `published_mps` on a consistent four-beam ping the DVL did not flag.
+    /// Learns how the DVL's own velocity (as validated,
+    /// [`CleanSample::device_velocity_mps`]) agrees with the four-beam solve
+    /// `published_mps` on a consistent four-beam ping the DVL (flag in `s`) did not flag.
     pub(crate) fn learn_device_agreement(&mut self, screened: &Screened, published_mps: Option<&Vector3<f64>>, s: &DvlSample) {
         let four_beam = screened.sample.pattern == Pattern::ALL_MEASURED && screened.why.is_none();
         let usable = self.config.device_velocity && s.device_valid != Some(false);
-        if let (true, true, Some(d), Some(v)) = (four_beam, usable, s.device_velocity_mps, published_mps) {
+        if let (true, true, Some(d), Some(v)) = (four_beam, usable, screened.sample.device_velocity_mps, published_mps) {
             self.device_agreement.observe(&Vector3::from(d), v);
         }
     }

@@ -263,8 +263,10 @@ pub(crate) fn identification_ambiguity(
 /// [`identification_ambiguity`] from the distances.
 fn ambiguity_of(solves: &[Option<Vector3<f64>>], j: usize, d2: &[f64]) -> Matrix3<f64> {
     let Some(vj) = solves[j] else { return Matrix3::zeros() };
-    // the chosen solve is the closest one, so its weight is the largest: exp(0)
-    let weights: Vec<f64> = d2.iter().map(|d| (-0.5 * (d - d2[j])).exp()).collect();
+    // the chosen solve is the closest one, so its weight is the largest: exp(0);
+    // a distance that overflowed (∞ − ∞ when every candidate is infinitely far) weighs nothing
+    let weights: Vec<f64> =
+        d2.iter().enumerate().map(|(k, d)| if k == j { 1.0 } else { finite_or_zero((-0.5 * (d - d2[j])).exp()) }).collect();
     let total: f64 = weights.iter().sum();
     let mut cov = Matrix3::zeros();
     for (v, w) in solves.iter().zip(weights) {
@@ -274,6 +276,15 @@ fn ambiguity_of(solves: &[Option<Vector3<f64>>], j: usize, d2: &[f64]) -> Matrix
         }
     }
     cov
+}
+
+/// `x` when finite, else 0.
+fn finite_or_zero(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        0.0
+    }
 }
 
 /// The measured beam with the largest normalized innovation against the

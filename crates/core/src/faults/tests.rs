@@ -244,3 +244,40 @@ fn bad_numbers_are_refused_by_name() {
     assert_eq!("trust".parse::<DeviceFlag>(), Ok(DeviceFlag::Trust));
     assert!("blind".parse::<DeviceFlag>().is_err());
 }
+
+#[test]
+fn the_learners_ignore_non_finite_updates() {
+    let v = Vector3::new(1.0, 0.2, 0.05);
+    let mut agreement = DeviceAgreement::default();
+    let mut residual = ResidualScale::default();
+    for _ in 0..40 {
+        agreement.observe(&(v + Vector3::new(0.002, 0.0, 0.0)), &v);
+        residual.observe(0.5);
+    }
+    let (agreement0, residual0) = (agreement, residual);
+    for bad in [f64::NAN, f64::INFINITY, 1e300] {
+        agreement.observe(&Vector3::new(0.0, 0.0, bad), &v);
+        agreement.observe(&v, &Vector3::new(bad, 0.0, 0.0));
+        residual.observe(bad * bad);
+    }
+    assert_eq!((agreement, residual), (agreement0, residual0), "a NaN, ∞ or overflowing square changes nothing");
+    let learnt = agreement.prediction(Some([1.0, 0.2, 0.05])).expect("learnt");
+    assert!(learnt.disagreement_var_mps2.is_finite() && residual.ratio().is_finite());
+}
+
+#[test]
+fn every_candidate_infinitely_far_gives_a_finite_ambiguity() {
+    let g = geometry();
+    let v = Vector3::new(0.8, -0.1, 0.05);
+    let mut b = g.beams_from_velocity(&v);
+    b[0] += 0.3;
+    let c = clean(b);
+    let solves = three_beam_solves(&g, &c);
+    // a prediction so tight, and so far from every candidate, that every distance overflows to ∞
+    let p = Prediction { beam_var_mps2: 0.0, ..pred(v + Vector3::new(10.0, 0.0, 0.0)) };
+    let c_exact = CleanSample { weights: [f64::INFINITY; BEAMS], ..c.clone() };
+    let d2 = candidate_distances(&solves, &p, &c_exact);
+    assert!(d2.iter().all(|d| d.is_infinite()), "{d2:?}");
+    let a = identification_ambiguity(&solves, 0, &p, &c_exact);
+    assert!(a.iter().all(|x| x.is_finite()), "{a}");
+}

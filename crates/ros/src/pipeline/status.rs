@@ -94,6 +94,7 @@ fn withheld_name(w: Withheld) -> &'static str {
         Withheld::NoHistory => "withheld: no_prior",
         Withheld::OutageTooLong => "withheld: outage_too_long",
         Withheld::Implausible => "withheld: implausible",
+        Withheld::InvalidCovariance => "withheld: invalid_covariance (not finite or not positive semi-definite)",
     }
 }
 
