@@ -5,7 +5,7 @@ mod common;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(m) = dvl_gapfill_msgs::decode::<dvl_gapfill_msgs::marine_acoustic_msgs::Dvl>(data) {
-        let s = dvl_gapfill_ros::pipeline::convert::from_marine_dvl(&m);
-        common::through_node(Ok(s), &m.header);
+        let s = dvl_gapfill_ros::pipeline::convert::from_marine_dvl(&m).map_err(|e| e.to_string());
+        common::through_node(s, &m.header);
     }
 });

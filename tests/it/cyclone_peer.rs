@@ -98,7 +98,7 @@ fn cyclone_publishes_dvl_beams() {
 
 #[test]
 fn cyclone_publishes_marine_acoustic_dvl() {
-    run(InputType::MarineAcousticDvl, "marine", |p| convert::from_marine_dvl(&fake::marine_dvl(p, "dvl_link")));
+    run(InputType::MarineAcousticDvl, "marine", |p| convert::from_marine_dvl(&fake::marine_dvl(p, "dvl_link")).unwrap());
 }
 
 #[test]

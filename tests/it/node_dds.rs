@@ -56,7 +56,7 @@ fn dvl_beams_in_twist_out() {
 #[test]
 fn marine_acoustic_dvl_in_twist_out() {
     let msgs: Vec<_> = common::pings(80, 12).iter().map(|p| fake::marine_dvl(p, "dvl_link")).collect();
-    check(InputType::MarineAcousticDvl, msgs, convert::from_marine_dvl);
+    check(InputType::MarineAcousticDvl, msgs, |m| convert::from_marine_dvl(m).expect("bottom track"));
 }
 
 #[test]

@@ -32,6 +32,12 @@ pub enum ConvertError {
         /// The id found.
         id: i64,
     },
+    /// A `marine_acoustic_msgs/Dvl` ping whose `velocity_mode` is not bottom track.
+    #[error("velocity_mode {mode} is not bottom track (1): water-track (2) beams measure the velocity relative to the water, not over ground, so the ping's beams are refused")]
+    NotBottomTrack {
+        /// The `velocity_mode` found.
+        mode: u8,
+    },
 }
 
 /// Standard atmosphere, Pa.
@@ -85,6 +91,12 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
 
 /// `marine_acoustic_msgs/Dvl` → sample.
 ///
+/// Only a bottom-track ping (`velocity_mode` [`DVL_MODE_BOTTOM`](marine_acoustic_msgs::Dvl::DVL_MODE_BOTTOM))
+/// gives one: any other mode → [`ConvertError::NotBottomTrack`] (a DVL that
+/// falls back to water track when it loses the bottom measures its velocity
+/// relative to the water, which must not be fused as velocity over ground; an
+/// undefined mode, 0 or 3, says nothing either).
+///
 /// The real definition has no per-beam valid flag, only the message-wide
 /// `beam_velocities_valid` and `beam_ranges_valid`. Beam `i` (array index
 /// `i` = DVL beam `i+1`) is `Some(beam_velocity[i])` iff
@@ -105,7 +117,10 @@ pub fn from_dvl_beams(m: &DvlBeams) -> DvlSample {
 /// [`DvlSample::device_velocity_mps`]: evidence for naming a faulty beam, used
 /// only after it has agreed with the four-beam solve (a driver that fills it
 /// with zeros or in another frame does not agree, so it is not used).
-pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
+pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> Result<DvlSample, ConvertError> {
+    if !is_bottom_track(m.velocity_mode) {
+        return Err(ConvertError::NotBottomTrack { mode: m.velocity_mode });
+    }
     let mut beams = [None; BEAMS];
     let mut beam_sigma = [None; BEAMS];
     if m.beam_velocities_valid {
@@ -118,7 +133,13 @@ pub fn from_marine_dvl(m: &marine_acoustic_msgs::Dvl) -> DvlSample {
             }
         }
     }
-    DvlSample { device_velocity_mps: device_velocity(&m.velocity), ..sample(&m.header, m.altitude, beams, beam_sigma) }
+    Ok(DvlSample { device_velocity_mps: device_velocity(&m.velocity), ..sample(&m.header, m.altitude, beams, beam_sigma) })
+}
+
+/// True for `marine_acoustic_msgs/Dvl`'s bottom-track `velocity_mode`, the
+/// only mode whose beams [`from_marine_dvl`] takes.
+pub fn is_bottom_track(velocity_mode: u8) -> bool {
+    velocity_mode == marine_acoustic_msgs::Dvl::DVL_MODE_BOTTOM
 }
 
 /// The DVL's own velocity solution as the engine takes it: `None` unless all
@@ -221,7 +242,7 @@ mod tests {
     #[test]
     fn marine_dvl_rules() {
         let m = marine_dvl();
-        let s = from_marine_dvl(&m);
+        let s = from_marine_dvl(&m).unwrap();
         assert_eq!(s.beams, [Some(0.5), Some(-0.5), Some(0.25), Some(-0.25)]);
         // covar -1 = unknown covariance, beam still used; 0 = unknown too.
         assert_eq!(s.beam_sigma[0], Some(f64::from(4e-4f32).sqrt()));
@@ -233,14 +254,25 @@ mod tests {
         m2.beam_velocity[1] = f32::NAN;
         m2.range[2] = f64::NAN;
         m2.range[3] = -1.0;
-        assert_eq!(from_marine_dvl(&m2).beams, [Some(0.5), None, None, None]);
+        assert_eq!(from_marine_dvl(&m2).unwrap().beams, [Some(0.5), None, None, None]);
         // Ranges not valid → ranges not consulted.
         m2.beam_ranges_valid = false;
-        assert_eq!(from_marine_dvl(&m2).beams, [Some(0.5), None, Some(0.25), Some(-0.25)]);
+        assert_eq!(from_marine_dvl(&m2).unwrap().beams, [Some(0.5), None, Some(0.25), Some(-0.25)]);
         // Velocities not valid → no beams at all.
         let mut m3 = m.clone();
         m3.beam_velocities_valid = false;
-        assert_eq!(from_marine_dvl(&m3).beams, [None; 4]);
+        assert_eq!(from_marine_dvl(&m3).unwrap().beams, [None; 4]);
+    }
+
+    #[test]
+    fn a_marine_ping_that_is_not_bottom_track_is_refused_whatever_its_beams() {
+        for mode in [0, marine_acoustic_msgs::Dvl::DVL_MODE_WATER, 3, u8::MAX] {
+            let m = marine_acoustic_msgs::Dvl { velocity_mode: mode, ..marine_dvl() };
+            let e = from_marine_dvl(&m).unwrap_err();
+            assert!(matches!(e, ConvertError::NotBottomTrack { mode: found } if found == mode), "{e}");
+            assert!(e.to_string().contains("not bottom track") && e.to_string().contains("water"), "{e}");
+        }
+        assert!(is_bottom_track(marine_acoustic_msgs::Dvl::DVL_MODE_BOTTOM) && !is_bottom_track(0));
     }
 
     #[test]
@@ -272,9 +304,9 @@ mod tests {
         assert_eq!(from_waterlinked_dvl(&wl).unwrap().device_velocity_mps, None);
         let mut marine = marine_dvl();
         marine.velocity = Vector3 { x: 1.0, y: 0.5, z: 0.0 };
-        assert_eq!(from_marine_dvl(&marine).device_velocity_mps, Some([1.0, 0.5, 0.0]));
+        assert_eq!(from_marine_dvl(&marine).unwrap().device_velocity_mps, Some([1.0, 0.5, 0.0]));
         marine.velocity.z = f64::INFINITY;
-        assert_eq!(from_marine_dvl(&marine).device_velocity_mps, None);
+        assert_eq!(from_marine_dvl(&marine).unwrap().device_velocity_mps, None);
         assert_eq!(from_dvl_beams(&dvl_beams()).device_velocity_mps, None);
     }
 

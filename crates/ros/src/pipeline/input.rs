@@ -147,9 +147,9 @@ fn finite_vector(v: &dvl_gapfill_msgs::geometry_msgs::Vector3) -> Option<Vector3
 
 impl InputMessage for marine_acoustic_msgs::Dvl {
     fn decoded(&self) -> Decoded {
-        let valid = self.velocity_mode == marine_acoustic_msgs::Dvl::DVL_MODE_BOTTOM && self.num_good_beams >= 3;
+        let valid = convert::is_bottom_track(self.velocity_mode) && self.num_good_beams >= 3;
         Decoded {
-            sample: Ok(convert::from_marine_dvl(self)),
+            sample: convert::from_marine_dvl(self).map_err(|e| e.to_string()),
             header: self.header.clone(),
             device_velocity_mps: finite_vector(&self.velocity).filter(|_| valid),
             extras: BeamExtras {
