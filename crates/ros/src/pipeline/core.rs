@@ -16,6 +16,9 @@ use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_msgs::std_msgs::Header;
 
 use super::beams_out::{completed_beams, geometry_unit_vectors, BeamExtras};
+use super::convert;
+pub use super::counters::Counters;
+use super::guard;
 use super::input::{Decoded, DepthEvent};
 use super::status::{live_fields, status_of, twist_covariance};
 use crate::params::{DepthSource, NodeConfig};
@@ -54,56 +57,6 @@ pub struct Outputs {
 struct DepthFix {
     stamp: f64,
     depth: f64,
-}
-
-/// Counters behind `/diagnostics`, since start.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Counters {
-    /// Input messages received.
-    pub inputs: u64,
-    /// Twists produced.
-    pub twists: u64,
-    /// Samples withheld (no velocity).
-    pub withheld: u64,
-    /// Samples the engine or the conversion rejected.
-    pub rejected: u64,
-    /// Backwards-in-time resets.
-    pub backwards_resets: u64,
-    /// Gap resets.
-    pub gap_resets: u64,
-    /// Duplicate stamps.
-    pub duplicates: u64,
-    /// Samples filled by the hold because no model was loaded for the pattern.
-    pub fallback_no_model: u64,
-    /// Samples filled by the hold while the model window warmed up.
-    pub fallback_warmup: u64,
-    /// Samples where the input was outside the model's training envelope.
-    pub fallback_out_of_envelope: u64,
-    /// Samples where the DVL's measured ping period did not match the model's.
-    pub fallback_rate_mismatch: u64,
-    /// Samples where the model's pass failed or gave a non-finite output.
-    pub fallback_model_failed: u64,
-    /// Samples a 2-/3-missing model filled from its input clamped into its
-    /// training envelope (the input lay outside it).
-    pub model_envelope_clamped: u64,
-    /// Beams excluded as faulty, per beam (beam 1 first; [`dvl_gapfill_core::faults`]).
-    pub excluded_beams: [u64; 4],
-    /// Samples with at least one beam excluded as faulty.
-    pub excluded_samples: u64,
-    /// Suspect four-beam pings deferred to the next one ([`NodeCore::on_message`]).
-    pub deferred: u64,
-    /// Deferred pings published with all four beams (the two-sided decision kept them).
-    pub deferred_kept_four_beams: u64,
-    /// Samples where depth was configured but stale or missing.
-    pub depth_stale: u64,
-    /// Depth messages received.
-    pub depth_msgs: u64,
-    /// Input messages DDS delivered but that could not be decoded (corrupt,
-    /// wrong type, or declaring more data than they hold).
-    pub read_errors: u64,
-    /// Publishers seen on an input topic whose offered QoS is incompatible with
-    /// the node's requested QoS (they are never received).
-    pub incompatible_qos: u64,
 }
 
 /// The node's state: the engine plus bookkeeping.
@@ -245,6 +198,7 @@ impl NodeCore {
 
     /// [`NodeCore::on_decoded`] with the sample after it (`next`, for a held ping).
     pub(super) fn step_decoded(&mut self, decoded: Decoded, next: Option<&DvlSample>) -> Outputs {
+        self.counters.not_bottom_track += u64::from(!convert::is_bottom_track(decoded.extras.velocity_mode));
         if let (Ok(sample), Some(v), Some(check)) = (&decoded.sample, decoded.device_velocity_mps, self.geometry_check.as_mut()) {
             if let Some(beams) = sample.full_beams() {
                 self.device_velocity_pings += 1;
@@ -365,6 +319,7 @@ impl NodeCore {
     }
 
     fn accepted(&mut self, out: StepOutput, stamp_time: Time, frame: &str) -> Outputs {
+        let out = guard::publishable(out, self.config.angular_variance);
         self.record_step(&out);
         let status = status_of(&out, stamp_time, frame);
         let twist = out.velocity.filter(|_| out.pattern.measured_count() >= 1).map(|v| {
@@ -427,6 +382,7 @@ impl NodeCore {
             None => {}
         }
         self.counters.model_envelope_clamped += u64::from(out.envelope_clamped);
+        self.counters.count_refusals(out);
     }
 
     /// The diagnostics array for now (stamped with the latest DVL stamp).
@@ -514,6 +470,9 @@ impl NodeCore {
         if let Some((l, m)) = self.geometry_problem() {
             raise(l, m, &mut level_);
         }
+        for m in c.refusal_warnings() {
+            raise(level::WARN, m, &mut level_);
+        }
         (level_, msgs)
     }
 
@@ -562,6 +521,7 @@ impl NodeCore {
             kv("incompatible QoS publishers", c.incompatible_qos.to_string()),
             kv("last problem", self.last_problem.clone().unwrap_or_default()),
         ];
+        values.extend(c.refusal_values().map(|(k, v)| kv(k, v)));
         values.push(kv("geometry check", self.geometry_check_text()));
         if self.engine.self_scoring() {
             let sigma = self.config.engine.beam_sigma_mps * self.engine.beam_noise_ratio().sqrt();

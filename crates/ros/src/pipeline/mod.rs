@@ -8,7 +8,9 @@
 pub mod beams_out;
 pub mod convert;
 mod core;
+mod counters;
 mod defer;
+mod guard;
 pub mod input;
 mod status;
 

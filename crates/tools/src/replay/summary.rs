@@ -53,6 +53,15 @@ pub struct Summary {
     /// Deferred pings published with all four beams; JSON `held_kept_four_beams`.
     #[serde(rename = "held_kept_four_beams")]
     pub deferred_kept_four_beams: u64,
+    /// Pings refused because their `velocity_mode` is not bottom track
+    /// (`marine_acoustic_msgs/Dvl` water track; counted in `rejected` too).
+    pub not_bottom_track: u64,
+    /// Samples whose DVL velocity was refused as evidence (not finite, or
+    /// faster than `engine.max_beam_mps`).
+    pub device_velocity_refused: u64,
+    /// Samples withheld because the covariance to publish was not finite or
+    /// not positive semi-definite (counted in `withheld` too).
+    pub invalid_covariance: u64,
     /// With `--mask`: four-beam pings not used as a scoring reference because
     /// their beams are inconsistent (a faulty beam; the engine's own test).
     pub references_skipped_inconsistent: u64,
@@ -122,6 +131,10 @@ impl Summary {
         s.push_str(&format!(
             "faulty beams excluded: {} samples, per beam {:?}; suspect pings deferred to the next one: {} ({} kept four beams)\n",
             self.excluded_samples, self.excluded_beams, self.deferred, self.deferred_kept_four_beams
+        ));
+        s.push_str(&format!(
+            "refused: {} pings not bottom track, {} DVL velocities (not finite or over engine.max_beam_mps); withheld for a covariance not finite or not PSD: {}\n",
+            self.not_bottom_track, self.device_velocity_refused, self.invalid_covariance
         ));
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
@@ -219,6 +232,8 @@ impl Summary {
         self.excluded_samples = c.excluded_samples;
         self.excluded_beams = c.excluded_beams;
         (self.deferred, self.deferred_kept_four_beams) = (c.deferred, c.deferred_kept_four_beams);
+        (self.not_bottom_track, self.device_velocity_refused, self.invalid_covariance) =
+            (c.not_bottom_track, c.device_velocity_refused, c.invalid_covariance);
         self.wall_s = wall_s;
     }
 }
