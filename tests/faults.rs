@@ -19,10 +19,11 @@ use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::dvl_msgs::{self, DvlBeam};
 use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
 use dvl_gapfill_msgs::std_msgs::Header;
+use dvl_gapfill_msgs::{fixtures, marine_acoustic_msgs};
 use dvl_gapfill_ros::node::{self, make_context, qos_profile, type_name};
 use dvl_gapfill_ros::params::{ConfigError, DepthSource, InputType, NodeConfig, QosConfig, Reliability, RosEnv};
 use dvl_gapfill_ros::pipeline::convert::{self, ConvertError};
-use dvl_gapfill_ros::pipeline::{build_engine, level, NodeCore, Outputs};
+use dvl_gapfill_ros::pipeline::{build_engine, decode_input, level, NodeCore, Outputs};
 use dvl_gapfill_rosargs::{RosArgs, RosArgsError};
 use futures::{FutureExt, StreamExt};
 use nalgebra::Vector3;
@@ -260,6 +261,109 @@ fn beams_flapping_valid_invalid_every_ping_keep_one_twist_per_ping() {
     }
     let k = c.counters();
     assert_eq!((k.twists, k.withheld, k.rejected, k.gap_resets, k.backwards_resets), (n, 0, 0, 0, 0));
+}
+
+/// A bottom-track `marine_acoustic_msgs/Dvl` ping at `t`: the four beams of
+/// [`beams_at`], the DVL's own velocity `device`, beam 3 off by `spike_mps`.
+fn marine_ping(t: f64, device: Vector3<f64>, spike_mps: f64) -> marine_acoustic_msgs::Dvl {
+    let mut b = beams_at(t);
+    b[2] += spike_mps;
+    marine_acoustic_msgs::Dvl {
+        header: hdr(t),
+        velocity: dvl_gapfill_msgs::geometry_msgs::Vector3::new(device.x, device.y, device.z),
+        beam_velocity: b.map(|x| x as f32),
+        beam_ranges_valid: false,
+        ..fixtures::marine_dvl()
+    }
+}
+
+/// `m` through what replay and the node run: encoded, decoded, [`NodeCore::on_message`].
+fn marine_input(c: &mut NodeCore, m: &marine_acoustic_msgs::Dvl) -> Vec<Outputs> {
+    let bytes = dvl_gapfill_msgs::encode(m).expect("encodes");
+    c.on_message(decode_input(InputType::MarineAcousticDvl, &bytes).expect("decodes"))
+}
+
+fn marine_core() -> NodeCore {
+    let mut cfg = config();
+    cfg.input_type = InputType::MarineAcousticDvl;
+    core_with(cfg)
+}
+
+#[test]
+fn water_track_marine_dvl_ping_is_refused_never_measured_and_counted() {
+    let mut c = marine_core();
+    let truth = Vector3::new(1.0, 0.2, 0.05);
+    for k in 0..5 {
+        let o = marine_input(&mut c, &marine_ping(10.0 + k as f64, truth, 0.0));
+        assert_eq!(o[0].status.state, GapFillStatus::STATE_MEASURED, "bottom track is measured");
+    }
+    let mut n = 0;
+    for (k, mode) in [marine_acoustic_msgs::Dvl::DVL_MODE_WATER, 0, 3, marine_acoustic_msgs::Dvl::DVL_MODE_WATER].into_iter().enumerate() {
+        let m = marine_acoustic_msgs::Dvl { velocity_mode: mode, ..marine_ping(15.0 + k as f64, truth, 0.0) };
+        for o in marine_input(&mut c, &m) {
+            assert!(o.twist.is_none(), "mode {mode}: a water-track ping gives no twist");
+            assert_ne!(o.status.state, GapFillStatus::STATE_MEASURED, "mode {mode}");
+            assert_rejected(&o, "not bottom track");
+            let beams = o.beams.expect("the completed beams still say so");
+            assert!(!beams.beam_velocities_valid && beams.num_good_beams == 0, "{beams:?}");
+            n += 1;
+        }
+    }
+    assert_eq!(n, 4);
+    assert_eq!((c.counters().not_bottom_track, c.counters().rejected), (4, 4));
+    assert_eq!(diag_value(&c, "pings refused: not bottom track"), "4");
+    let (lvl, msg) = diag_message(&c);
+    assert_eq!(lvl, level::WARN);
+    assert!(msg.contains("4 pings refused: velocity_mode not bottom track"), "{msg}");
+    // back on the bottom: measured again
+    let o = marine_input(&mut c, &marine_ping(20.0, truth, 0.0));
+    assert_eq!(o[0].status.state, GapFillStatus::STATE_MEASURED);
+}
+
+#[test]
+fn device_velocity_1e300_on_every_7th_ping_is_refused_and_no_covariance_is_nan() {
+    let mut c = marine_core();
+    let (mut twists, mut refused) = (0, 0);
+    for k in 0..300 {
+        let t = 100.0 + k as f64;
+        let v = Vector3::new(1.0 + 0.1 * (0.1 * t).sin(), 0.2, 0.05);
+        // every 7th ping: the driver's garbage velocity, and one beam 20 cm/s off (the
+        // screening then asks the device velocity which beam it is)
+        let (device, spike) = if k % 7 == 0 { (Vector3::new(v.x, v.y, 1e300), 0.2) } else { (v, 0.0) };
+        refused += usize::from(k % 7 == 0);
+        for o in marine_input(&mut c, &marine_ping(t, device, spike)) {
+            let Some(tw) = o.twist else { continue };
+            twists += 1;
+            assert_eq!(dvl_gapfill_core::output_guard::covariance_problem(6, &tw.twist.covariance), Ok(()), "ping {k}");
+            let beams = o.beams.expect("completed beams");
+            assert_eq!(dvl_gapfill_core::output_guard::covariance_problem(3, &beams.velocity_covar), Ok(()), "ping {k}");
+        }
+    }
+    assert_eq!(twists, 300, "every ping still publishes: only the device velocity is dropped");
+    let k = c.counters();
+    assert_eq!((k.device_velocity_refused as usize, k.invalid_covariance), (refused, 0));
+    assert!(k.excluded_samples > 0, "the spiked beams are still excluded");
+    assert_eq!(diag_value(&c, "DVL velocities refused (not finite or over engine.max_beam_mps)"), refused.to_string());
+    let (lvl, msg) = diag_message(&c);
+    assert_eq!(lvl, level::WARN);
+    assert!(msg.contains("DVL velocities refused as evidence"), "{msg}");
+}
+
+#[test]
+fn beam_variance_1e_minus_320_or_1e6_is_unknown_and_the_covariance_stays_finite() {
+    let mut c = core();
+    for k in 0..20 {
+        let t = 10.0 + k as f64;
+        let mut m = DvlBeams { header: hdr(t), velocity: beams_at(t), valid: [true; 4], ..Default::default() };
+        m.velocity_variance = [1e-320, 1e6, 1e-4, f64::MAX];
+        let o = c.on_input(Ok(convert::from_dvl_beams(&m)), &m.header);
+        let tw = o.twist.expect("a twist");
+        assert_eq!(dvl_gapfill_core::output_guard::covariance_problem(6, &tw.twist.covariance), Ok(()), "ping {k}");
+        let b = o.step.expect("accepted").beam_covariance.expect("beam covariance");
+        // σ² 1e-320 would weigh beam 1 by 1e320 (∞), 1e6 and f64::MAX say nothing: the configured σ
+        assert!((b[(0, 0)] - b[(1, 1)]).abs() < 1e-12 && (b[(0, 0)] - b[(3, 3)]).abs() < 1e-12, "{b}");
+    }
+    assert_eq!(c.counters().invalid_covariance, 0);
 }
 
 // ---------------------------------------------------------------- time
