@@ -42,7 +42,7 @@ enum Command {
     Eval(cmd::eval::EvalArgs),
     /// Replay a rosbag2 bag (MCAP, sqlite3, directory) or MissBeamNet CSV through the node logic into an MCAP.
     Replay(cmd::replay::ReplayArgs),
-    /// Fit the beam directions from a recording with the DVL's own velocity; print the preset fragment and check the configured geometry.
+    /// Fit the beam directions from a recording with the DVL's own velocity; print the preset fragment (the tilt snapped to a common value, 15/20/22.5/25/30 deg, only within two standard errors of the fit) and check the configured geometry.
     Calibrate(cmd::calibrate::CalibrateArgs),
     /// Terminal dashboard of the node's twist, status and /diagnostics (live over DDS, or --bag).
     Monitor(cmd::monitor::MonitorArgs),

@@ -1,6 +1,8 @@
 //! `dvl_gapfill calibrate BAG --config FILE`: fits the beam directions from a
 //! recording whose input messages carry the DVL's own velocity, prints the
-//! fit and the preset fragment to use, and checks the configured geometry.
+//! fit and the preset fragment to use (the tilt snapped to a common value only
+//! when that lies within two standard errors of the fit, else as fitted), and
+//! checks the configured geometry.
 
 use std::path::PathBuf;
 

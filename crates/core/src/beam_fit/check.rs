@@ -65,7 +65,9 @@ pub enum GeometryVerdict {
         fitted: BeamFit,
         /// What to configure: the configured geometry with only the mismatched
         /// group (signs, azimuths or tilt) replaced by its re-fitted value, rounded as
-        /// in [`BeamFit::to_config`]; for [`MismatchKind::Other`], `fitted.to_config()`.
+        /// in [`BeamFit::to_config`] (a re-fitted tilt snapped to a common value only
+        /// within two standard errors of it, a configured one only when it is one);
+        /// for [`MismatchKind::Other`], `fitted.to_config()`.
         /// The constrained re-fit is much steadier than the free fit on short or
         /// lopsided motion.
         suggested: GeometryConfig,
@@ -240,44 +242,67 @@ impl GeometryCheck {
         if !fails {
             return Some(GeometryVerdict::Consistent { rms_mps });
         }
-        // Candidate explanations: change one group of parameters, re-fit only that
-        // group (so its estimation error does not count against it), test again.
-        let cfg = &self.config;
-        let mut candidates: Vec<(MismatchKind, GeometryConfig)> = Vec::new();
-        let signs_agree = (0..BEAMS).all(|i| (fit.signs[i] > 0.0) == (cfg.signs[i] > 0.0));
-        if !signs_agree {
-            candidates.push((MismatchKind::SignFlip, GeometryConfig { signs: fit.signs, ..cfg.clone() }));
-        } else {
-            let th = cfg.tilt_deg.to_radians();
-            let azimuths_deg: [f64; BEAMS] = std::array::from_fn(|i| {
-                let ss = |psi_deg: f64| sums.ss(i, &beam_vector(th, psi_deg.to_radians(), cfg.signs[i]));
-                wrap360(argmin_scan(ss, 0.0, 360.0, 720))
-            });
-            candidates.push((MismatchKind::Rotation, GeometryConfig { azimuths_deg, ..cfg.clone() }));
-            let total = |tilt_deg: f64| -> f64 {
-                (0..BEAMS)
-                    .map(|i| {
-                        let b = beam_vector(tilt_deg.to_radians(), cfg.azimuths_deg[i].to_radians(), cfg.signs[i]);
-                        sums.ss(i, &b) / noise_var[i]
-                    })
-                    .sum()
-            };
-            let tilt_deg = argmin_scan(total, 0.5, 89.5, 178);
-            candidates.push((MismatchKind::Tilt, GeometryConfig { tilt_deg, ..cfg.clone() }));
-        }
-        let mut best: Option<(MismatchKind, f64, GeometryConfig)> = None;
-        for (kind, cand) in candidates {
+        let mut best: Option<(MismatchKind, f64, GeometryConfig, f64)> = None;
+        for (kind, cand, tilt_se_deg) in self.candidates(&fit, &sums, &noise_var) {
             let Ok(vectors) = config_vectors(&cand) else { continue };
             let (cand_fails, _, extra) = test(&vectors);
-            if !cand_fails && best.as_ref().is_none_or(|(_, e, _)| extra < *e) {
-                best = Some((kind, extra, cand));
+            if !cand_fails && best.as_ref().is_none_or(|(_, e, _, _)| extra < *e) {
+                best = Some((kind, extra, cand, tilt_se_deg));
             }
         }
         let (kind, suggested) = match best {
-            Some((kind, _, cand)) => (kind, snap_config(&cand)),
+            Some((kind, _, cand, tilt_se_deg)) => (kind, snap_config(&cand, tilt_se_deg)),
             None => (MismatchKind::Other, fit.to_config()),
         };
         Some(GeometryVerdict::Mismatch { kind, fitted: fit, suggested, rms_mps })
+    }
+}
+
+impl GeometryCheck {
+    /// Candidate explanations of a mismatch, each with the standard error of
+    /// its tilt (degrees; 0 where the tilt is the configured one): change one
+    /// group of parameters, re-fit only that group (so its estimation error
+    /// does not count against it). Wrong signs → the fitted signs; else the
+    /// azimuths re-fitted at the configured tilt, and one common tilt re-fitted
+    /// at the configured azimuths (its error from the curvature of the residual
+    /// χ² in noise units `noise_var`, [`tilt_standard_error_deg`]).
+    fn candidates(&self, fit: &BeamFit, sums: &Sums, noise_var: &[f64; BEAMS]) -> Vec<(MismatchKind, GeometryConfig, f64)> {
+        let cfg = &self.config;
+        let signs_agree = (0..BEAMS).all(|i| (fit.signs[i] > 0.0) == (cfg.signs[i] > 0.0));
+        if !signs_agree {
+            return vec![(MismatchKind::SignFlip, GeometryConfig { signs: fit.signs, ..cfg.clone() }, 0.0)];
+        }
+        let th = cfg.tilt_deg.to_radians();
+        let azimuths_deg: [f64; BEAMS] = std::array::from_fn(|i| {
+            let ss = |psi_deg: f64| sums.ss(i, &beam_vector(th, psi_deg.to_radians(), cfg.signs[i]));
+            wrap360(argmin_scan(ss, 0.0, 360.0, 720))
+        });
+        let total = |tilt_deg: f64| -> f64 {
+            (0..BEAMS)
+                .map(|i| {
+                    let b = beam_vector(tilt_deg.to_radians(), cfg.azimuths_deg[i].to_radians(), cfg.signs[i]);
+                    sums.ss(i, &b) / noise_var[i]
+                })
+                .sum()
+        };
+        let tilt_deg = argmin_scan(total, 0.5, 89.5, 178);
+        vec![
+            (MismatchKind::Rotation, GeometryConfig { azimuths_deg, ..cfg.clone() }, 0.0),
+            (MismatchKind::Tilt, GeometryConfig { tilt_deg, ..cfg.clone() }, tilt_standard_error_deg(total, tilt_deg)),
+        ]
+    }
+}
+
+/// The standard error of the minimiser `t_deg` of a χ² `chi2(t)` (in noise
+/// units, degrees): `√(2 / χ²'')`, the half-width where χ² grows by 1, from a
+/// central second difference; ∞ where the curvature is not positive.
+fn tilt_standard_error_deg(chi2: impl Fn(f64) -> f64, t_deg: f64) -> f64 {
+    const H_DEG: f64 = 0.01;
+    let curvature = (chi2(t_deg + H_DEG) - 2.0 * chi2(t_deg) + chi2(t_deg - H_DEG)) / (H_DEG * H_DEG);
+    if curvature.is_finite() && curvature > 0.0 {
+        (2.0 / curvature).sqrt()
+    } else {
+        f64::INFINITY
     }
 }
 

@@ -6,6 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::{
     usable, wrap360, FitError, PingPair, AZIMUTH_SNAP_DEG, COMMON_TILTS_DEG, MIN_EXCITATION_RMS_MPS, MIN_FIT_PINGS, TILT_SNAP_DEG,
+    TILT_SNAP_SIGMAS,
 };
 use crate::geometry::{GeometryConfig, BEAMS};
 
@@ -26,6 +27,11 @@ pub struct BeamFit {
     pub tilt_deg: [f64; BEAMS],
     /// Mean of [`BeamFit::tilt_deg`], degrees.
     pub(crate) mean_tilt_deg: f64,
+    /// Standard error of [`BeamFit::mean_tilt_deg`], degrees: the mean of the
+    /// beams' tilt standard errors (each by the delta method from the beam's
+    /// sandwich covariance), which bounds the standard error of the mean
+    /// however the beams' errors correlate (they share the device velocity).
+    pub(crate) mean_tilt_se_deg: f64,
     /// Azimuth of each beam, degrees in [0, 360), from +x towards +y.
     pub azimuth_deg: [f64; BEAMS],
     /// Sign of each beam, ±1 (sign of the fitted vector's z component).
@@ -81,6 +87,7 @@ pub fn fit_beam_directions(pairs: &[PingPair]) -> Result<BeamFit, FitError> {
     // residual sums and the heteroscedasticity-robust "meat" Σ r² v vᵀ (the beam
     // noise of a real DVL grows with speed, so σ²·M⁻¹ would be too optimistic)
     let mut ss = [0.0; BEAMS];
+    let mut tilt_se_deg = [0.0; BEAMS];
     let mut meat = [Matrix3::<f64>::zeros(); BEAMS];
     for (y, v) in pairs.iter().filter(|p| usable(p)) {
         let vvt = v * v.transpose();
@@ -95,6 +102,7 @@ pub fn fit_beam_directions(pairs: &[PingPair]) -> Result<BeamFit, FitError> {
         vector_norms: [0.0; BEAMS],
         tilt_deg: [0.0; BEAMS],
         mean_tilt_deg: 0.0,
+        mean_tilt_se_deg: 0.0,
         azimuth_deg: [0.0; BEAMS],
         signs: [1.0; BEAMS],
         residual_rms_mps: [0.0; BEAMS],
@@ -117,18 +125,40 @@ pub fn fit_beam_directions(pairs: &[PingPair]) -> Result<BeamFit, FitError> {
         let cov = minv * meat[i] * minv * (n as f64 / (n - 3) as f64);
         let var_max = cov.symmetric_eigen().eigenvalues.max().max(0.0);
         fit.direction_se_deg[i] = (var_max.sqrt() / norm).to_degrees();
+        tilt_se_deg[i] = tilt_standard_error_deg(&(s * b[i]), &cov);
     }
     fit.mean_tilt_deg = fit.tilt_deg.iter().sum::<f64>() / BEAMS as f64;
+    fit.mean_tilt_se_deg = tilt_se_deg.iter().sum::<f64>() / BEAMS as f64;
     Ok(fit)
+}
+
+/// The standard error of the tilt `θ = atan2(√(c_x² + c_y²), c_z)` of the
+/// fitted beam vector `c` (sign applied) with covariance `cov`, degrees: the
+/// delta method, `√(gᵀ cov g)` with `g = ∂θ/∂c = [c_z c_x / ρ, c_z c_y / ρ, −ρ] / |c|²`.
+/// A vertical vector (ρ = 0) has no tilt direction: its error is the largest
+/// standard deviation over the length.
+fn tilt_standard_error_deg(c: &Vector3<f64>, cov: &Matrix3<f64>) -> f64 {
+    let rho = c.x.hypot(c.y);
+    let n2 = c.norm_squared();
+    let var = if rho > 0.0 {
+        let g = Vector3::new(c.z * c.x / rho, c.z * c.y / rho, -rho) / n2;
+        g.dot(&(cov * g))
+    } else {
+        cov.symmetric_eigen().eigenvalues.max() / n2
+    };
+    var.max(0.0).sqrt().to_degrees()
 }
 
 impl BeamFit {
     /// The geometry to configure: the mean tilt snapped to the nearest of
-    /// [`COMMON_TILTS_DEG`] if within [`TILT_SNAP_DEG`] (else rounded to 0.1°),
-    /// each azimuth snapped to the nearest multiple of 45° if within
+    /// [`COMMON_TILTS_DEG`] only when the fit's uncertainty covers it (within
+    /// [`TILT_SNAP_SIGMAS`] standard errors, [`BeamFit::mean_tilt_se_deg`], and
+    /// at most [`TILT_SNAP_DEG`]; else the fitted tilt rounded to 0.1°), each
+    /// azimuth snapped to the nearest multiple of 45° if within
     /// [`AZIMUTH_SNAP_DEG`] (else rounded to 0.1°), and the fitted signs.
     pub(crate) fn to_config(&self) -> GeometryConfig {
-        snap_config(&GeometryConfig { tilt_deg: self.mean_tilt_deg, azimuths_deg: self.azimuth_deg, signs: self.signs })
+        let fitted = GeometryConfig { tilt_deg: self.mean_tilt_deg, azimuths_deg: self.azimuth_deg, signs: self.signs };
+        snap_config(&fitted, self.mean_tilt_se_deg)
     }
 
     /// The `geometry:` block to paste into a preset (indented for the
@@ -138,10 +168,11 @@ impl BeamFit {
         let list = |a: &[f64; BEAMS], prec: usize| a.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(", ");
         let se_max = self.direction_se_deg.iter().copied().fold(0.0, f64::max);
         let comment = format!(
-            "fitted from {n} full pings: tilt {mt:.2} deg (per beam {tilts}), azimuths [{az}] deg, \
+            "fitted from {n} full pings: tilt {mt:.2} +/- {tse:.2} deg (1 s.e.; per beam {tilts}), azimuths [{az}] deg, \
              beam residual RMS [{res}] m/s, direction s.e. <= {se_max:.1} deg",
             n = self.count,
             mt = self.mean_tilt_deg,
+            tse = self.mean_tilt_se_deg,
             tilts = self.tilt_deg.iter().map(|x| format!("{x:.2}")).collect::<Vec<_>>().join("/"),
             az = list(&self.azimuth_deg, 2),
             res = list(&self.residual_rms_mps, 4),
@@ -161,10 +192,12 @@ pub(super) fn geometry_fragment(c: &GeometryConfig, comment: &str) -> String {
     )
 }
 
-/// Rounds a geometry for a preset: tilt to the nearest of [`COMMON_TILTS_DEG`] if
-/// within [`TILT_SNAP_DEG`] (else to 0.1°), each azimuth to the nearest multiple of
-/// 45° if within [`AZIMUTH_SNAP_DEG`] (else to 0.1°), signs unchanged.
-pub(super) fn snap_config(g: &GeometryConfig) -> GeometryConfig {
+/// Rounds a geometry for a preset: tilt (standard error `tilt_se_deg`, 0 for
+/// a tilt known exactly) to the nearest of [`COMMON_TILTS_DEG`] when within
+/// [`TILT_SNAP_SIGMAS`] × `tilt_se_deg` and [`TILT_SNAP_DEG`] of it (else to
+/// 0.1°), each azimuth to the nearest multiple of 45° if within
+/// [`AZIMUTH_SNAP_DEG`] (else to 0.1°), signs unchanged.
+pub(super) fn snap_config(g: &GeometryConfig, tilt_se_deg: f64) -> GeometryConfig {
     let mut azimuths_deg = [0.0; BEAMS];
     for (a, &fitted) in azimuths_deg.iter_mut().zip(&g.azimuths_deg) {
         let fitted = wrap360(fitted);
@@ -173,8 +206,9 @@ pub(super) fn snap_config(g: &GeometryConfig) -> GeometryConfig {
     }
     let t = g.tilt_deg;
     let nearest = COMMON_TILTS_DEG.iter().copied().min_by(|a, b| (a - t).abs().total_cmp(&(b - t).abs()));
+    let covered_deg = (TILT_SNAP_SIGMAS * tilt_se_deg).min(TILT_SNAP_DEG);
     let tilt_deg = match nearest {
-        Some(c) if (c - t).abs() <= TILT_SNAP_DEG => c,
+        Some(c) if (c - t).abs() <= covered_deg => c,
         _ => round1(t),
     };
     GeometryConfig { tilt_deg, azimuths_deg, signs: g.signs }

@@ -82,8 +82,14 @@ pub(crate) const AZIMUTH_SNAP_DEG: f64 = 10.0;
 pub(crate) const COMMON_TILTS_DEG: [f64; 5] = [15.0, 20.0, 22.5, 25.0, 30.0];
 
 /// [`BeamFit::to_config`] snaps the mean tilt to the nearest of
-/// [`COMMON_TILTS_DEG`] when it is within this many degrees of it.
+/// [`COMMON_TILTS_DEG`] at most this many degrees from it, and only when the
+/// fit's uncertainty covers it ([`TILT_SNAP_SIGMAS`]).
 pub(crate) const TILT_SNAP_DEG: f64 = 1.5;
+
+/// [`BeamFit::to_config`] snaps the mean tilt to a catalogue value only
+/// within this many standard errors of the fit: a 22.0° fit known to ±0.05°
+/// is a 22.0° head, not a 22.5° one.
+pub(crate) const TILT_SNAP_SIGMAS: f64 = 2.0;
 
 /// Why a fit (or a check) could not be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,6 +1,7 @@
 //! Tests of the beam fit and the live geometry check on simulated pings.
 
 use super::check::config_vectors;
+use super::fit::snap_config;
 use super::*;
 use crate::geometry::GeometryConfig;
 use nalgebra::Matrix3;
@@ -374,4 +375,73 @@ fn wrap360_stays_in_range() {
     assert_eq!(wrap360(360.0), 0.0);
     assert_eq!(wrap360(-90.0), 270.0);
     assert_eq!(wrap360(405.0), 45.0);
+}
+
+/// `sim` with beam noise `noise_mps` instead of [`NOISE_MPS`].
+fn sim_noisy(truth: &GeometryConfig, n: usize, seed: u64, noise_mps: f64) -> Vec<PingPair> {
+    let t = config_vectors(truth).unwrap();
+    let mut rng = Rng(seed);
+    (0..n)
+        .map(|_| {
+            let v = varied_velocity(&mut rng);
+            let y = std::array::from_fn(|i| t[i].dot(&v) + noise_mps * rng.normal());
+            (y, v)
+        })
+        .collect()
+}
+
+#[test]
+fn a_22_0_fit_with_a_tight_uncertainty_is_not_snapped_to_22_5() {
+    let truth = GeometryConfig { tilt_deg: 22.0, ..a50() };
+    let fit = fit_beam_directions(&sim(&truth, 400, 17)).unwrap();
+    assert!((fit.mean_tilt_deg - 22.0).abs() < 0.05 && fit.mean_tilt_se_deg < 0.1, "{fit:?}");
+    assert_eq!(fit.to_config().tilt_deg, 22.0, "0.5 deg from 22.5 is many standard errors: the fitted value");
+    let frag = fit.preset_fragment();
+    assert!(frag.contains("\n      tilt_deg: 22.0\n"), "{frag}");
+    assert!(frag.contains(&format!("tilt {:.2} +/- {:.2} deg (1 s.e.", fit.mean_tilt_deg, fit.mean_tilt_se_deg)), "{frag}");
+}
+
+#[test]
+fn a_22_45_fit_with_a_wide_enough_uncertainty_is_snapped_to_22_5() {
+    let truth = GeometryConfig { tilt_deg: 22.45, ..a50() };
+    let fit = fit_beam_directions(&sim_noisy(&truth, 60, 23, 0.02)).unwrap();
+    let off = (fit.mean_tilt_deg - 22.5).abs();
+    assert!(off <= 2.0 * fit.mean_tilt_se_deg, "the fit's uncertainty covers 22.5: {off} vs s.e. {}", fit.mean_tilt_se_deg);
+    assert_eq!(fit.to_config().tilt_deg, 22.5);
+}
+
+#[test]
+fn the_snap_needs_the_catalogue_tilt_within_two_standard_errors_and_1_5_deg() {
+    let at = |tilt_deg: f64, se: f64| snap_config(&GeometryConfig { tilt_deg, ..a50() }, se).tilt_deg;
+    assert_eq!(at(22.0, 0.05), 22.0, "tight: the fitted value");
+    assert_eq!(at(22.0, 0.3), 22.5, "0.5 <= 2 x 0.3");
+    assert_eq!(at(22.45, 0.03), 22.5, "0.05 <= 2 x 0.03");
+    assert_eq!(at(22.43, 0.03), 22.4, "0.07 > 2 x 0.03: rounded to 0.1");
+    assert_eq!(at(21.2, 5.0), 20.0, "wide: the nearest within 1.5 deg");
+    assert_eq!(at(27.6, 5.0), 27.6, "no catalogue tilt within 1.5 deg however wide");
+    assert_eq!(at(22.5, 0.0), 22.5, "a catalogue value known exactly stays");
+    assert_eq!(at(22.0, 0.0), 22.0, "a configured tilt is not snapped");
+    assert_eq!(at(22.0, f64::INFINITY), 22.5, "unknown uncertainty: the 1.5 deg rule");
+}
+
+#[test]
+fn the_tilt_standard_error_covers_the_truth_at_its_nominal_rate() {
+    let truth = GeometryConfig { tilt_deg: 22.45, ..a50() };
+    let covered = (0..100u64)
+        .filter(|&seed| {
+            let fit = fit_beam_directions(&sim_noisy(&truth, 60, 500 + seed, 0.01)).unwrap();
+            (fit.mean_tilt_deg - 22.45).abs() <= 2.0 * fit.mean_tilt_se_deg
+        })
+        .count();
+    // conservative (the mean of the beams' errors bounds the error of their mean): at least ~95 %
+    assert!(covered >= 93, "2 s.e. covered the true tilt in {covered} of 100 fits");
+}
+
+#[test]
+fn a_mismatch_keeps_a_configured_tilt_that_is_not_a_catalogue_value() {
+    // a 22.0 deg head configured with rotated azimuths: the suggestion fixes the azimuths
+    // and keeps 22.0 (it used to snap it to 22.5)
+    let truth = GeometryConfig { tilt_deg: 22.0, ..a50() };
+    let rotated = GeometryConfig { azimuths_deg: [45.0, 135.0, 225.0, 315.0], ..truth.clone() };
+    assert_mismatch(rotated, &truth, MismatchKind::Rotation);
 }
