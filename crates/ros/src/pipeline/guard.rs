@@ -14,9 +14,7 @@ use super::status::twist_covariance;
 /// own check first, then the twist's 6 × 6 covariance with `angular_variance`
 /// and the beam variances as float32), if anything.
 pub(super) fn publish_problem(out: &StepOutput, angular_variance: f64) -> Option<CovarianceProblem> {
-    if out.velocity.is_none() {
-        return None;
-    }
+    out.velocity?; // without a velocity nothing but the status is published
     if let Some(p) = output_guard::step_problem(out) {
         return Some(p);
     }
