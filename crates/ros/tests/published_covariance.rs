@@ -279,6 +279,7 @@ struct Case {
     seed: u64,
 }
 
+/// The node configuration of `case`: the default 1 Hz DVL and bank, or the A50 preset and its bank.
 fn config(case: &Case) -> NodeConfig {
     let mut cfg = NodeConfig::defaults(&RosEnv::default()).expect("defaults");
     let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models"));
