@@ -17,12 +17,15 @@
 //! `self_score.tau_s > 0` calibrates; otherwise every plan is the configured
 //! method with `κ = ρ = 1`.
 
+mod candidates;
 mod evidence;
 mod outage_report;
 mod pooled;
 mod rollout;
 mod self_score;
 
+#[allow(unused_imports)]
+pub(crate) use candidates::CANDIDATES;
 #[allow(unused_imports)] // the constants the module docs and the engine's tests name
 pub(crate) use evidence::{KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN};
 pub use evidence::{MIN_EVIDENCE, SWITCH_Z};
@@ -31,7 +34,7 @@ pub use outage_report::OutageScaleReport;
 pub(crate) use rollout::{AGE_EDGES_S, ROLLOUT_MAX_S};
 pub use self_score::PatternReport;
 #[allow(unused_imports)]
-pub(crate) use self_score::{model_shadows_per_ping, CANDIDATES, MODEL_SHADOW_CYCLE_S};
+pub(crate) use self_score::{model_shadows_per_ping, MODEL_SHADOW_CYCLE_S};
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -43,8 +46,9 @@ use crate::pattern::Pattern;
 use crate::sample::CleanSample;
 use crate::state_space::{ShadowBeliefs, VelocityBelief};
 use crate::window::Window;
+use candidates::SLOTS;
 use rollout::{HoldScore, OutageSpan, RolloutScore, Rollouts};
-use self_score::{SelfScore, ShadowError, SLOTS};
+use self_score::{SelfScore, ShadowError};
 
 /// One ping as the calibrator observes it, before it enters the window.
 #[derive(Debug, Clone, Copy)]

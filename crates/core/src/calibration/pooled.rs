@@ -17,8 +17,8 @@
 //! bank's 2-missing fills overconfident at 10 Hz, docs/journal.md 2026-12-24),
 //! and a shrink waits for the pattern's own evidence.
 
+use super::candidates::SLOTS;
 use super::evidence::{forgetting, scale_from, scale_of_memories, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE};
-use super::self_score::SLOTS;
 
 /// Groups: patterns with 1, 2 or 3 missing beams.
 const GROUPS: usize = 3;

@@ -94,9 +94,9 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::candidates::{slot, CANDIDATES, SLOTS};
 use super::evidence::{forgetting, scale_from, Ew, KAPPA_LONG_MEMORY, MIN_EVIDENCE, SWITCH_Z};
 use super::outage_report::OutageScaleReport;
-use super::self_score::{slot, CANDIDATES, SLOTS};
 use super::Truth;
 use crate::config::CalibrationConfig;
 use crate::outcome::Method;

@@ -77,6 +77,7 @@
 //! residuals give the beam-noise ratio `ρ` ([`SelfScore::noise_ratio`]) that
 //! scales the measured beams' variance in the published covariance.
 
+use super::candidates::{slot, CANDIDATES, MODEL_SLOT, SLOTS};
 use super::evidence::{forgetting, scale_of_memories, Ew, KAPPA_LONG_MEMORY, KAPPA_MAX, KAPPA_MIN, MIN_EVIDENCE, SWITCH_Z};
 use super::pooled::PooledNees;
 use crate::config::CalibrationConfig;
@@ -101,15 +102,6 @@ pub(crate) fn model_shadows_per_ping(period_s: f64) -> u64 {
         1
     }
 }
-
-/// The methods the self-scoring chooses among, in slot order.
-pub(crate) const CANDIDATES: [Method; SLOTS] = [Method::Hold, Method::AdaptiveHold, Method::Model, Method::StateSpace];
-
-/// How many candidates the self-scoring chooses among.
-pub(crate) const SLOTS: usize = 4;
-
-/// The model's slot in [`CANDIDATES`] (its evidence forgets at the pass budget's rate).
-const MODEL_SLOT: usize = 2;
 
 /// Pairs of candidates, `SLOTS·(SLOTS − 1)/2`.
 const PAIRS: usize = SLOTS * (SLOTS - 1) / 2;
@@ -401,11 +393,6 @@ pub(crate) struct SelfScore {
     /// `model_shadows` over the budget-free count: the model's evidence
     /// forgets at this share of the rate in time (1 without a budget).
     model_rate: f64,
-}
-
-/// The slot of method `m` in [`CANDIDATES`].
-pub(crate) fn slot(m: Method) -> Option<usize> {
-    CANDIDATES.iter().position(|&c| c == m)
 }
 
 impl SelfScore {
