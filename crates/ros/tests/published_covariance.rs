@@ -10,6 +10,8 @@
 //! at least −1e-9 × the largest magnitude), velocity finite, and a ping that
 //! is not bottom track never measured.
 
+use rand::{rngs::StdRng, Rng as _, SeedableRng};
+use rand_distr::{Distribution, StandardNormal};
 use std::path::PathBuf;
 
 use dvl_gapfill_core::engine::Method;
@@ -31,29 +33,24 @@ const MESSAGES: usize = 600;
 /// Relative tolerance of the PSD oracle: smallest eigenvalue ≥ −this × largest |eigenvalue|.
 const PSD_TOLERANCE: f64 = 1e-9;
 
-/// SplitMix64: deterministic, no dependency.
-struct Rng(u64);
+/// The seeded draws the fuzz makes (rand's `StdRng`, as the simulator's).
+struct Rng(StdRng);
 
 impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+    fn new(seed: u64) -> Self {
+        Rng(StdRng::seed_from_u64(seed))
     }
     fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.gen::<f64>()
     }
     fn chance(&mut self, p: f64) -> bool {
         self.unit() < p
     }
     fn below(&mut self, n: usize) -> usize {
-        (self.next_u64() % n as u64) as usize
+        self.0.gen_range(0..n)
     }
     fn normal(&mut self) -> f64 {
-        let u1 = self.unit().max(f64::MIN_POSITIVE);
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * self.unit()).cos()
+        StandardNormal.sample(&mut self.0)
     }
 }
 
@@ -318,7 +315,7 @@ fn run(case: &Case) -> (Vec<String>, Counters) {
     let period_s = cfg.engine.sample_period_s;
     let g = BeamGeometry::new(cfg.engine.geometry.clone()).expect("geometry");
     let mut core = NodeCore::new(build_engine(&cfg).expect("engine"), cfg);
-    let mut rng = Rng(case.seed);
+    let mut rng = Rng::new(case.seed);
     let (mut t, mut problems) = (1000.0, Vec::new());
     // whether the deferred ping, if any, was bottom track
     let mut deferred_bottom = true;
