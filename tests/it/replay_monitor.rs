@@ -92,7 +92,11 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
     }
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out.mcap");
-    let cfg = NodeConfig::defaults(&RosEnv::default()).unwrap();
+    // no bank on either side: the in-process replay and the binary's would find different ones
+    let mut cfg = NodeConfig::defaults(&RosEnv::default()).unwrap();
+    cfg.model_dir = None;
+    let no_bank = dir.path().join("no_bank.yaml");
+    std::fs::write(&no_bank, "dvl_gapfill:\n  ros__parameters:\n    model_dir: \"\"\n").unwrap();
     let bag = pings_bag(&pings, "/dvl/beams").unwrap();
     let mut w = McapBagWriter::create(&out).unwrap();
     let r = replay(&bag, Some(&mut w), &ReplayOptions::new(cfg)).unwrap();
@@ -135,7 +139,7 @@ fn monitor_plays_an_output_bag_and_shows_its_last_numbers() {
     // an input bag (DVL topic only) is replayed through the engine first: same screen
     let input = dir.path().join("input.mcap");
     dvl_gapfill_tools::bag::write_mcap(&bag, &input).unwrap();
-    let t = Tmux::start("inbag", &format!("{bin} monitor --bag {} --speed 20", input.display()));
+    let t = Tmux::start("inbag", &format!("{bin} monitor --bag {} --speed 20 --config {}", input.display(), no_bank.display()));
     let screen = t.wait_for(30, "[end of bag]", |s| s.contains("[end of bag]"));
     for want in [format!("speed {speed:.3} m/s"), "pattern m12".to_string(), "statuses 200".to_string(), "DVL gap fill".to_string()] {
         assert!(screen.contains(&want), "input bag: screen lacks `{want}`:\n{screen}");

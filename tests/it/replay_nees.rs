@@ -158,7 +158,14 @@ fn the_default_method_publishes_the_consistent_full_nees_whatever_the_beam_noise
             let d = nees(&default, "model", k);
             eprintln!("noise {noise}, {k} missing: default {d:?}, static hold {:?}", nees(&hold, "hold", k));
             assert!(d.samples > 500, "{d:?}");
-            assert!((d.mean / want[k - 1] - 1.0).abs() < 0.2, "noise {noise}, {k} missing: {} vs {}", d.mean, want[k - 1]);
+            // at 3x the configured noise the state-space base fills the open patterns (it beats
+            // the holds there); its open directions take part of the ping's measured-beam noise, so
+            // the expectation above (an open error independent of the ping) is not its value and
+            // only the factor-2 band is asserted; its NEES against the truth is pinned by
+            // tests/it/noisy_bench.rs (0.5-2)
+            let band = if noise > 0.01 && k >= 2 { (0.5, 2.0) } else { (0.8, 1.2) };
+            let ratio = d.mean / want[k - 1];
+            assert!(ratio > band.0 && ratio < band.1, "noise {noise}, {k} missing: {} vs {}", d.mean, want[k - 1]);
             assert!(d.inside95 >= 0.95, "noise {noise}, {k} missing: {d:?}");
         }
         // without the online beam noise, one missing beam (no open direction) is off by the variance ratio
