@@ -263,11 +263,11 @@ impl Calibrator {
                     e.velocity.ok().map(|v| ShadowFill { velocity_mps: v, covariance_m2ps2: e.covariance, beams_mps: e.beams })
                 };
                 let Some(fill) = fill else { continue };
-                let mut e = shadow_error(est, p, c, truth, &fill);
-                if let (Method::StateSpace, Some(shadows)) = (m, &base_fills) {
-                    e.nees = state_space_nees(est, p, truth, &fill, shadows);
-                }
-                errs[j] = Some(e);
+                let reference_noise = match (m, &base_fills) {
+                    (Method::StateSpace, Some(shadows)) => state_space_reference_noise(p, truth, shadows),
+                    _ => truth.covariance_m2ps2,
+                };
+                errs[j] = Some(shadow_error(est, p, c, truth, &fill, &reference_noise));
             }
             self.score.update(p, c.stamp, &errs);
         }
@@ -359,32 +359,42 @@ struct ShadowFill {
 
 /// The score of `fill` of pattern `p` on the four-beam ping `c` whose solve
 /// is `truth`: the squared velocity error plus the filled beams', and the
-/// open-direction NEES.
-fn shadow_error(est: &Estimator, p: Pattern, c: &CleanSample, truth: &Truth, fill: &ShadowFill) -> ShadowError {
+/// open-direction NEES with `reference_noise` (the reference's noise as it
+/// reaches the difference) taken out.
+fn shadow_error(
+    est: &Estimator,
+    p: Pattern,
+    c: &CleanSample,
+    truth: &Truth,
+    fill: &ShadowFill,
+    reference_noise: &Matrix3<f64>,
+) -> ShadowError {
     let dv = fill.velocity_mps - truth.velocity_mps;
     let beam_se: f64 = p.missing_beams().map(|i| (fill.beams_mps[i] - c.beams[i]).powi(2)).sum();
     let open_k = 3usize.saturating_sub(p.measured_count());
     let nees = match fill.covariance_m2ps2 {
-        Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &truth.covariance_m2ps2)),
+        Some(cov) if open_k > 0 => Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, reference_noise)),
         _ => None,
     };
     ShadowError { sq_error: dv.norm_squared() + beam_se, nees }
 }
 
-/// The open-direction NEES of the state-space base's shadow `fill` of `p`,
-/// with the reference's noise taken out as it reaches the difference: the
-/// base's open directions are corrected by the ping's own measured beams
-/// (through the prediction's correlations), so its error shares noise with
-/// the four-beam reference, `Cov(fill − ref) = P + R − C − Cᵀ`
-/// ([`ShadowBeliefs::error_cross_covariance`]); taking out `R` alone reads low
-/// where the beams are noisy (κ collapsed on the noisy-DVL bench).
-fn state_space_nees(est: &Estimator, p: Pattern, truth: &Truth, fill: &ShadowFill, shadows: &ShadowBeliefs) -> Option<(f64, usize)> {
-    let cov = fill.covariance_m2ps2?;
-    let post = shadows.by_pattern[p.bits() as usize]?;
-    let cross = shadows.error_cross_covariance(&post, &truth.covariance_m2ps2);
-    let reaching = truth.covariance_m2ps2 - cross - cross.transpose();
-    let dv = fill.velocity_mps - truth.velocity_mps;
-    Some(crate::consistency::open_nees_debiased(est.open_basis(p), &dv, &cov, &reaching))
+/// The four-beam reference's noise as it reaches the state-space base's
+/// shadow fill of `p` minus the reference: the base's open directions are
+/// corrected by the ping's own measured beams (through the prediction's
+/// correlations), so its error shares noise with the reference,
+/// `Cov(fill − ref) = P + R − C − Cᵀ` ([`ShadowBeliefs::error_cross_covariance`]),
+/// and `R − C − Cᵀ` is what the NEES takes out; `R` alone reads low where the
+/// beams are noisy (κ collapsed on the noisy-DVL bench). `R` when the base has no fill of `p`.
+fn state_space_reference_noise(p: Pattern, truth: &Truth, shadows: &ShadowBeliefs) -> Matrix3<f64> {
+    let r = truth.covariance_m2ps2;
+    match shadows.by_pattern[p.bits() as usize] {
+        Some(post) => {
+            let cross = shadows.error_cross_covariance(&post, &r);
+            r - cross - cross.transpose()
+        }
+        None => r,
+    }
 }
 
 /// One roll-out step on ping `c`: hides `step.pattern`, fills it with
