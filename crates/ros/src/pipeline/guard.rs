@@ -1,25 +1,27 @@
-//! The node's last check before publishing: what it would publish from an
-//! engine answer (the 6 × 6 twist covariance with the angular variance, the
-//! completed beams' float32 variances) passes the core's covariance check
-//! ([`dvl_gapfill_core::output_guard`]), or the answer is withheld
-//! (`withheld: invalid_covariance`) before any message is made from it, so
-//! the twist, the status and the completed beams agree.
+//! The node's last check before publishing: what it adds to an engine answer
+//! that the engine's own guard ([`dvl_gapfill_core::output_guard`], applied to
+//! every answer) has not seen, the angular variance of the 6 × 6 twist
+//! covariance and the completed beams' float32 variances, is valid, or the
+//! answer is withheld (`withheld: invalid_covariance`) before any message is
+//! made from it, so the twist, the status and the completed beams agree. The
+//! twist covariance is block-diagonal (the checked 3 × 3 velocity block, or
+//! the angular variance, beside the angular variance), so it is finite and
+//! positive semi-definite exactly when the angular variance is finite and not
+//! negative: no second eigen-decomposition per ping.
 
 use dvl_gapfill_core::engine::StepOutput;
-use dvl_gapfill_core::output_guard::{self, covariance_problem, CovarianceProblem};
+use dvl_gapfill_core::output_guard::{self, CovarianceProblem};
 
-use super::status::twist_covariance;
-
-/// What is wrong with what the node would publish from `out` (the engine's
-/// own check first, then the twist's 6 × 6 covariance with `angular_variance`
-/// and the beam variances as float32), if anything.
+/// What is wrong with what the node would publish from `out`, an answer the
+/// engine's guard passed (the twist's angular variance, the beam variances as
+/// float32), if anything.
 pub(super) fn publish_problem(out: &StepOutput, angular_variance: f64) -> Option<CovarianceProblem> {
     out.velocity?; // without a velocity nothing but the status is published
-    if let Some(p) = output_guard::step_problem(out) {
-        return Some(p);
+    if !angular_variance.is_finite() {
+        return Some(CovarianceProblem::NotFinite);
     }
-    if let Err(p) = covariance_problem(6, &twist_covariance(out.covariance.as_ref(), angular_variance)) {
-        return Some(p);
+    if angular_variance < 0.0 {
+        return Some(CovarianceProblem::Indefinite);
     }
     let fits_f32 = out.beam_covariance.as_ref().is_none_or(|c| c.diagonal().iter().all(|&v| (v as f32).is_finite()));
     (!fits_f32).then_some(CovarianceProblem::NotFinite)
