@@ -271,7 +271,11 @@ impl Engine {
             let unfloored = *c;
             // a four-beam exclusion adds how unsure the faulty beam's choice is
             *c = floor_covariance(c, floor_mps) + screened.ambiguity.unwrap_or_else(Matrix3::zeros);
-            let var = clean.weights.map(|w| if w > 0.0 { (plan.beam_var_scale / w).max(floor_mps * floor_mps) } else { f64::NAN });
+            // the measured beams' variance as the fill used it (floored as the velocity is)
+            let var = match est.measured_beam_var_mps2 {
+                Some(used) => used.map(|v| v.max(floor_mps * floor_mps)),
+                None => clean.weights.map(|w| if w > 0.0 { (plan.beam_var_scale / w).max(floor_mps * floor_mps) } else { f64::NAN }),
+            };
             beam_cov = Some(completed_beam_covariance(self.est.geometry(), clean.pattern, &var, &unfloored, c));
         }
         for i in (0..BEAMS).filter(|&i| screened.excluded[i]) {

@@ -252,6 +252,11 @@ pub struct Estimate {
     /// The hold track to record for this sample (see
     /// [`crate::window::WindowSample::hold_track`]); `None` = the velocity.
     pub hold_track: Option<Vector3<f64>>,
+    /// The variance the fill gave each measured beam, m²/s², where it is not
+    /// the configured σ² × ρ (the state-space base: the larger of the learnt
+    /// one and that): the completed beams' covariance must use the same, or
+    /// it is not positive semi-definite.
+    pub measured_beam_var_mps2: Option<[f64; BEAMS]>,
 }
 
 fn ser_pattern<S: serde::Serializer>(p: &Pattern, s: S) -> Result<S::Ok, S::Error> {

@@ -368,11 +368,18 @@ impl StateSpaceBase {
         }
     }
 
-    /// The fill for `ping`: the belief carried to its stamp and conditioned on
-    /// its beams (each beam's variance the larger of the learnt one and its
-    /// own); `None` before the first solved ping.
-    pub(crate) fn fill(&self, geometry: &BeamGeometry, ping: &BeamPing<'_>, noise: &NoiseInUse) -> Option<VelocityBelief> {
-        let prior = self.belief?.predict(ping.stamp, noise);
+    /// The fill for `ping`: the belief `from` (a roll-out's own; the base's
+    /// when `None`) carried to its stamp and conditioned on its beams (each
+    /// beam's variance the larger of the learnt one and its own); `None`
+    /// before the first solved ping.
+    pub(crate) fn fill(
+        &self,
+        from: Option<VelocityBelief>,
+        geometry: &BeamGeometry,
+        ping: &BeamPing<'_>,
+        noise: &NoiseInUse,
+    ) -> Option<VelocityBelief> {
+        let prior = from.or(self.belief)?.predict(ping.stamp, noise);
         Some(prior.condition_on_beams(geometry, ping.pattern, ping.beams, &beam_variances(noise, ping)))
     }
 
@@ -479,7 +486,7 @@ pub(crate) struct BeamPing<'a> {
 
 /// Each beam's variance for an update: the learnt one, floored by the ping's
 /// own (the configured σ times ρ: the residual sees part of the beam noise).
-fn beam_variances(noise: &NoiseInUse, ping: &BeamPing<'_>) -> [f64; BEAMS] {
+pub(crate) fn beam_variances(noise: &NoiseInUse, ping: &BeamPing<'_>) -> [f64; BEAMS] {
     ping.beam_var_mps2.map(|own| noise.beam_var_mps2.map_or(own, |learnt| learnt.max(own)))
 }
 
@@ -616,7 +623,7 @@ mod tests {
                 assert!(got.is_none(), "{p}");
                 continue;
             }
-            let want = base.fill(&g, &BeamPing { pattern: p, ..full }, &noise).unwrap();
+            let want = base.fill(None, &g, &BeamPing { pattern: p, ..full }, &noise).unwrap();
             let got = got.expect("1-2 beams");
             assert!((got.velocity - want.velocity).norm() < 1e-12 && (got.covariance - want.covariance).norm() < 1e-15, "{p}");
         }

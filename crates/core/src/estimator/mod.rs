@@ -124,6 +124,7 @@ fn withheld(why: Withheld, completed: CompletedBeams) -> Estimate {
         model_id: None,
         envelope_clamped: false,
         hold_track: None,
+        measured_beam_var_mps2: None,
     }
 }
 
@@ -471,6 +472,7 @@ impl Estimator {
             model_id: None,
             envelope_clamped: false,
             hold_track: None,
+            measured_beam_var_mps2: None,
         }
     }
 

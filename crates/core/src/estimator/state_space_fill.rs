@@ -9,7 +9,7 @@ use crate::geometry::BEAMS;
 use crate::outcome::{Estimate, Fill, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
-use crate::state_space::{BeamPing, ShadowBeliefs, StandIns, VelocityBelief};
+use crate::state_space::{self, BeamPing, ShadowBeliefs, StandIns, VelocityBelief};
 use crate::window::BeamSource;
 
 impl Estimator {
@@ -23,6 +23,11 @@ impl Estimator {
         c.weights.map(|w| if w > 0.0 { beam_var_scale / w } else { 0.0 })
     }
 
+    /// `c` as the base reads it, its beams of variance `var`.
+    fn beam_ping<'a>(c: &'a CleanSample, var: &'a [f64; BEAMS]) -> BeamPing<'a> {
+        BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: var }
+    }
+
     /// One or two measured beams with the `state_space` method: the belief
     /// (`plan.belief`, a roll-out's own, else the base's) carried to the ping
     /// and conditioned on its beams, its open directions' covariance times
@@ -32,7 +37,7 @@ impl Estimator {
         if age > self.config.max_outage_s {
             return super::withheld(Withheld::OutageTooLong, measured);
         }
-        let Some(belief) = self.carry_belief(plan.belief, c, plan.beam_var_scale) else {
+        let Some((belief, beam_var)) = self.carry_belief_with_variances(plan.belief, c, plan.beam_var_scale) else {
             return super::withheld(Withheld::NoHistory, measured);
         };
         let belief = belief.scale_open(self.open_basis(c.pattern), plan.open_cov_scale);
@@ -40,7 +45,9 @@ impl Estimator {
             measured.beams_mps[i] = self.geometry.row(i).dot(&belief.velocity);
             measured.source[i] = BeamSource::Filled;
         }
-        self.finish(belief.velocity, Some(belief.covariance), measured, Some(Fill::StateSpace))
+        let mut est = self.finish(belief.velocity, Some(belief.covariance), measured, Some(Fill::StateSpace));
+        est.measured_beam_var_mps2 = Some(beam_var);
+        est
     }
 
     /// `from` (the base's belief when `None`) carried to `c`'s stamp and
@@ -48,13 +55,22 @@ impl Estimator {
     /// `c` starts from, and what a roll-out keeps as its belief after it.
     /// `None` before the base's first solved ping.
     pub(crate) fn carry_belief(&self, from: Option<VelocityBelief>, c: &CleanSample, beam_var_scale: f64) -> Option<VelocityBelief> {
+        self.carry_belief_with_variances(from, c, beam_var_scale).map(|(b, _)| b)
+    }
+
+    /// [`Estimator::carry_belief`] and the variance it gave each beam (the
+    /// larger of the learnt one and the beam's own, [`state_space::beam_variances`]).
+    fn carry_belief_with_variances(
+        &self,
+        from: Option<VelocityBelief>,
+        c: &CleanSample,
+        beam_var_scale: f64,
+    ) -> Option<(VelocityBelief, [f64; BEAMS])> {
         let var = Self::beam_variances(c, beam_var_scale);
-        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let ping = Self::beam_ping(c, &var);
         let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
-        match from {
-            Some(b) => Some(b.predict(c.stamp, &noise).condition_on_beams(&self.geometry, c.pattern, &c.beams, &var)),
-            None => self.base.fill(&self.geometry, &ping, &noise),
-        }
+        let belief = self.base.fill(from, &self.geometry, &ping, &noise)?;
+        Some((belief, state_space::beam_variances(&noise, &ping)))
     }
 
     /// The base's belief after the last ping it learnt (a roll-out's start).
@@ -71,7 +87,7 @@ impl Estimator {
             return None;
         }
         let var = Self::beam_variances(c, 1.0);
-        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let ping = Self::beam_ping(c, &var);
         let noise = self.base.noise_in_use(&self.geometry, self.stand_ins());
         self.base.shadow_fills(&self.geometry, &ping, &noise)
     }
@@ -84,7 +100,7 @@ impl Estimator {
             return;
         }
         let var = Self::beam_variances(c, beam_var_scale);
-        let ping = BeamPing { stamp: c.stamp, pattern: c.pattern, beams: &c.beams, beam_var_mps2: &var };
+        let ping = Self::beam_ping(c, &var);
         let solve = published.filter(|_| c.pattern == Pattern::ALL_MEASURED);
         let stand_ins = self.stand_ins();
         self.base.record(&self.geometry, &ping, solve, stand_ins);
