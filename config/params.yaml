@@ -29,6 +29,16 @@ dvl_gapfill:
       gravity_mps2: 9.80665
       # Depth older than this versus the DVL stamp (header stamps), s, is stale and not used (0..3600). Default 2.
       timeout_s: 2.0
+      # Use the depth rate, with the attitude (attitude.source), as a measurement of the
+      # world-vertical velocity in fills, only where it informs the directions the measured
+      # beams leave open. Its noise is learnt from four-beam pings. Default true.
+      rate_row: true
+      # Floor on the learnt depth-rate sigma, m/s (0.0001..1). Default 0.005.
+      rate_sigma_floor_mps: 0.005
+      # Used only where it shrinks the open directions' variance by at least this fraction (0..1). Default 0.02.
+      rate_min_variance_reduction: 0.02
+      # A depth rate whose innovation is beyond this many sigma is not used (1..100). Default 5.
+      rate_gate_sigma: 5.0
     output:
       # geometry_msgs/TwistWithCovarianceStamped output topic. Default dvl/twist.
       twist_topic: dvl/twist

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use crate::faults::FaultConfig;
 use crate::geometry::GeometryConfig;
 use crate::outcome::Method;
+use crate::vertical::DepthRowConfig;
 use crate::window::WindowConfig;
 
 /// Engine parameters (see `config/params.yaml` for units and defaults).
@@ -46,6 +47,8 @@ pub struct EngineConfig {
     pub self_score: CalibrationConfig,
     /// Faulty-beam screening ([`crate::faults`]).
     pub fault: FaultConfig,
+    /// The depth rate as a measurement in fills ([`crate::vertical`]).
+    pub depth_row: DepthRowConfig,
 }
 
 impl Default for EngineConfig {
@@ -63,6 +66,7 @@ impl Default for EngineConfig {
             method: Method::Model,
             self_score: CalibrationConfig::default(),
             fault: FaultConfig::default(),
+            depth_row: DepthRowConfig::default(),
         }
     }
 }

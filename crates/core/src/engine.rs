@@ -38,6 +38,7 @@ use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::output_guard;
 use crate::pattern::Pattern;
+use crate::vertical::DepthRowUse;
 use crate::window::{BeamSource, TimeEvent, Window};
 use nalgebra::{DMatrix, Matrix3, Matrix4};
 
@@ -63,6 +64,8 @@ struct Planned {
     live: Option<LiveChoice>,
     /// The completed beams' 4 × 4 covariance.
     beam_covariance: Option<Matrix4<f64>>,
+    /// Whether the fill used the depth rate.
+    depth_row: DepthRowUse,
 }
 
 /// How a step went besides its fill, for [`Engine::answer`].
@@ -293,7 +296,7 @@ impl Engine {
         {
             est.fallback = Some(Fallback::NoModel);
         }
-        Planned { estimate: est, live, beam_covariance: beam_cov }
+        Planned { estimate: est, live, beam_covariance: beam_cov, depth_row: DepthRowUse::NotNeeded }
     }
 
     /// Records `clean` (estimated as `est` at outage age `age`): the outage
@@ -315,7 +318,7 @@ impl Engine {
 
     /// The answer for `screened`, published as `planned`, with the step's `facts`.
     fn answer(&self, screened: &Screened, planned: Planned, facts: StepFacts) -> StepOutput {
-        let Planned { estimate: est, live, beam_covariance: beam_cov } = planned;
+        let Planned { estimate: est, live, beam_covariance: beam_cov, depth_row } = planned;
         let StepFacts { time_event: ev, age_s: age, error_velocity } = facts;
         let ok = est.velocity.is_ok();
         let clean = &screened.sample;
@@ -339,6 +342,7 @@ impl Engine {
             error_velocity,
             time_event: ev,
             live: if ok { live } else { None },
+            depth_row,
         })
     }
 

@@ -25,6 +25,7 @@
 //!   patterns, the history ring buffer, the adaptive hold training shares, NEES
 //!   and χ².
 //! * [`fixed`]: fast fixed-point number text, identical to `{:.N}`.
+//! * [`vertical`]: the depth rate as a fifth beam, with the attitude.
 //! * [`output_guard`]: the last check on an answer's covariances (finite,
 //!   positive semi-definite), which drivers apply to what they publish too.
 //!
@@ -59,6 +60,7 @@ pub mod output_guard;
 pub mod pattern;
 mod sample;
 mod state_space;
+pub mod vertical;
 pub mod window;
 
 pub use defer::Deferral;

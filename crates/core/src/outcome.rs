@@ -4,6 +4,7 @@
 //! sample ([`Estimate`]) and the engine's answer ([`StepOutput`], with the
 //! self-scoring's [`LiveChoice`]). Plain data, no logic beyond names.
 
+use crate::vertical::DepthRowUse;
 use nalgebra::{Matrix3, Matrix4, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -198,6 +199,8 @@ pub struct StepOutput {
     /// method `model`; `None` otherwise.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveChoice>,
+    /// Whether the fill used the depth rate, and why not ([`crate::vertical`]).
+    pub depth_row: DepthRowUse,
 }
 
 /// How the self-scoring filled one sample ([`StepOutput::live`]): the method

@@ -2,6 +2,7 @@
 //! ([`DvlSample`]), and the same sample after validation ([`CleanSample`]):
 //! invalid beam values rejected (with the reason), weights from the beam σ.
 
+use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
 use crate::error::EngineError;
@@ -31,6 +32,15 @@ pub struct DvlSample {
     /// naming a faulty beam ([`crate::faults::FaultConfig::device_velocity`]),
     /// used only once it has agreed with the node's four-beam solve.
     pub device_velocity_mps: Option<[f64; 3]>,
+    /// The attitude at the ping: the rotation from the DVL's beam frame to
+    /// north-east-down (local level, z down), as the driver paired it to the
+    /// ping's stamp (an AHRS or INS, with the DVL's mounting); `None` = none.
+    /// With [`DvlSample::depth_rate_mps`] it makes the depth rate a
+    /// measurement ([`crate::vertical`]).
+    pub dvl_to_ned: Option<UnitQuaternion<f64>>,
+    /// The rate of change of depth at the ping, m/s, positive descending, as
+    /// the driver paired it to the ping's stamp; `None` = none.
+    pub depth_rate_mps: Option<f64>,
 }
 
 impl DvlSample {
@@ -55,7 +65,17 @@ impl DvlSample {
 
     /// A sample from four optional beam values.
     pub fn new(stamp: f64, beams: [Option<f64>; BEAMS]) -> Self {
-        DvlSample { stamp, beams, beam_sigma: [None; BEAMS], altitude: None, depth: None, device_valid: None, device_velocity_mps: None }
+        DvlSample {
+            stamp,
+            beams,
+            beam_sigma: [None; BEAMS],
+            altitude: None,
+            depth: None,
+            device_valid: None,
+            device_velocity_mps: None,
+            dvl_to_ned: None,
+            depth_rate_mps: None,
+        }
     }
 
     /// Builds from slices of values and validity flags (any length; not 4 → error).
@@ -136,14 +156,19 @@ pub struct CleanSample {
     /// Why a device velocity that came was refused (`not_finite`, or
     /// `too_large`: |v| above `max_beam_mps`); `None` when none came or it is used.
     pub device_velocity_rejected: Option<BeamReject>,
+    /// The attitude ([`DvlSample::dvl_to_ned`]) when all its parts are finite.
+    pub dvl_to_ned: Option<UnitQuaternion<f64>>,
+    /// The depth rate ([`DvlSample::depth_rate_mps`]), m/s, when finite and no
+    /// faster than `max_beam_mps`.
+    pub depth_rate_mps: Option<f64>,
 }
 
 impl CleanSample {
     /// Validates a raw sample: rejects non-finite and absurd beams (|y| above
     /// `max_beam_mps`) and the −32.768 m/s sentinel (as missing, with the
     /// reason), a non-finite or absurd device velocity (|v| above
-    /// `max_beam_mps`, as none, with the reason), and non-finite altitude/depth
-    /// (as unknown); a beam without a usable σ of its own ([`usable_sigma`])
+    /// `max_beam_mps`, as none, with the reason), and non-finite altitude/depth,
+    /// attitude or depth rate (as unknown; a depth rate over `max_beam_mps` too); a beam without a usable σ of its own ([`usable_sigma`])
     /// gets `default_sigma_mps`.
     pub fn from_sample(s: &DvlSample, max_beam_mps: f64, default_sigma_mps: f64) -> Result<CleanSample, EngineError> {
         if !s.stamp.is_finite() {
@@ -181,6 +206,8 @@ impl CleanSample {
             rejected,
             device_velocity_mps: s.device_velocity_mps.filter(|_| device_velocity_rejected.is_none()),
             device_velocity_rejected,
+            dvl_to_ned: s.dvl_to_ned.filter(|q| q.coords.iter().all(|x| x.is_finite())),
+            depth_rate_mps: s.depth_rate_mps.filter(|r| r.is_finite() && r.abs() <= max_beam_mps),
         })
     }
 

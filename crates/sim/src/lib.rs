@@ -114,6 +114,8 @@ impl SimPing {
             depth: Some(self.depth),
             device_valid: None,
             device_velocity_mps: None,
+            dvl_to_ned: None,
+            depth_rate_mps: None,
         }
     }
 
@@ -127,6 +129,8 @@ impl SimPing {
             depth: Some(self.depth),
             device_valid: None,
             device_velocity_mps: None,
+            dvl_to_ned: None,
+            depth_rate_mps: None,
         }
     }
 }

@@ -84,6 +84,8 @@ impl Record {
             depth: None,
             device_valid: None,
             device_velocity_mps: None,
+            dvl_to_ned: None,
+            depth_rate_mps: None,
         }
     }
 

@@ -12,6 +12,7 @@ use dvl_gapfill_core::engine::{EngineConfig, Method};
 use dvl_gapfill_core::faults::{DeviceFlag, FaultConfig};
 use dvl_gapfill_core::geometry::{BeamGeometry, GeometryConfig, BEAMS};
 use dvl_gapfill_core::model::Backend;
+use dvl_gapfill_core::vertical::DepthRowConfig;
 use dvl_gapfill_core::window::WindowConfig;
 use dvl_gapfill_rosargs::{resolve_params, ParamKind, ParamSpec, ParamValue, ResolvedParams, RosArgs, RosArgsError};
 
@@ -365,6 +366,12 @@ fn engine_config(t: &Typed) -> Result<EngineConfig, ConfigError> {
             device_velocity: t.bool("fault.device_velocity")?,
             lookahead_max_s: t.f64("fault.lookahead_max_s")?,
             lookahead_gate_sigma: t.f64("fault.lookahead_gate_sigma")?,
+        },
+        depth_row: DepthRowConfig {
+            enabled: t.bool("depth.rate_row")?,
+            sigma_floor_mps: t.f64("depth.rate_sigma_floor_mps")?,
+            min_variance_reduction: t.f64("depth.rate_min_variance_reduction")?,
+            gate_sigma: t.f64("depth.rate_gate_sigma")?,
         },
     };
     BeamGeometry::new(engine.geometry.clone()).map_err(|e| t.wrong("geometry.azimuths_deg", e.to_string()))?;

@@ -64,6 +64,8 @@ fn sample(header: &Header, altitude_m: f64, beams: [Option<f64>; BEAMS], beam_si
         depth: None,
         device_valid: None,
         device_velocity_mps: None,
+        dvl_to_ned: None,
+        depth_rate_mps: None,
     }
 }
 
