@@ -38,7 +38,7 @@ use crate::geometry::{BeamGeometry, BEAMS};
 use crate::model::{ModelBank, PassCounts};
 use crate::output_guard;
 use crate::pattern::Pattern;
-use crate::vertical::DepthRowUse;
+use crate::vertical::{self, DepthRowUse};
 use crate::window::{BeamSource, TimeEvent, Window};
 use nalgebra::{DMatrix, Matrix3, Matrix4};
 
@@ -173,6 +173,7 @@ impl Engine {
     pub fn reset(&mut self) {
         self.window.clear();
         self.est.reset_base(true);
+        self.est.depth_aid_mut().reset();
         self.last_solved_stamp = None;
         self.calib.reset();
     }
@@ -268,6 +269,7 @@ impl Engine {
         let clean = &screened.sample;
         let (plan, live) = self.calib.plan(clean.pattern, age);
         let mut est = self.est.fill(clean, age, &self.window, &plan);
+        let depth_row = self.aid_with_depth(clean, &mut est);
         let mut beam_cov = None;
         if let Some(c) = est.covariance.as_mut() {
             let floor_mps = self.est.config().min_sigma_mps;
@@ -296,14 +298,43 @@ impl Engine {
         {
             est.fallback = Some(Fallback::NoModel);
         }
-        Planned { estimate: est, live, beam_covariance: beam_cov, depth_row: DepthRowUse::NotNeeded }
+        Planned { estimate: est, live, beam_covariance: beam_cov, depth_row }
+    }
+
+    /// Conditions the fill `est` of `clean` on the ping's depth rate where
+    /// the measured beams leave directions open ([`crate::vertical`]): the
+    /// velocity, its covariance and the filled beams; what the row did.
+    fn aid_with_depth(&self, clean: &CleanSample, est: &mut Estimate) -> DepthRowUse {
+        let (Ok(v), Some(cov)) = (est.velocity, est.covariance) else {
+            return DepthRowUse::NotNeeded;
+        };
+        if clean.pattern.measured_count() >= 3 {
+            return DepthRowUse::NotNeeded;
+        }
+        let open = self.est.open_basis(clean.pattern);
+        let scored = self.calib.active();
+        match vertical::condition(&self.est.config().depth_row, self.est.depth_aid(), scored, (clean, open), &v, &cov) {
+            Ok(aided) => {
+                est.velocity = Ok(aided.velocity);
+                est.covariance = Some(aided.covariance);
+                let geometry = self.est.geometry();
+                for i in (0..BEAMS).filter(|&i| est.source[i] == BeamSource::Filled) {
+                    est.beams[i] = geometry.row(i).dot(&aided.velocity);
+                }
+                DepthRowUse::Used
+            }
+            Err(why) => why,
+        }
     }
 
     /// Records `clean` (estimated as `est` at outage age `age`): the outage
-    /// clock, and the window when it has a velocity.
+    /// clock, the depth rate's noise, and the window when it has a velocity.
     fn record(&mut self, clean: &CleanSample, est: &Estimate, age: f64) {
         if clean.pattern.measured_count() >= 3 {
             self.last_solved_stamp = Some(clean.stamp);
+        }
+        if let (true, Ok(u), Some(cov)) = (clean.pattern == Pattern::ALL_MEASURED, est.velocity, est.covariance) {
+            self.est.depth_aid_mut().noise.observe(clean, &u, &cov);
         }
         // only the state_space method and the default one (a self-scoring candidate) read the
         // base: the others pay nothing for it

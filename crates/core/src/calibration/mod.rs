@@ -45,6 +45,7 @@ use crate::outcome::{Estimate, LiveChoice, Method};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
 use crate::state_space::{ShadowBeliefs, VelocityBelief};
+use crate::vertical::ShadowTrial;
 use crate::window::Window;
 use candidates::SLOTS;
 use rollout::{HoldScore, OutageSpan, RolloutScore, Rollouts};
@@ -247,6 +248,7 @@ impl Calibrator {
             let masked = c.masked(p);
             let mut errs = [None; SLOTS];
             let mut cands = [None; SLOTS];
+            let chosen = self.score.method(p, self.configured);
             for (j, m) in self.score.candidates(p) {
                 cands[j] = Some(m);
             }
@@ -263,6 +265,12 @@ impl Calibrator {
                     e.velocity.ok().map(|v| ShadowFill { velocity_mps: v, covariance_m2ps2: e.covariance, beams_mps: e.beams })
                 };
                 let Some(fill) = fill else { continue };
+                if let (true, Some(cov)) = (m == chosen && p.measured_count() <= 2, fill.covariance_m2ps2) {
+                    let open = est.open_basis(p).clone();
+                    let trial = ShadowTrial { pattern: p, clean: &masked, open: &open, truth_mps: &truth.velocity_mps };
+                    let config = est.config().depth_row;
+                    est.depth_aid_mut().observe_shadow(&config, trial, &fill.velocity_mps, &cov);
+                }
                 let reference_noise = match (m, &base_fills) {
                     (Method::StateSpace, Some(shadows)) => state_space_reference_noise(p, truth, shadows),
                     _ => truth.covariance_m2ps2,

@@ -27,6 +27,7 @@ use crate::outcome::{Estimate, Fallback, Fill, Method, Withheld};
 use crate::pattern::Pattern;
 use crate::sample::CleanSample;
 use crate::state_space::{StateSpaceBase, VelocityBelief};
+use crate::vertical::DepthAid;
 use crate::window::{BeamSource, Window, WindowSample};
 
 mod model_pass;
@@ -200,6 +201,8 @@ pub(crate) struct Estimator {
     /// The `state_space` method's belief and learnt noises: the one history
     /// the estimator keeps (read and taught only with that method).
     base: StateSpaceBase,
+    /// What the depth-rate row has learnt ([`crate::vertical`]).
+    depth_aid: DepthAid,
 }
 
 impl Estimator {
@@ -219,7 +222,18 @@ impl Estimator {
             memo: PassMemo::default(),
             track: Vec::with_capacity(16),
             base: StateSpaceBase::default(),
+            depth_aid: DepthAid::default(),
         }
+    }
+
+    /// What the depth-rate row has learnt.
+    pub(crate) fn depth_aid(&self) -> &DepthAid {
+        &self.depth_aid
+    }
+
+    /// What the depth-rate row has learnt, to teach it.
+    pub(crate) fn depth_aid_mut(&mut self) -> &mut DepthAid {
+        &mut self.depth_aid
     }
 
     /// The configuration in force.
