@@ -3,7 +3,12 @@
 //! geometry, attitude and depth from `gt.csv` at a lag of `--lag` rows), every
 //! partial pattern previewed on every four-beam ping, with the row on and off.
 //!
-//! `cargo run --release --example akit_probe -- [--lag ROWS] [--models DIR] TRAJECTORY_DIR...`
+//! `cargo run --release --example akit_probe -- [--lag ROWS | --tau S | --fit-tau] [--models DIR] TRAJECTORY_DIR...`
+//!
+//! `--fit-tau`: for each trajectory, the INS offset is fitted on the others
+//! (a 0.25 s grid over 0–3 s, by the depth rate's RMS disagreement with the
+//! DVL's world-vertical velocity: no fill is scored to choose it). Its
+//! output is the table in `docs/journal.md`, 2026-12-25, "Depth and attitude".
 
 use std::path::{Path, PathBuf};
 
@@ -71,7 +76,6 @@ struct Acc {
     n: f64,
     nees: f64,
     k: f64,
-    used: f64,
 }
 
 fn main() {
@@ -149,14 +153,13 @@ fn main() {
             let [off, on] = &acc[mi][pi];
             let rms = |a: &Acc| (a.sq / a.n.max(1.0)).sqrt();
             println!(
-                "  {:>5}  off {:.4}  on {:.4}  {:+6.1}%  nees/dim off {:.2} on {:.2}  used {:.0}",
+                "  {:>5}  off {:.4}  on {:.4}  {:+6.1}%  nees/dim off {:.2} on {:.2}",
                 p.to_string(),
                 rms(off),
                 rms(on),
                 100.0 * (rms(on) / rms(off) - 1.0),
                 off.nees / off.k.max(1.0),
                 on.nees / on.k.max(1.0),
-                on.used
             );
         }
     }

@@ -214,7 +214,11 @@ fn condition_unscored(
     let aided = (aided + aided.transpose()) * 0.5;
     let before = (projector * cov * projector).trace();
     let after = (projector * aided * projector).trace();
-    if !(before > 0.0) || before - after < config.min_variance_reduction * before || aided.symmetric_eigenvalues().min() < 0.0 {
+    if before.is_nan()
+        || before <= 0.0
+        || before - after < config.min_variance_reduction * before
+        || aided.symmetric_eigenvalues().min() < 0.0
+    {
         return Err(DepthRowUse::Uninformative);
     }
     Ok(AidedFill { velocity: v_mps + gain * innovation, covariance: aided })
@@ -268,7 +272,7 @@ impl DepthAid {
     /// (`None` while too few shadow fills are scored).
     fn better_on(&self, p: crate::pattern::Pattern) -> Option<bool> {
         let t = self.trials[p.bits() as usize];
-        (t.pings >= DepthRateNoise::MIN_PINGS).then(|| t.with_m2ps2 < BETTER_RATIO * t.without_m2ps2)
+        (t.pings >= DepthRateNoise::MIN_PINGS).then_some(t.with_m2ps2 < BETTER_RATIO * t.without_m2ps2)
     }
 
     /// Forgets what was learnt.
