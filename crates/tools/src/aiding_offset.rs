@@ -13,6 +13,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use dvl_gapfill_core::vertical::down_in_dvl;
 
+/// The depth rate (m/s, positive descending) and the attitude (DVL → NED)
+/// at one aiding time, where the recording has them.
+pub type AidingAt = Option<(f64, UnitQuaternion<f64>)>;
+
 /// The offsets tried, s: `min_s, min_s + step_s, …, max_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OffsetGrid {
@@ -64,7 +68,7 @@ pub fn fit_offset(
     grid: &OffsetGrid,
     solves: &[(f64, Vector3<f64>)],
     min_pings: usize,
-    mut pair: impl FnMut(f64) -> Option<(f64, UnitQuaternion<f64>)>,
+    mut pair: impl FnMut(f64) -> AidingAt,
 ) -> Option<OffsetFit> {
     let mut curve = Vec::new();
     for tau in grid.offsets() {
@@ -111,7 +115,7 @@ mod tests {
 
     /// A vehicle diving and climbing at 1 Hz whose aiding sensor stamps
     /// `late_s` late: the fit finds the lateness.
-    fn diving(late_s: f64) -> (Vec<(f64, Vector3<f64>)>, impl FnMut(f64) -> Option<(f64, UnitQuaternion<f64>)>) {
+    fn diving(late_s: f64) -> (Vec<(f64, Vector3<f64>)>, impl FnMut(f64) -> AidingAt) {
         let w_mps = |t: f64| 0.3 * (0.2 * t).sin() + 0.1 * (0.05 * t).cos();
         let solves = (0..300).map(|k| (k as f64, Vector3::new(1.5, 0.0, w_mps(k as f64)))).collect();
         // level vehicle: the depth rate is the DVL's z; the sensor's stamp t is the truth at t − late
