@@ -113,21 +113,25 @@ fn refine(curve: &[(f64, f64, usize)], best: usize) -> f64 {
 mod tests {
     use super::*;
 
-    /// A vehicle diving and climbing at 1 Hz whose aiding sensor stamps
-    /// `late_s` late: the fit finds the lateness.
-    fn diving(late_s: f64) -> (Vec<(f64, Vector3<f64>)>, impl FnMut(f64) -> AidingAt) {
-        let w_mps = |t: f64| 0.3 * (0.2 * t).sin() + 0.1 * (0.05 * t).cos();
-        let solves = (0..300).map(|k| (k as f64, Vector3::new(1.5, 0.0, w_mps(k as f64)))).collect();
-        // level vehicle: the depth rate is the DVL's z; the sensor's stamp t is the truth at t − late
-        let pair = move |t: f64| (t > late_s && t < 300.0 + late_s).then(|| (w_mps(t - late_s), UnitQuaternion::identity()));
-        (solves, pair)
+    /// A vehicle diving and climbing: its vertical velocity, m/s.
+    fn w_mps(t: f64) -> f64 {
+        0.3 * (0.2 * t).sin() + 0.1 * (0.05 * t).cos()
+    }
+
+    /// Solves of the diving vehicle at 1 Hz.
+    fn solves() -> Vec<(f64, Vector3<f64>)> {
+        (0..300).map(|k| (k as f64, Vector3::new(1.5, 0.0, w_mps(k as f64)))).collect()
+    }
+
+    /// Its aiding, stamped `late_s` late: level, so the depth rate is the DVL's z.
+    fn aiding(late_s: f64) -> impl FnMut(f64) -> AidingAt {
+        move |t: f64| (t > late_s && t < 300.0 + late_s).then(|| (w_mps(t - late_s), UnitQuaternion::identity()))
     }
 
     #[test]
     fn the_fit_finds_how_late_the_aiding_is_stamped_between_grid_points() {
         for late_s in [0.0, 1.0, 1.37, -0.6] {
-            let (solves, pair) = diving(late_s);
-            let fit = fit_offset(&OffsetGrid::default(), &solves, 50, pair).unwrap();
+            let fit = fit_offset(&OffsetGrid::default(), &solves(), 50, aiding(late_s)).unwrap();
             assert!((fit.offset_s - late_s).abs() < 0.02, "{late_s}: {}", fit.offset_s);
             assert!(fit.rms_mps < 0.002, "{}", fit.rms_mps);
             if late_s != 0.0 {
@@ -138,8 +142,7 @@ mod tests {
 
     #[test]
     fn without_aiding_there_is_no_fit() {
-        let (solves, _) = diving(0.0);
-        assert_eq!(fit_offset(&OffsetGrid::default(), &solves, 1, |_| None), None);
+        assert_eq!(fit_offset(&OffsetGrid::default(), &solves(), 1, |_| None), None);
         assert_eq!(OffsetGrid { min_s: 0.0, max_s: 1.0, step_s: 0.5 }.offsets(), vec![0.0, 0.5, 1.0]);
     }
 }
