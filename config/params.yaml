@@ -29,6 +29,9 @@ dvl_gapfill:
       gravity_mps2: 9.80665
       # Depth older than this versus the DVL stamp (header stamps), s, is stale and not used (0..3600). Default 2.
       timeout_s: 2.0
+      # The depth sensor's stamps are late by this, s (-5..5): a ping stamped t takes the depth (and
+      # the depth rate over the ping period before) at t + offset. Default 0.
+      time_offset_s: 0.0
       # Use the depth rate, with the attitude (attitude.source), as a measurement of the
       # world-vertical velocity in fills, only where it informs the directions the measured
       # beams leave open. Its noise is learnt from four-beam pings. Default true.
@@ -39,6 +42,28 @@ dvl_gapfill:
       rate_min_variance_reduction: 0.02
       # A depth rate whose innovation is beyond this many sigma is not used (1..100). Default 5.
       rate_gate_sigma: 5.0
+    attitude:
+      # Attitude input: imu (sensor_msgs/Imu orientation) | odometry (nav_msgs/Odometry
+      # pose.pose.orientation) | none. Default none. With a source set, each ping waits for an
+      # attitude message stamped at or after its target stamp (docs/node.md, Inputs).
+      source: none
+      # Attitude topic. Default imu/data.
+      topic: imu/data
+      # A ping whose target stamp is farther than this from the attitude messages on either side
+      # of it gets no attitude, s (0.001..3600). Default 1.
+      timeout_s: 1.0
+      # The orientation's frames: enu (REP-103: ENU world, FLU body) | ned (NED world, FRD body,
+      # as many marine INS publish). Default enu.
+      world_frame: enu
+      # Rotation from the DVL beam frame to the vehicle body frame in FRD axes, deg (-360..360):
+      # [roll, pitch, yaw], R = Rz(yaw) Ry(pitch) Rx(roll). Default [0, 0, 0] (DVL aligned).
+      dvl_to_body_rpy_deg: [0.0, 0.0, 0.0]
+      # The attitude's stamps are late by this, s (-5..5): a ping stamped t takes the attitude
+      # at t + offset (slerped between the messages around it). Default 0.
+      time_offset_s: 0.0
+      # A message whose rotation from the previous one implies a faster turn is refused as
+      # jumping, deg/s (1..100000). Default 180.
+      max_rate_dps: 180.0
     output:
       # geometry_msgs/TwistWithCovarianceStamped output topic. Default dvl/twist.
       twist_topic: dvl/twist

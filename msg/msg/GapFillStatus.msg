@@ -74,3 +74,9 @@ float64 hold_rms
 # correlation between filled beams, and between filled and measured ones, is here (docs/node.md).
 # All NaN when no velocity or no covariance is published.
 float64[16] beam_covariance
+
+# The depth-rate row's use in this fill [-]: "used" (conditioned on the depth rate), "not_needed" (three or
+# four beams measured, or no velocity), "off" (depth.rate_row false), "no_depth" (no depth rate on the ping),
+# "no_attitude" (no attitude on the ping), "not_learnt" (its noise not learnt yet), "uninformative" (it
+# barely informs the open directions) or "gated" (its innovation too large); docs/node.md. "not_needed" when rejected.
+string depth_row

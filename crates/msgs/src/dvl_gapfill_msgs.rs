@@ -71,6 +71,9 @@ pub struct GapFillStatus {
     /// Covariance of the completed beams, m²/s², row-major 4 × 4 (beam 1
     /// first); all NaN when no velocity or no covariance is published.
     pub beam_covariance: [f64; 16],
+    /// The depth-rate row's use in this fill: `used`, `not_needed`, `off`,
+    /// `no_depth`, `no_attitude`, `not_learnt`, `uninformative` or `gated`.
+    pub depth_row: String,
 }
 
 impl GapFillStatus {

@@ -1,4 +1,5 @@
-//! `geometry_msgs`: [`Vector3`], [`Twist`], [`TwistWithCovariance`], [`TwistWithCovarianceStamped`].
+//! `geometry_msgs`: [`Vector3`], [`Twist`], [`TwistWithCovariance`], [`TwistWithCovarianceStamped`],
+//! and the pose types an attitude input reads: [`Point`], [`Quaternion`], [`Pose`], [`PoseWithCovariance`].
 
 use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
@@ -78,3 +79,67 @@ ros_message!(
     "std_msgs/Header header\ngeometry_msgs/TwistWithCovariance twist\n",
     [Header, Time, TwistWithCovariance, Twist, Vector3]
 );
+
+/// `geometry_msgs/msg/Point`: a position, m.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Point {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// z, m.
+    pub z: f64,
+}
+
+ros_message!(Point, "geometry_msgs", "Point", "float64 x\nfloat64 y\nfloat64 z\n", []);
+
+/// `geometry_msgs/msg/Quaternion`: an orientation (x, y, z, w; w the scalar part).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// x component.
+    pub x: f64,
+    /// y component.
+    pub y: f64,
+    /// z component.
+    pub z: f64,
+    /// w (scalar) component.
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    /// The identity, as the `.msg` defaults say.
+    fn default() -> Self {
+        Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+    }
+}
+
+ros_message!(Quaternion, "geometry_msgs", "Quaternion", "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n", []);
+
+/// `geometry_msgs/msg/Pose`: position and orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    /// Position, m.
+    pub position: Point,
+    /// Orientation.
+    pub orientation: Quaternion,
+}
+
+ros_message!(Pose, "geometry_msgs", "Pose", "Point position\nQuaternion orientation\n", [Point, Quaternion]);
+
+/// `geometry_msgs/msg/PoseWithCovariance`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    /// The pose.
+    pub pose: Pose,
+    /// Row-major 6×6 covariance of (x, y, z, rot x, rot y, rot z).
+    #[serde(with = "BigArray")]
+    pub covariance: [f64; 36],
+}
+
+impl Default for PoseWithCovariance {
+    fn default() -> Self {
+        PoseWithCovariance { pose: Pose::default(), covariance: [0.0; 36] }
+    }
+}
+
+ros_message!(PoseWithCovariance, "geometry_msgs", "PoseWithCovariance", "Pose pose\nfloat64[36] covariance\n", [Pose, Point, Quaternion]);

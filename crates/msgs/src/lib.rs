@@ -25,6 +25,7 @@ pub mod dvl_msgs;
 pub mod fixtures;
 pub mod geometry_msgs;
 pub mod marine_acoustic_msgs;
+pub mod nav_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;
 pub mod typehash;

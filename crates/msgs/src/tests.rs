@@ -67,6 +67,7 @@ fn round_trip_every_type() {
         score_rms: 0.012,
         hold_rms: 0.015,
         beam_covariance: std::array::from_fn(|k| k as f64 * 1e-6),
+        depth_row: "uninformative".into(),
     });
     round_trip(&marine_dvl());
     round_trip(&wl_beam(2, 0.3, true));
@@ -233,7 +234,8 @@ fn msg_text_field_order_matches_structs() {
             "score_evidence",
             "score_rms",
             "hold_rms",
-            "beam_covariance"
+            "beam_covariance",
+            "depth_row"
         ]
     );
     assert_eq!(fields(DvlBeam::MSG_TEXT), ["id", "velocity", "distance", "rssi", "nsd", "valid"]);

@@ -75,7 +75,8 @@ pub fn register_type_hashes() {
     static DONE: std::sync::Once = std::sync::Once::new();
     DONE.call_once(|| {
         use ::dvl_gapfill_msgs::{
-            diagnostic_msgs, dvl_gapfill_msgs as gapfill, dvl_msgs, geometry_msgs, marine_acoustic_msgs, sensor_msgs, std_msgs, typehash,
+            diagnostic_msgs, dvl_gapfill_msgs as gapfill, dvl_msgs, geometry_msgs, marine_acoustic_msgs, nav_msgs, sensor_msgs, std_msgs,
+            typehash,
         };
         fn msg<T: RosMessage>() -> (&'static str, Result<String, typehash::Error>) {
             (T::DDS_TYPE, typehash::of::<T>())
@@ -89,6 +90,8 @@ pub fn register_type_hashes() {
             msg::<gapfill::DvlBeams>(),
             msg::<diagnostic_msgs::DiagnosticArray>(),
             msg::<sensor_msgs::FluidPressure>(),
+            msg::<sensor_msgs::Imu>(),
+            msg::<nav_msgs::Odometry>(),
             msg::<std_msgs::Float64>(),
             msg::<marine_acoustic_msgs::Dvl>(),
             msg::<dvl_msgs::Dvl>(),

@@ -8,6 +8,10 @@
 //!   `std_msgs/Float64` depth, m). A depth is used for a DVL sample only when
 //!   its header stamp is within `depth.timeout_s` of the DVL stamp; Float64 has
 //!   no header, so it is taken as valid at the latest DVL stamp when it arrives.
+//!   Optionally an attitude topic (`sensor_msgs/Imu` orientation or
+//!   `nav_msgs/Odometry` pose orientation, `attitude.*`): with it, a ping waits
+//!   for the attitude (and depth) stamped after it, at most
+//!   [`NodeCore::max_aiding_wait`] of wall time ([`crate::pipeline`]'s wait).
 //! * **Outputs**, per input sample: a `dvl_gapfill_msgs/GapFillStatus` always,
 //!   and a `geometry_msgs/TwistWithCovarianceStamped` when the engine claims a
 //!   velocity (≥ 1 valid beam, see the engine's rules). Both are stamped with
@@ -70,6 +74,7 @@ use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_rosargs::ParamValue as PV;
 
 use crate::params::{DepthConfig, NodeConfig, QosConfig, Reliability};
+use crate::pipeline::attitude::{AttitudeEvent, AttitudeMessage, AttitudeVisitor};
 use crate::pipeline::input::{Decoded, DepthEvent, DepthMessage, DepthVisitor, InputMessage, InputVisitor};
 use crate::pipeline::{build_engine, Counters, NodeCore, Outputs};
 
@@ -229,14 +234,20 @@ pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: i
         Some(sub) => sub.events(&config.depth),
         None => Box::pin(futures::stream::pending()),
     };
+    let attitude_sub = config.attitude.source.visit(AttitudeInput { node: &mut node, config: &config }).transpose()?;
+    let attitude = match &attitude_sub {
+        Some(sub) => sub.events(),
+        None => Box::pin(futures::stream::pending()),
+    };
     let spinner = node.spinner().map_err(|e| NodeError::dds("spinner", e))?;
     let spin = spinner.spin().map(|r| {
         if let Err(e) = r {
             log::error!("ros2-client spinner stopped: {e}");
         }
     });
+    let aiding = Aiding { depth, attitude };
     let looped =
-        EventLoop { config: &config, pubs, core, spin, shutdown, depth, rosout, rosout_queue: rosout::take_queue(), param_services };
+        EventLoop { config: &config, pubs, core, spin, shutdown, aiding, rosout, rosout_queue: rosout::take_queue(), param_services };
     config.input_type.visit(InputRun { context, node: &mut node, looped }).await
 }
 
@@ -270,6 +281,44 @@ impl DepthVisitor for DepthInput<'_> {
         let sub = subscribe::<T>(self.node, &self.config.depth.topic, &qos_profile(&self.config.qos_in), "depth")?;
         Ok(Box::new(sub))
     }
+}
+
+type AttitudeStream<'a> = Pin<Box<dyn Stream<Item = AttitudeEvent> + 'a>>;
+
+/// An attitude subscription of any attitude message type.
+trait AttitudeSubscription {
+    /// Its messages as attitude events.
+    fn events(&self) -> AttitudeStream<'_>;
+}
+
+impl<T: AttitudeMessage> AttitudeSubscription for ros2_client::Subscription<T> {
+    fn events(&self) -> AttitudeStream<'_> {
+        Box::pin(self.async_stream().filter_map(|r| {
+            let event = r.ok().map(|(m, _)| m.event());
+            async move { event }
+        }))
+    }
+}
+
+/// Subscribes to the attitude topic with message type `T`
+/// ([`AttitudeSource::visit`](crate::pipeline::attitude::AttitudeSource::visit)).
+struct AttitudeInput<'a> {
+    node: &'a mut ros2_client::Node,
+    config: &'a NodeConfig,
+}
+
+impl AttitudeVisitor for AttitudeInput<'_> {
+    type Output = Result<Box<dyn AttitudeSubscription>, NodeError>;
+    fn visit<T: AttitudeMessage>(self) -> Self::Output {
+        let sub = subscribe::<T>(self.node, &self.config.attitude.topic, &qos_profile(&self.config.qos_in), "attitude")?;
+        Ok(Box::new(sub))
+    }
+}
+
+/// The aiding inputs' event streams (pending when not configured).
+struct Aiding<'a> {
+    depth: DepthStream<'a>,
+    attitude: AttitudeStream<'a>,
 }
 
 /// Subscribes to the input topic with message type `T` and runs the event
@@ -371,6 +420,25 @@ impl Pubs {
     }
 }
 
+impl Pubs {
+    /// Publishes released outputs in order ([`Pubs::publish`]).
+    async fn publish_all(&self, outs: Vec<Outputs>, report: &mut NodeReport) {
+        for out in outs {
+            self.publish(out, report).await;
+        }
+    }
+}
+
+/// A timer's deadline: off when nothing waits, `max` from now when something
+/// began to wait (`renew`, or no deadline yet), else unchanged.
+fn deadline(waiting: bool, renew: bool, current: Option<tokio::time::Instant>, max: Duration) -> Option<tokio::time::Instant> {
+    match (waiting, current) {
+        (false, _) => None,
+        (true, Some(t)) if !renew => Some(t),
+        (true, _) => Some(tokio::time::Instant::now() + max),
+    }
+}
+
 type InputItem = Result<Decoded, String>;
 
 /// The node's event loop: inputs, depth, QoS events, the diagnostics timer
@@ -381,7 +449,7 @@ struct EventLoop<'a, S, F> {
     core: NodeCore,
     spin: S,
     shutdown: F,
-    depth: DepthStream<'a>,
+    aiding: Aiding<'a>,
     rosout: rosout::Rosout,
     rosout_queue: Option<rosout::RosoutQueue>,
     param_services: params_srv::ParamServices,
@@ -402,7 +470,8 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
         mut inputs: impl Stream<Item = InputItem> + Unpin,
         mut qos_events: impl Stream<Item = (String, String)> + Unpin,
     ) -> Result<NodeReport, NodeError> {
-        let EventLoop { config, pubs, mut core, spin, shutdown, mut depth, rosout, mut rosout_queue, param_services } = self;
+        let EventLoop { config, pubs, mut core, spin, shutdown, aiding, rosout, mut rosout_queue, param_services } = self;
+        let Aiding { mut depth, mut attitude } = aiding;
         let mut param_requests = param_services.requests();
         let models_loaded = core.engine().bank().len();
         let mut report = NodeReport { models_loaded, ..NodeReport::default() };
@@ -411,6 +480,8 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
         let mut last_input: Option<Instant> = None;
         let max_deferral = core.max_deferral();
         let mut deferred_until: Option<tokio::time::Instant> = None;
+        let max_aiding_wait = core.max_aiding_wait();
+        let mut aiding_until: Option<tokio::time::Instant> = None;
         let spin = spin.fuse();
         let shutdown = shutdown.fuse();
         futures::pin_mut!(spin, shutdown);
@@ -428,11 +499,12 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                         }
                         Ok(decoded) => {
                             last_input = Some(Instant::now());
-                            for out in core.on_message(decoded) {
-                                pubs.publish(out, &mut report).await;
-                            }
+                            let deferred = core.counters().deferred;
+                            let outs = core.on_message(decoded);
+                            pubs.publish_all(outs, &mut report).await;
                             // a deferred ping waits for the next one at most fault.lookahead_max_s
-                            deferred_until = core.is_deferring().then(|| tokio::time::Instant::now() + max_deferral);
+                            deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
+                            aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
                         }
                     }
                 }
@@ -446,7 +518,28 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                     log::warn!("publisher on {topic} offers QoS incompatible with the node's ({policy}): it is not received");
                     core.on_incompatible_qos(&topic, &policy);
                 }
-                Some(event) = depth.next() => core.on_depth_event(event),
+                _ = tokio::time::sleep_until(aiding_until.unwrap_or_else(tokio::time::Instant::now)), if aiding_until.is_some() => {
+                    // the aiding did not come in time: the pings go without it
+                    aiding_until = None;
+                    let deferred = core.counters().deferred;
+                    let outs = core.release_all_waiting();
+                    pubs.publish_all(outs, &mut report).await;
+                    deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
+                }
+                Some(event) = depth.next() => {
+                    let deferred = core.counters().deferred;
+                    let outs = core.on_depth_event(event);
+                    pubs.publish_all(outs, &mut report).await;
+                    deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
+                    aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
+                }
+                Some(event) = attitude.next() => {
+                    let deferred = core.counters().deferred;
+                    let outs = core.on_attitude(event);
+                    pubs.publish_all(outs, &mut report).await;
+                    deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
+                    aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
+                }
                 Some((req_id, request)) = param_requests.next() => param_services.answer(node, req_id, request).await,
                 _ = diag_timer.tick() => {
                     let arr = core.diagnostics(last_input.map(|t| t.elapsed().as_secs_f64()));
@@ -458,10 +551,9 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                 Some(line) = next_line(&mut rosout_queue) => rosout.publish(line),
             }
         }
-        // a ping still held when the inputs end or the node stops is published, decided from one side
-        if let Some(out) = core.flush_deferred() {
-            pubs.publish(out, &mut report).await;
-        }
+        // pings still held when the inputs end or the node stops are published (a deferred one decided from one side)
+        let outs = core.flush_all();
+        pubs.publish_all(outs, &mut report).await;
         // lines logged while stopping
         while let Some(line) = rosout_queue.as_mut().and_then(|q| q.try_recv().ok()) {
             rosout.publish(line);

@@ -16,6 +16,7 @@ use dvl_gapfill_core::vertical::DepthRowConfig;
 use dvl_gapfill_core::window::WindowConfig;
 use dvl_gapfill_rosargs::{resolve_params, ParamKind, ParamSpec, ParamValue, ResolvedParams, RosArgs, RosArgsError};
 
+pub use crate::pipeline::attitude::{AttitudeConfig, AttitudeSource, WorldFrame};
 pub use crate::pipeline::input::{DepthConfig, DepthSource, InputType};
 
 mod table;
@@ -119,6 +120,8 @@ pub struct NodeConfig {
     pub input_type: InputType,
     /// Depth input.
     pub depth: DepthConfig,
+    /// Attitude input.
+    pub attitude: AttitudeConfig,
     /// Twist output topic (resolved).
     pub twist_topic: String,
     /// Status output topic (resolved).
@@ -216,9 +219,13 @@ impl Typed<'_> {
     }
 
     fn beams(&self, k: &str) -> Result<[f64; BEAMS], ConfigError> {
+        self.numbers::<BEAMS>(k)
+    }
+
+    fn numbers<const N: usize>(&self, k: &str) -> Result<[f64; N], ConfigError> {
         let v = self.value(k)?;
-        let a = v.as_f64_array().ok_or_else(|| self.wrong(k, format!("expected a list of {BEAMS} numbers, found {v}")))?;
-        <[f64; BEAMS]>::try_from(a.as_slice()).map_err(|_| self.wrong(k, format!("expected {BEAMS} numbers, found {}", a.len())))
+        let a = v.as_f64_array().ok_or_else(|| self.wrong(k, format!("expected a list of {N} numbers, found {v}")))?;
+        <[f64; N]>::try_from(a.as_slice()).map_err(|_| self.wrong(k, format!("expected {N} numbers, found {}", a.len())))
     }
 
     /// A string parameter parsed into its enum (`Method`, `DepthSource`, …).
@@ -423,6 +430,16 @@ impl NodeConfig {
                 p_atm_pa: t.f64("depth.p_atm_pa")?,
                 gravity_mps2: t.f64("depth.gravity_mps2")?,
                 timeout_s: t.f64("depth.timeout_s")?,
+                time_offset_s: t.f64("depth.time_offset_s")?,
+            },
+            attitude: AttitudeConfig {
+                source: t.parse("attitude.source")?,
+                topic: topic("attitude.topic")?,
+                timeout_s: t.f64("attitude.timeout_s")?,
+                world_frame: t.parse("attitude.world_frame")?,
+                dvl_to_body_rpy_deg: t.numbers::<3>("attitude.dvl_to_body_rpy_deg")?,
+                time_offset_s: t.f64("attitude.time_offset_s")?,
+                max_rate_dps: t.f64("attitude.max_rate_dps")?,
             },
             twist_topic: topic("output.twist_topic")?,
             status_topic: topic("output.status_topic")?,
@@ -449,11 +466,14 @@ impl NodeConfig {
     }
 
     /// Every topic the node reads or writes, with the parameter that names it
-    /// (depth only when a depth source is set, the completed beams only when on).
+    /// (depth and attitude only when their source is set, the completed beams only when on).
     pub fn topics(&self) -> Vec<(&'static str, &str)> {
         let mut topics = vec![("input.topic", self.input_topic.as_str())];
         if self.depth.source != DepthSource::None {
             topics.push(("depth.topic", self.depth.topic.as_str()));
+        }
+        if self.attitude.wanted() {
+            topics.push(("attitude.topic", self.attitude.topic.as_str()));
         }
         topics.extend([("output.twist_topic", self.twist_topic.as_str()), ("output.status_topic", self.status_topic.as_str())]);
         if let Some(b) = &self.beams_topic {

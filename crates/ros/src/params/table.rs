@@ -54,10 +54,27 @@ pub fn table() -> Vec<ParamSpec> {
         p!("depth.p_atm_pa", Double, d(101_325.0), "Pa", range = 0.0, 200_000.0, "atmospheric pressure subtracted before pressure to depth"),
         p!("depth.gravity_mps2", Double, d(9.80665), "m/s^2", range = 9.7, 9.9, "gravity for pressure to depth"),
         p!("depth.timeout_s", Double, d(2.0), "s", range = 0.0, 3600.0, "a depth whose stamp is older than this versus the DVL stamp is stale and not used"),
+        p!("depth.time_offset_s", Double, d(0.0), "s", range = -5.0, 5.0, "the depth sensor's stamps are late by this: a ping stamped t takes the depth (rate) at t + offset"),
         p!("depth.rate_row", Bool, ParamValue::Bool(e.depth_row.enabled), "", "use the depth rate, with the attitude, as a measurement of the world-vertical velocity in fills (only where it informs the directions the measured beams leave open)"),
         p!("depth.rate_sigma_floor_mps", Double, d(e.depth_row.sigma_floor_mps), "m/s", range = 0.0001, 1.0, "floor on the depth rate's noise sigma, which is learnt from four-beam pings"),
         p!("depth.rate_min_variance_reduction", Double, d(e.depth_row.min_variance_reduction), "", range = 0.0, 1.0, "the depth rate is used only where it shrinks the open directions' variance by at least this fraction"),
         p!("depth.rate_gate_sigma", Double, d(e.depth_row.gate_sigma), "sigma", range = 1.0, 100.0, "a depth rate whose innovation is beyond this many sigma is not used"),
+        ParamSpec {
+            choices: &AttitudeSource::NAMES,
+            ..p!("attitude.source", Str, s("none"), "", "attitude input: imu (sensor_msgs/Imu orientation), odometry (nav_msgs/Odometry pose orientation), or none")
+        },
+        p!("attitude.topic", Str, s("imu/data"), "", "attitude input topic"),
+        p!("attitude.timeout_s", Double, d(1.0), "s", range = 0.001, 3600.0, "a ping whose target stamp is farther than this from the attitude messages around it gets no attitude"),
+        ParamSpec {
+            choices: &WorldFrame::NAMES,
+            ..p!("attitude.world_frame", Str, s("enu"), "", "the orientation's frames: enu (REP-103, ENU world and FLU body) or ned (NED world and FRD body)")
+        },
+        ParamSpec {
+            len: Some(3),
+            ..p!("attitude.dvl_to_body_rpy_deg", DoubleArray, ParamValue::DoubleArray(vec![0.0; 3]), "deg", range = -360.0, 360.0, "rotation from the DVL beam frame to the body frame in FRD axes: roll, pitch, yaw")
+        },
+        p!("attitude.time_offset_s", Double, d(0.0), "s", range = -5.0, 5.0, "the attitude's stamps are late by this: a ping stamped t takes the attitude at t + offset"),
+        p!("attitude.max_rate_dps", Double, d(180.0), "deg/s", range = 1.0, 100_000.0, "an attitude message whose rotation from the previous one implies a faster turn is refused as jumping"),
         p!("output.twist_topic", Str, s("dvl/twist"), "", "geometry_msgs/TwistWithCovarianceStamped output topic"),
         p!("output.status_topic", Str, s("dvl/gapfill_status"), "", "dvl_gapfill_msgs/GapFillStatus output topic (one per input sample)"),
         p!("output.beams_topic", Str, s("dvl/beams_completed"), "", "marine_acoustic_msgs/Dvl completed-beams output topic (one per input sample); empty switches it off"),

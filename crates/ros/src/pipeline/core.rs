@@ -4,6 +4,8 @@
 
 use std::collections::VecDeque;
 
+use nalgebra::UnitQuaternion;
+
 use dvl_gapfill_core::beam_fit::{GeometryCheck, GeometryVerdict};
 use dvl_gapfill_core::defer::Deferral;
 use dvl_gapfill_core::engine::{DvlSample, Engine, EngineError, StepOutput};
@@ -15,11 +17,12 @@ use dvl_gapfill_msgs::geometry_msgs::{Twist, TwistWithCovariance, TwistWithCovar
 use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_msgs::std_msgs::Header;
 
+use super::aiding::{AttitudeHistory, DepthHistory, HISTORY_S};
 use super::beams_out::{completed_beams, geometry_unit_vectors, BeamExtras};
 use super::convert;
 pub use super::counters::Counters;
 use super::guard;
-use super::input::{Decoded, DepthEvent};
+use super::input::Decoded;
 use super::status::{live_fields, status_of, twist_covariance};
 use crate::params::{DepthSource, NodeConfig};
 use dvl_gapfill_core::model::{ModelProblem, ProblemKind};
@@ -66,7 +69,19 @@ pub struct NodeCore {
     config: NodeConfig,
     depth: Option<DepthFix>,
     last_stamp: Option<f64>,
-    last_dvl_stamp_for_depth: Option<f64>,
+    pub(super) last_dvl_stamp_for_depth: Option<f64>,
+    /// The accepted depth messages ([`super::aiding`]).
+    pub(super) depth_history: DepthHistory,
+    /// The accepted attitude messages.
+    pub(super) attitude: AttitudeHistory,
+    /// `attitude.dvl_to_body_rpy_deg` as a rotation.
+    pub(super) dvl_to_body: UnitQuaternion<f64>,
+    /// Pings waiting for their aiding, oldest first ([`super::wait`]).
+    pub(super) waiting: VecDeque<Decoded>,
+    /// The newest DVL stamp offered, s.
+    pub(super) newest_dvl_stamp_s: Option<f64>,
+    /// The attitude and depth rate paired with the last ping stepped.
+    pub(super) last_aiding: (Option<UnitQuaternion<f64>>, Option<f64>),
     counters: Counters,
     /// (stamp, |error velocity|) of recent 4-beam samples, for the median.
     recent_ev: VecDeque<(f64, f64)>,
@@ -102,12 +117,24 @@ impl NodeCore {
         // NodeConfig refuses a geometry whose vectors cannot go into the message
         let beam_unit_vec = config.beams_topic.as_ref().and_then(|_| geometry_unit_vectors(engine.geometry()).ok());
         let deferral = Deferral::new(engine.config());
+        let period_s = config.engine.sample_period_s;
+        let horizon = |offset_s: f64, timeout_s: f64| (2.0 * (offset_s.abs() + timeout_s) + period_s).max(HISTORY_S);
+        let depth_history = DepthHistory::new(config.engine.max_beam_mps, horizon(config.depth.time_offset_s, config.depth.timeout_s));
+        let a = &config.attitude;
+        let attitude = AttitudeHistory::new(a.max_rate_dps, horizon(a.time_offset_s, a.timeout_s));
+        let dvl_to_body = a.dvl_to_body();
         NodeCore {
             engine,
             config,
             depth: None,
             last_stamp: None,
             last_dvl_stamp_for_depth: None,
+            depth_history,
+            attitude,
+            dvl_to_body,
+            waiting: VecDeque::new(),
+            newest_dvl_stamp_s: None,
+            last_aiding: (None, None),
             counters: Counters::default(),
             recent_ev: VecDeque::new(),
             recent_stamps: VecDeque::new(),
@@ -156,31 +183,19 @@ impl NodeCore {
         &self.engine
     }
 
-    /// A `sensor_msgs/FluidPressure` or other stamped depth, m, valid at `stamp`.
-    pub fn on_depth(&mut self, stamp: f64, depth: Option<f64>) {
-        self.counters.depth_msgs += 1;
-        if let Some(d) = depth.filter(|d| d.is_finite()) {
-            if stamp.is_finite() {
-                self.depth = Some(DepthFix { stamp, depth: d });
-            }
-        }
+    /// The configuration.
+    pub fn config(&self) -> &NodeConfig {
+        &self.config
     }
 
-    /// A depth message ([`DepthEvent`]): stamped depths are valid at their
-    /// stamp, unstamped ones at the latest DVL stamp.
-    pub fn on_depth_event(&mut self, event: DepthEvent) {
-        match event {
-            DepthEvent::Stamped(stamp, depth) => self.on_depth(stamp, depth),
-            DepthEvent::Unstamped(depth) => self.on_unstamped_depth(depth),
-        }
+    /// The latest DVL stamp stepped, s.
+    pub(super) fn last_stamp(&self) -> Option<f64> {
+        self.last_stamp
     }
 
-    /// An unstamped depth (`std_msgs/Float64`): valid at the latest DVL stamp.
-    pub fn on_unstamped_depth(&mut self, depth: Option<f64>) {
-        match self.last_dvl_stamp_for_depth {
-            Some(t) => self.on_depth(t, depth),
-            None => self.counters.depth_msgs += 1,
-        }
+    /// The latest accepted depth, valid at `stamp`.
+    pub(super) fn set_latest_depth(&mut self, stamp: f64, depth: f64) {
+        self.depth = Some(DepthFix { stamp, depth });
     }
 
     fn fresh_depth(&self, stamp: f64) -> Option<f64> {
@@ -280,11 +295,12 @@ impl NodeCore {
         };
         self.last_dvl_stamp_for_depth = Some(sample.stamp);
         if self.config.depth.source != DepthSource::None {
-            sample.depth = self.fresh_depth(sample.stamp);
+            sample.depth = self.fresh_depth(sample.stamp + self.config.depth.time_offset_s);
             if sample.depth.is_none() {
                 self.counters.depth_stale += 1;
             }
         }
+        self.pair_aiding(&mut sample);
         let raw_pattern = Pattern::from_measured(&sample.beams.map(|b| b.is_some()));
         match self.engine.step_with_next(&sample, next) {
             Err(e) => {
@@ -473,6 +489,9 @@ impl NodeCore {
         for m in c.refusal_warnings() {
             raise(level::WARN, m, &mut level_);
         }
+        for (l, m) in self.aiding_problems() {
+            raise(l, m, &mut level_);
+        }
         (level_, msgs)
     }
 
@@ -517,10 +536,13 @@ impl NodeCore {
             kv("depth age vs DVL stamp [s]", depth_age.map(|a| Fixed(a, 3).to_string()).unwrap_or_default()),
             kv("depth messages", c.depth_msgs.to_string()),
             kv("samples with stale depth", c.depth_stale.to_string()),
+        ];
+        values.extend(self.aiding_values());
+        values.extend([
             kv("input read errors", c.read_errors.to_string()),
             kv("incompatible QoS publishers", c.incompatible_qos.to_string()),
             kv("last problem", self.last_problem.clone().unwrap_or_default()),
-        ];
+        ]);
         values.extend(c.refusal_values().map(|(k, v)| kv(k, v)));
         values.push(kv("geometry check", self.geometry_check_text()));
         if self.engine.self_scoring() {

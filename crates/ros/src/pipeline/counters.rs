@@ -3,6 +3,8 @@
 
 use dvl_gapfill_core::engine::{StepOutput, Withheld};
 
+use super::aiding::Refusals;
+
 /// Counters behind `/diagnostics`, since start.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Counters {
@@ -45,6 +47,20 @@ pub struct Counters {
     pub depth_stale: u64,
     /// Depth messages received.
     pub depth_msgs: u64,
+    /// Depth messages refused, by reason ([`super::aiding`]).
+    pub depth_refused: Refusals,
+    /// Samples with a depth source but no depth rate paired (no depth around
+    /// the ping's window within `depth.timeout_s`).
+    pub depth_rate_missing: u64,
+    /// Attitude messages received.
+    pub attitude_msgs: u64,
+    /// Attitude messages refused, by reason.
+    pub attitude_refused: Refusals,
+    /// Samples with an attitude source but no attitude paired (missing or
+    /// stale: none within `attitude.timeout_s` on both sides of the target).
+    pub attitude_stale: u64,
+    /// Pings held for aiding stamped after them ([`NodeCore::on_message`]).
+    pub aiding_waits: u64,
     /// Input messages DDS delivered but that could not be decoded (corrupt,
     /// wrong type, or declaring more data than they hold).
     pub read_errors: u64,

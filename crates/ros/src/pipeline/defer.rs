@@ -1,6 +1,6 @@
 //! Deferring a suspect four-beam ping to the next one
 //! ([`dvl_gapfill_core::defer`]): the node and replay hand every input to
-//! [`NodeCore::on_message`], which answers it at once, or defers it and answers
+//! [`NodeCore::on_message`], which (after the aiding wait, `wait`) answers it at once, or defers it and answers
 //! it together with the next message (the deferred ping first, so outputs keep
 //! their order), or at [`NodeCore::flush_deferred`] when no next ping came in
 //! time. The core's [`dvl_gapfill_core::defer::Deferral`] keeps the ping and
@@ -13,14 +13,14 @@ use super::core::{NodeCore, Outputs};
 use super::input::Decoded;
 
 impl NodeCore {
-    /// One decoded input message: the outputs it releases, in stamp order.
-    /// A deferred ping is stepped first, with this message's sample as its next
+    /// One ping released by the aiding wait ([`NodeCore::on_message`]): the
+    /// outputs it releases, in stamp order. A deferred ping is stepped first, with this message's sample as its next
     /// ([`dvl_gapfill_core::engine::Engine::step_with_next`]); then this one
     /// is deferred when the engine says so
     /// ([`dvl_gapfill_core::engine::Engine::defers`]), else stepped.
     /// Without `fault.lookahead_max_s` (or on a DVL slower than it) this is
     /// exactly [`NodeCore::on_decoded`].
-    pub fn on_message(&mut self, decoded: Decoded) -> Vec<Outputs> {
+    pub(super) fn offer(&mut self, decoded: Decoded) -> Vec<Outputs> {
         let mut released = Vec::with_capacity(2);
         if let Some(deferred) = self.deferral.take() {
             released.push(self.step_deferred(deferred, decoded.sample.as_ref().ok()));

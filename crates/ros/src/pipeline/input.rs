@@ -273,6 +273,9 @@ pub struct DepthConfig {
     pub gravity_mps2: f64,
     /// A depth older than this (s, by header stamp vs the DVL stamp) is stale and not used.
     pub timeout_s: f64,
+    /// The depth's stamps are late by this: a ping stamped `t` takes the
+    /// depth rate at `t + time_offset_s`, s.
+    pub time_offset_s: f64,
 }
 
 /// One depth message, as the pipeline takes it.

@@ -5,6 +5,8 @@
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
 //! node publishes at sea (`tests/it/replay_live.rs`).
 
+pub mod aiding;
+pub mod attitude;
 pub mod beams_out;
 pub mod convert;
 mod core;
@@ -13,7 +15,9 @@ mod defer;
 mod guard;
 pub mod input;
 mod status;
+mod wait;
 
+pub use self::attitude::{decode_attitude, AttitudeEvent, AttitudeSource};
 pub use self::core::{level, Counters, NodeCore, Outputs};
 pub use self::input::{decode_depth, decode_input, DepthEvent, InputType};
 pub use self::status::{beam_covariance_row_major, twist_covariance};

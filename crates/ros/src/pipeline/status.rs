@@ -3,6 +3,7 @@
 //! fields) and the 6×6 twist covariance.
 
 use dvl_gapfill_core::engine::{Fill, LiveChoice, StepOutput, Withheld};
+use dvl_gapfill_core::vertical::DepthRowUse;
 use dvl_gapfill_core::window::{BeamSource, TimeEvent};
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
@@ -52,6 +53,7 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
         reason: reasons.join("; "),
         exclusion: out.excluded.map(|e| e.name().to_string()).unwrap_or_default(),
         beam_covariance: beam_covariance_row_major(out.beam_covariance.as_ref()),
+        depth_row: out.depth_row.name().to_string(),
         ..live_fields(out.live.as_ref())
     }
 }
@@ -61,7 +63,11 @@ pub(super) fn status_of(out: &StepOutput, stamp_time: Time, frame: &str) -> GapF
 /// the other fields defaults.
 pub(super) fn live_fields(live: Option<&LiveChoice>) -> GapFillStatus {
     let nan_if_none = |x: Option<f64>| x.unwrap_or(f64::NAN);
-    let base = GapFillStatus { beam_covariance: beam_covariance_row_major(None), ..GapFillStatus::default() };
+    let base = GapFillStatus {
+        beam_covariance: beam_covariance_row_major(None),
+        depth_row: DepthRowUse::default().name().to_string(),
+        ..GapFillStatus::default()
+    };
     match live {
         Some(l) => GapFillStatus {
             method: l.method.name().into(),
