@@ -169,6 +169,7 @@ fn rosbags_and_rust_agree_on_every_message() {
             score_rms: 0.0125,
             hold_rms: NAN,
             beam_covariance: std::array::from_fn(|k| k as f64 * 1e-6),
+            depth_row: "no_attitude".into(),
         },
     );
     c.check(

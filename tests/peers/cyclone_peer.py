@@ -170,6 +170,7 @@ class GapFillStatus(IdlStruct, typename="dvl_gapfill_msgs::msg::dds_::GapFillSta
     score_rms: float64
     hold_rms: float64
     beam_covariance: array[float64, 16]
+    depth_row: str
 
 
 def header(m):

@@ -126,6 +126,7 @@ def samples(ts):
                 score_rms=0.0125,
                 hold_rms=NAN,
                 beam_covariance=f64([k * 1e-6 for k in range(16)]),
+                depth_row="no_attitude",
             ),
         ),
         "marine_dvl": (

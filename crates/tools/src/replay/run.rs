@@ -20,7 +20,7 @@ use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_ros::node::NodeError;
 use dvl_gapfill_ros::pipeline::input::Decoded;
-use dvl_gapfill_ros::pipeline::{decode_depth, decode_input, load_models, NodeCore, Outputs};
+use dvl_gapfill_ros::pipeline::{decode_attitude, decode_depth, decode_input, load_models, NodeCore, Outputs};
 
 use crate::bag::{Bag, McapBagWriter};
 
@@ -137,6 +137,26 @@ fn answer<W: Write + Seek>(ctx: Ctx<'_, W>, answer: Answer<'_>, tally: Tally<'_>
     Ok(())
 }
 
+/// The outputs `released` answer the oldest pings of `unanswered`, in order
+/// ([`answer`] each, logged at `log_time_ns`).
+fn answer_released<W: Write + Seek>(
+    released: Vec<Outputs>,
+    log_time_ns: u64,
+    unanswered: &mut VecDeque<MaskedPing>,
+    ctx: Ctx<'_, W>,
+    tally: Tally<'_>,
+    o: &ReplayOptions,
+) -> Result<(), ReplayError> {
+    let (Ctx { core, mut scorer, mut out, channels }, Tally { res, episode, last_diag_s }) = (ctx, tally);
+    for outputs in released {
+        let Some(ping) = unanswered.pop_front() else { break };
+        let ctx = Ctx { core: &mut *core, scorer: scorer.as_deref_mut(), out: out.as_deref_mut(), channels };
+        let tally = Tally { res: &mut *res, episode: &mut *episode, last_diag_s: &mut *last_diag_s };
+        answer(ctx, Answer { ping: &ping, log_time_ns, outputs }, tally, o)?;
+    }
+    Ok(())
+}
+
 /// Replays `bag` through [`NodeCore`], writing inputs and outputs to `out` when given.
 pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>, o: &ReplayOptions) -> Result<ReplayOutput, ReplayError> {
     let cfg = &o.config;
@@ -160,12 +180,26 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
             w.write(ch, msg.log_time_ns, &msg.data)?;
         }
         progress.tick(k);
-        if Some(msg.topic) == topics.depth {
+        // an aiding message may release pings that waited for it: answered now, in order
+        let released = if Some(msg.topic) == topics.depth {
             res.summary.depth_msgs += 1;
-            if let Some(event) = decode_depth(&cfg.depth, &msg.data) {
-                core.on_depth_event(event);
+            decode_depth(&cfg.depth, &msg.data).map(|event| {
                 scorer.iter_mut().for_each(|s| s.on_depth(event));
-            }
+                core.on_depth_event(event)
+            })
+        } else if Some(msg.topic) == topics.attitude {
+            res.summary.attitude_msgs += 1;
+            decode_attitude(cfg.attitude.source, &msg.data).map(|event| {
+                scorer.iter_mut().for_each(|s| s.on_attitude(event));
+                core.on_attitude(event)
+            })
+        } else {
+            None
+        };
+        if Some(msg.topic) == topics.depth || Some(msg.topic) == topics.attitude {
+            let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out: out.as_deref_mut(), channels: channels.as_ref() };
+            let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
+            answer_released(released.unwrap_or_default(), msg.log_time_ns, &mut unanswered, ctx, tally, o)?;
             continue;
         }
         if msg.topic != topics.input {
@@ -189,18 +223,15 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         // order, and are logged when they are released, as the node would publish them
         unanswered.push_back(ping);
         last_log_time_ns = msg.log_time_ns;
-        for outputs in released {
-            let Some(ping) = unanswered.pop_front() else { break };
-            let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out: out.as_deref_mut(), channels: channels.as_ref() };
-            let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
-            answer(ctx, Answer { ping: &ping, log_time_ns: msg.log_time_ns, outputs }, tally, o)?;
-        }
-    }
-    if let (Some(outputs), Some(ping)) = (core.flush_deferred(), unanswered.pop_front()) {
-        let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out, channels: channels.as_ref() };
+        let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out: out.as_deref_mut(), channels: channels.as_ref() };
         let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
-        answer(ctx, Answer { ping: &ping, log_time_ns: last_log_time_ns, outputs }, tally, o)?;
+        answer_released(released, msg.log_time_ns, &mut unanswered, ctx, tally, o)?;
     }
+    // what is still held at the end (pings waiting for their aiding, a deferred ping) is answered last
+    let released = core.flush_all();
+    let ctx = Ctx { core: &mut core, scorer: scorer.as_mut(), out, channels: channels.as_ref() };
+    let tally = Tally { res: &mut res, episode: &mut episode, last_diag_s: &mut last_diag };
+    answer_released(released, last_log_time_ns, &mut unanswered, ctx, tally, o)?;
     res.summary.finish(core.counters(), episode.take(), t0.elapsed().as_secs_f64());
     res.summary.model_passes = core.engine().pass_counts();
     if core.engine().self_scoring() {

@@ -14,7 +14,7 @@ use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_ros::node::NodeError;
 use dvl_gapfill_ros::params::NodeConfig;
 use dvl_gapfill_ros::pipeline::input::Decoded;
-use dvl_gapfill_ros::pipeline::{DepthEvent, NodeCore, Outputs};
+use dvl_gapfill_ros::pipeline::{AttitudeEvent, DepthEvent, NodeCore, Outputs};
 
 use crate::eval::{Acc, Row};
 
@@ -116,7 +116,14 @@ impl Scorer {
 
     pub(super) fn on_depth(&mut self, event: DepthEvent) {
         for (_, c) in self.extra.iter_mut() {
-            c.on_depth_event(event);
+            // the other methods step each ping when the node answers it (`on_input`): nothing waits here
+            let _ = c.on_depth_event(event);
+        }
+    }
+
+    pub(super) fn on_attitude(&mut self, event: AttitudeEvent) {
+        for (_, c) in self.extra.iter_mut() {
+            let _ = c.on_attitude(event);
         }
     }
 

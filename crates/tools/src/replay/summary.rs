@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use super::scorer::FullNees;
+use dvl_gapfill_ros::pipeline::aiding::Refusals;
 use dvl_gapfill_ros::pipeline::{Counters, Outputs};
 
 /// An outage episode: consecutive samples with fewer than three measured beams.
@@ -18,6 +19,49 @@ pub struct Episode {
     pub samples: usize,
 }
 
+/// Refused messages by reason (JSON form of [`Refusals`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RefusalSummary {
+    /// Not finite (NaN, ±inf, or no value).
+    pub not_finite: u64,
+    /// Not a unit quaternion.
+    pub non_unit: u64,
+    /// Stamp not increasing.
+    pub not_increasing: u64,
+    /// Jumping (over the rate limit).
+    pub jumping: u64,
+    /// Histories restarted by a stamp far back.
+    pub restarts: u64,
+}
+
+impl From<Refusals> for RefusalSummary {
+    fn from(r: Refusals) -> Self {
+        RefusalSummary {
+            not_finite: r.not_finite,
+            non_unit: r.non_unit,
+            not_increasing: r.not_increasing,
+            jumping: r.jumping,
+            restarts: r.restarts,
+        }
+    }
+}
+
+/// The aiding inputs' counters at the end of a replay (the node's
+/// `/diagnostics` counters of depth and attitude).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct AidingSummary {
+    /// Depth messages refused, by reason.
+    pub depth_refused: RefusalSummary,
+    /// Samples with a depth source but no depth rate.
+    pub depth_rate_missing: u64,
+    /// Attitude messages refused, by reason.
+    pub attitude_refused: RefusalSummary,
+    /// Samples with an attitude source but no attitude (missing or stale).
+    pub attitude_missing: u64,
+    /// Pings held for aiding stamped after them.
+    pub held_for_aiding: u64,
+}
+
 /// End-of-replay summary.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Summary {
@@ -27,6 +71,10 @@ pub struct Summary {
     pub undecodable: usize,
     /// Depth messages.
     pub depth_msgs: usize,
+    /// Attitude messages (`attitude.topic`, with an attitude source).
+    pub attitude_msgs: usize,
+    /// Aiding messages refused and pings without aiding ([`AidingSummary`]).
+    pub aiding: AidingSummary,
     /// Twists written.
     pub twists: usize,
     /// Samples withheld.
@@ -136,6 +184,21 @@ impl Summary {
             "refused: {} pings not bottom track, {} DVL velocities (not finite or over engine.max_beam_mps); withheld for a covariance not finite or not PSD: {}\n",
             self.not_bottom_track, self.device_velocity_refused, self.invalid_covariance
         ));
+        if self.attitude_msgs > 0 || self.aiding != AidingSummary::default() {
+            let a = &self.aiding;
+            let r = |x: &RefusalSummary| {
+                format!("not finite {}, non-unit {}, not increasing {}, jumping {}", x.not_finite, x.non_unit, x.not_increasing, x.jumping)
+            };
+            s.push_str(&format!(
+                "aiding: {} attitude messages, refused {}; depth refused {}; samples without attitude {}, without a depth rate {}; pings held for their aiding {}\n",
+                self.attitude_msgs,
+                r(&a.attitude_refused),
+                r(&a.depth_refused),
+                a.attitude_missing,
+                a.depth_rate_missing,
+                a.held_for_aiding
+            ));
+        }
         match self.span {
             Some((a, b)) => s.push_str(&format!("time span: {a:.3} .. {b:.3} s ({:.1} s of bag time)\n", b - a)),
             None => s.push_str("time span: (no samples)\n"),
@@ -234,6 +297,13 @@ impl Summary {
         (self.deferred, self.deferred_kept_four_beams) = (c.deferred, c.deferred_kept_four_beams);
         (self.not_bottom_track, self.device_velocity_refused, self.invalid_covariance) =
             (c.not_bottom_track, c.device_velocity_refused, c.invalid_covariance);
+        self.aiding = AidingSummary {
+            depth_refused: c.depth_refused.into(),
+            depth_rate_missing: c.depth_rate_missing,
+            attitude_refused: c.attitude_refused.into(),
+            attitude_missing: c.attitude_stale,
+            held_for_aiding: c.aiding_waits,
+        };
         self.wall_s = wall_s;
     }
 }

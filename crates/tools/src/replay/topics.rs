@@ -1,14 +1,15 @@
-//! Topic lookup: where the configured input, depth and the node's own output
+//! Topic lookup: where the configured input, depth, attitude and the node's own output
 //! topics are in a bag, resolved in the node's namespace, and the schema text
 //! of the message types this workspace defines.
 
 use super::options::ReplayOptions;
 use super::{InputTopicError, ReplayError};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::DvlBeams;
-use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
+use dvl_gapfill_msgs::nav_msgs::Odometry;
+use dvl_gapfill_msgs::sensor_msgs::{FluidPressure, Imu};
 use dvl_gapfill_msgs::std_msgs::Float64;
 use dvl_gapfill_msgs::{dvl_msgs, marine_acoustic_msgs, RosMessage};
-use dvl_gapfill_ros::params::{DepthSource, NodeConfig};
+use dvl_gapfill_ros::params::{AttitudeSource, DepthSource, NodeConfig};
 
 use crate::bag::Bag;
 
@@ -26,6 +27,7 @@ pub fn resolve_topic(topic: &str, namespace: &str) -> String {
 pub(super) struct Topics {
     pub(super) input: usize,
     pub(super) depth: Option<usize>,
+    pub(super) attitude: Option<usize>,
     pub(super) input_name: String,
     /// Topics of the bag that are the node's own outputs (twist, status, completed beams, diagnostics).
     pub(super) outputs: Vec<usize>,
@@ -52,8 +54,12 @@ pub(super) fn find_topics(bag: &Bag, o: &ReplayOptions) -> Result<Topics, Replay
         DepthSource::None => None,
         _ => bag.topic_index(&resolve_topic(&cfg.depth.topic, ns)),
     };
+    let attitude = match cfg.attitude.source {
+        AttitudeSource::None => None,
+        _ => bag.topic_index(&resolve_topic(&cfg.attitude.topic, ns)),
+    };
     let outputs = output_topics(cfg).all().iter().filter_map(|t| bag.topic_index(t)).collect();
-    Ok(Topics { input, depth, input_name, outputs })
+    Ok(Topics { input, depth, attitude, input_name, outputs })
 }
 
 /// The node's output topics, resolved.
@@ -113,6 +119,10 @@ pub(super) fn known_schema(type_name: &str) -> Option<String> {
         Some(schema_text::<FluidPressure>())
     } else if m(Float64::ROS_TYPE) {
         Some(schema_text::<Float64>())
+    } else if m(Imu::ROS_TYPE) {
+        Some(schema_text::<Imu>())
+    } else if m(Odometry::ROS_TYPE) {
+        Some(schema_text::<Odometry>())
     } else {
         None
     }
