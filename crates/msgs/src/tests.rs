@@ -295,3 +295,30 @@ fn time_seconds_helpers() {
     let back = Time::from_secs_f64(s).unwrap().to_secs_f64();
     assert!((back - s).abs() < 1e-6);
 }
+
+#[test]
+fn attitude_message_types_round_trip_and_hash_as_rosidl_does() {
+    use super::geometry_msgs::{PoseWithCovariance, Quaternion};
+    use super::nav_msgs::Odometry;
+    use super::sensor_msgs::Imu;
+    let imu = Imu {
+        header: hdr(7, 8, "imu"),
+        orientation: Quaternion { x: 0.1, y: -0.2, z: 0.3, w: 0.9 },
+        orientation_covariance: std::array::from_fn(|k| k as f64 * 0.5),
+        angular_velocity: Vector3::new(0.01, 0.02, 0.03),
+        angular_velocity_covariance: [-1.0; 9],
+        linear_acceleration: Vector3::new(0.0, 0.0, 9.81),
+        linear_acceleration_covariance: [2.0; 9],
+    };
+    round_trip(&imu);
+    let mut odom = Odometry { header: hdr(1, 2, "odom"), child_frame_id: "base_link".into(), ..Odometry::default() };
+    odom.pose.pose.orientation = Quaternion { x: 0.0, y: 0.0, z: 0.7071, w: 0.7071 };
+    odom.pose.covariance[35] = 0.25;
+    odom.twist.twist.linear = Vector3::new(1.0, 0.0, 0.0);
+    round_trip(&odom);
+    // sensor_msgs and geometry_msgs Jazzy (rosidl, share/<pkg>/msg/<Name>.json of the ROS 2 venv)
+    assert_eq!(typehash::of::<Imu>().unwrap(), "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b");
+    assert_eq!(typehash::of::<Quaternion>().unwrap(), "RIHS01_8a765f66778c8ff7c8ab94afcc590a2ed5325a1d9a076ffff38fbce36f458684");
+    assert_eq!(typehash::of::<PoseWithCovariance>().unwrap(), "RIHS01_9a7c0fd234b7f45c6098745ecccd773ca1085670e64107135397aee31c02e1bb");
+    assert!(typehash::of::<Odometry>().unwrap().starts_with("RIHS01_"));
+}
