@@ -21,12 +21,15 @@ use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
 use dvl_gapfill_msgs::std_msgs::Header;
 use dvl_gapfill_msgs::{fixtures, marine_acoustic_msgs};
 use dvl_gapfill_ros::node::{self, make_context, qos_profile, type_name};
-use dvl_gapfill_ros::params::{ConfigError, DepthSource, InputType, NodeConfig, QosConfig, Reliability, RosEnv};
+use dvl_gapfill_ros::params::{
+    AttitudeSource, ConfigError, DepthSource, InputType, NodeConfig, QosConfig, Reliability, RosEnv, WorldFrame,
+};
 use dvl_gapfill_ros::pipeline::convert::{self, ConvertError};
-use dvl_gapfill_ros::pipeline::{build_engine, decode_input, level, NodeCore, Outputs};
+use dvl_gapfill_ros::pipeline::input::Decoded;
+use dvl_gapfill_ros::pipeline::{build_engine, decode_input, level, AttitudeEvent, NodeCore, Outputs};
 use dvl_gapfill_rosargs::{RosArgs, RosArgsError};
 use futures::{FutureExt, StreamExt};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions};
 
 // ---------------------------------------------------------------- helpers
@@ -512,6 +515,127 @@ fn negative_pressure_gives_no_depth() {
     c.on_depth(10.0, d);
     feed(&mut c, sample(10.0, &[]));
     assert_eq!(c.counters().depth_stale, 1);
+}
+
+// ---------------------------------------------------------------- attitude and depth (#40)
+
+/// A core with an NED attitude source (and depth by pressure).
+fn aiding_core() -> NodeCore {
+    let mut cfg = config();
+    cfg.attitude.source = AttitudeSource::Imu;
+    cfg.attitude.world_frame = WorldFrame::Ned;
+    cfg.depth.source = DepthSource::FluidPressure;
+    core_with(cfg)
+}
+
+fn yaw_event(t: f64, deg: f64) -> AttitudeEvent {
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, deg.to_radians());
+    AttitudeEvent { stamp_s: t, xyzw: [q.i, q.j, q.k, q.w] }
+}
+
+fn ping_message(t: f64) -> Decoded {
+    Decoded { sample: Ok(sample(t, &[])), header: hdr(t), device_velocity_mps: None, extras: Default::default() }
+}
+
+#[test]
+fn attitude_missing_or_stale_is_counted_and_warned_and_the_ping_goes_without_it() {
+    let mut c = aiding_core();
+    for t in [9.5, 10.0] {
+        c.on_attitude(yaw_event(t, 0.0));
+        c.on_depth(t, Some(5.0));
+    }
+    let first = c.on_message(ping_message(10.0));
+    assert_eq!(first.len(), 1, "an attitude at the ping's own stamp: answered at once");
+    assert!(c.last_aiding().0.is_some());
+    // the attitude stops: the next pings wait for it, then go without it
+    assert!(c.on_message(ping_message(12.0)).is_empty());
+    let mut out = c.on_message(ping_message(13.5));
+    out.extend(c.flush_all());
+    assert_eq!(out.iter().map(|o| o.status.header.stamp.sec).collect::<Vec<_>>(), [12, 13]);
+    assert!(out.iter().all(|o| o.twist.is_some()), "four beams: published without the attitude");
+    assert!(c.last_aiding().0.is_none());
+    assert_eq!(c.counters().attitude_stale, 2);
+    let (lvl, msg) = diag_message(&c);
+    assert_eq!(lvl, level::WARN);
+    assert!(msg.contains("attitude on /imu/data missing or stale"), "{msg}");
+    assert_eq!(diag_value(&c, "samples without attitude"), "2");
+}
+
+#[test]
+fn attitude_nan_quaternion_is_refused_and_counted() {
+    let mut c = aiding_core();
+    c.on_attitude(yaw_event(10.0, 0.0));
+    c.on_attitude(AttitudeEvent { stamp_s: 10.05, xyzw: [f64::NAN, 0.0, 0.0, 1.0] });
+    c.on_attitude(AttitudeEvent { stamp_s: 10.06, xyzw: [0.0, f64::INFINITY, 0.0, 1.0] });
+    c.on_attitude(yaw_event(10.1, 10.0));
+    feed(&mut c, sample(10.05, &[]));
+    let q = c.last_aiding().0.expect("slerped between the good messages");
+    assert!(q.coords.iter().all(|x| x.is_finite()));
+    assert!((q.euler_angles().2.to_degrees() - 5.0).abs() < 1e-9);
+    assert_eq!(c.counters().attitude_refused.not_finite, 2);
+    assert!(diag_value(&c, "attitude messages refused").starts_with("not finite 2,"));
+    let (lvl, msg) = diag_message(&c);
+    assert!(lvl == level::WARN && msg.contains("2 attitude messages refused (not finite 2"), "{msg}");
+}
+
+#[test]
+fn attitude_non_unit_quaternion_is_refused_and_a_nearly_unit_one_normalised() {
+    let mut c = aiding_core();
+    c.on_attitude(AttitudeEvent { stamp_s: 10.0, xyzw: [0.0, 0.0, 0.0, 1.2] });
+    c.on_attitude(AttitudeEvent { stamp_s: 10.0, xyzw: [0.0, 0.0, 0.0, 0.0] });
+    c.on_attitude(AttitudeEvent { stamp_s: 10.0, xyzw: [0.0, 0.0, 0.0, 1.005] });
+    feed(&mut c, sample(10.0, &[]));
+    let q = c.last_aiding().0.expect("within 0.01 of unit: normalised and used");
+    assert!((q.into_inner().norm() - 1.0).abs() < 1e-12 && q.angle() < 1e-12);
+    assert_eq!((c.counters().attitude_refused.non_unit, c.counters().attitude_refused.total()), (2, 2));
+    assert!(diag_message(&c).1.contains("non-unit 2"));
+}
+
+#[test]
+fn attitude_jumping_or_out_of_order_is_refused() {
+    let mut c = aiding_core();
+    c.on_attitude(yaw_event(10.0, 0.0));
+    c.on_attitude(yaw_event(10.1, 90.0)); // 900 deg/s > attitude.max_rate_dps 180
+    c.on_attitude(yaw_event(10.2, 4.0));
+    c.on_attitude(yaw_event(10.15, 2.0)); // older than the last accepted
+    c.on_attitude(yaw_event(10.2, 4.0)); // the same stamp again
+    feed(&mut c, sample(10.1, &[]));
+    let yaw = c.last_aiding().0.expect("attitude").euler_angles().2.to_degrees();
+    assert!((yaw - 2.0).abs() < 1e-9, "between 0 and 4 deg, the jump ignored: {yaw}");
+    let r = c.counters().attitude_refused;
+    assert_eq!((r.jumping, r.not_increasing), (1, 2));
+    assert!(diag_message(&c).1.contains("jumping 1"));
+}
+
+#[test]
+fn depth_jumping_is_refused_and_the_depth_rate_stays_sane() {
+    let mut c = aiding_core();
+    for (t, d) in [(9.0, 5.0), (10.0, 5.1), (11.0, 60.0), (12.0, 5.3)] {
+        c.on_depth(t, Some(d));
+    }
+    c.on_attitude(yaw_event(12.0, 0.0));
+    feed(&mut c, sample(12.0, &[]));
+    let rate = c.last_aiding().1.expect("a depth rate");
+    assert!((rate - 0.1).abs() < 1e-9, "over [11, 12] from 5.2 (interpolated) to 5.3, not 60: {rate}");
+    assert_eq!(c.engine().window().last().and_then(|l| l.depth), Some(5.3));
+    assert_eq!(c.counters().depth_refused.jumping, 1, "55 m in 1 s is faster than engine.max_beam_mps");
+    assert!(diag_message(&c).1.contains("1 depth messages refused"));
+}
+
+#[test]
+fn depth_nan_or_out_of_order_is_refused_and_counted() {
+    let mut c = aiding_core();
+    c.on_depth(10.0, Some(5.0));
+    c.on_depth(10.5, Some(f64::NAN));
+    c.on_depth(9.5, Some(5.0));
+    c.on_depth(10.0, Some(5.0));
+    let r = c.counters().depth_refused;
+    assert_eq!((r.not_finite, r.not_increasing), (1, 2));
+    assert_eq!(c.counters().depth_msgs, 4);
+    assert!(diag_value(&c, "depth messages refused").starts_with("not finite 1, non-unit 0, stamp not increasing 2"));
+    feed(&mut c, sample(10.0, &[]));
+    let (lvl, msg) = diag_message(&c);
+    assert!(lvl == level::WARN && msg.contains("3 depth messages refused (not finite 1, non-unit 0, stamp not increasing 2"), "{msg}");
 }
 
 // ---------------------------------------------------------------- model files
