@@ -53,10 +53,12 @@
 //!   published on `/rosout` (`rcl_interfaces/msg/Log`, logger `ns.name`), from a
 //!   bounded queue the event loop drains.
 
+mod aiding;
 mod dds;
 mod params_srv;
 pub mod rosout;
 
+use self::aiding::{Aiding, AttitudeInput, DepthInput};
 pub use self::dds::{advertise, make_context, make_secure_context, qos_profile, subscribe, subscribe_on, type_name};
 
 use std::future::Future;
@@ -73,9 +75,8 @@ use dvl_gapfill_msgs::geometry_msgs::TwistWithCovarianceStamped;
 use dvl_gapfill_msgs::marine_acoustic_msgs;
 use dvl_gapfill_rosargs::ParamValue as PV;
 
-use crate::params::{DepthConfig, NodeConfig, QosConfig, Reliability};
-use crate::pipeline::attitude::{AttitudeEvent, AttitudeMessage, AttitudeVisitor};
-use crate::pipeline::input::{Decoded, DepthEvent, DepthMessage, DepthVisitor, InputMessage, InputVisitor};
+use crate::params::{NodeConfig, QosConfig, Reliability};
+use crate::pipeline::input::{Decoded, InputMessage, InputVisitor};
 use crate::pipeline::{build_engine, Counters, NodeCore, Outputs};
 
 /// Errors that stop the node.
@@ -249,76 +250,6 @@ pub async fn run_with_context(context: &Context, config: NodeConfig, shutdown: i
     let looped =
         EventLoop { config: &config, pubs, core, spin, shutdown, aiding, rosout, rosout_queue: rosout::take_queue(), param_services };
     config.input_type.visit(InputRun { context, node: &mut node, looped }).await
-}
-
-type DepthStream<'a> = Pin<Box<dyn Stream<Item = DepthEvent> + 'a>>;
-
-/// A depth subscription of any depth message type.
-trait DepthSubscription {
-    /// Its messages as depth events under `config`.
-    fn events<'s>(&'s self, config: &'s DepthConfig) -> DepthStream<'s>;
-}
-
-impl<T: DepthMessage> DepthSubscription for ros2_client::Subscription<T> {
-    fn events<'s>(&'s self, config: &'s DepthConfig) -> DepthStream<'s> {
-        Box::pin(self.async_stream().filter_map(move |r| {
-            let event = r.ok().map(|(m, _)| m.event(config));
-            async move { event }
-        }))
-    }
-}
-
-/// Subscribes to the depth topic with message type `T`
-/// ([`DepthSource::visit`](crate::pipeline::input::DepthSource::visit)).
-struct DepthInput<'a> {
-    node: &'a mut ros2_client::Node,
-    config: &'a NodeConfig,
-}
-
-impl DepthVisitor for DepthInput<'_> {
-    type Output = Result<Box<dyn DepthSubscription>, NodeError>;
-    fn visit<T: DepthMessage>(self) -> Self::Output {
-        let sub = subscribe::<T>(self.node, &self.config.depth.topic, &qos_profile(&self.config.qos_in), "depth")?;
-        Ok(Box::new(sub))
-    }
-}
-
-type AttitudeStream<'a> = Pin<Box<dyn Stream<Item = AttitudeEvent> + 'a>>;
-
-/// An attitude subscription of any attitude message type.
-trait AttitudeSubscription {
-    /// Its messages as attitude events.
-    fn events(&self) -> AttitudeStream<'_>;
-}
-
-impl<T: AttitudeMessage> AttitudeSubscription for ros2_client::Subscription<T> {
-    fn events(&self) -> AttitudeStream<'_> {
-        Box::pin(self.async_stream().filter_map(|r| {
-            let event = r.ok().map(|(m, _)| m.event());
-            async move { event }
-        }))
-    }
-}
-
-/// Subscribes to the attitude topic with message type `T`
-/// ([`AttitudeSource::visit`](crate::pipeline::attitude::AttitudeSource::visit)).
-struct AttitudeInput<'a> {
-    node: &'a mut ros2_client::Node,
-    config: &'a NodeConfig,
-}
-
-impl AttitudeVisitor for AttitudeInput<'_> {
-    type Output = Result<Box<dyn AttitudeSubscription>, NodeError>;
-    fn visit<T: AttitudeMessage>(self) -> Self::Output {
-        let sub = subscribe::<T>(self.node, &self.config.attitude.topic, &qos_profile(&self.config.qos_in), "attitude")?;
-        Ok(Box::new(sub))
-    }
-}
-
-/// The aiding inputs' event streams (pending when not configured).
-struct Aiding<'a> {
-    depth: DepthStream<'a>,
-    attitude: AttitudeStream<'a>,
 }
 
 /// Subscribes to the input topic with message type `T` and runs the event
