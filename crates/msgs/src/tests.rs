@@ -312,7 +312,7 @@ fn attitude_message_types_round_trip_and_hash_as_rosidl_does() {
     };
     round_trip(&imu);
     let mut odom = Odometry { header: hdr(1, 2, "odom"), child_frame_id: "base_link".into(), ..Odometry::default() };
-    odom.pose.pose.orientation = Quaternion { x: 0.0, y: 0.0, z: 0.7071, w: 0.7071 };
+    odom.pose.pose.orientation = Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 };
     odom.pose.covariance[35] = 0.25;
     odom.twist.twist.linear = Vector3::new(1.0, 0.0, 0.0);
     round_trip(&odom);

@@ -225,7 +225,7 @@ impl DepthHistory {
     /// three, else the difference of the interpolated depths at its ends; both
     /// ends bracketed by messages within `timeout_s`, else `None`.
     pub fn rate(&self, at_s: f64, period_s: f64, timeout_s: f64) -> Option<f64> {
-        if !(period_s > 0.0) {
+        if period_s.is_nan() || period_s <= 0.0 {
             return None;
         }
         let from = at_s - period_s;
