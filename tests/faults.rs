@@ -548,10 +548,10 @@ fn attitude_missing_or_stale_is_counted_and_warned_and_the_ping_goes_without_it(
     assert_eq!(first.len(), 1, "an attitude at the ping's own stamp: answered at once");
     assert!(c.last_aiding().0.is_some());
     // the attitude stops: the next pings wait for it, then go without it
-    assert!(c.on_message(ping_message(12.0)).is_empty());
+    assert!(c.on_message(ping_message(10.8)).is_empty());
     let mut out = c.on_message(ping_message(13.5));
     out.extend(c.flush_all());
-    assert_eq!(out.iter().map(|o| o.status.header.stamp.sec).collect::<Vec<_>>(), [12, 13]);
+    assert_eq!(out.iter().map(|o| o.status.header.stamp.sec).collect::<Vec<_>>(), [10, 13]);
     assert!(out.iter().all(|o| o.twist.is_some()), "four beams: published without the attitude");
     assert!(c.last_aiding().0.is_none());
     assert_eq!(c.counters().attitude_stale, 2);

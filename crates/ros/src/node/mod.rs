@@ -361,7 +361,8 @@ impl Pubs {
 }
 
 /// A timer's deadline: off when nothing waits, `max` from now when something
-/// began to wait (`renew`, or no deadline yet), else unchanged.
+/// began to wait or the wait moved on (`renew`, or no deadline yet), else
+/// unchanged: a held ping waits at most `max` after it or the last release.
 fn deadline(waiting: bool, renew: bool, current: Option<tokio::time::Instant>, max: Duration) -> Option<tokio::time::Instant> {
     match (waiting, current) {
         (false, _) => None,
@@ -432,10 +433,11 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                             last_input = Some(Instant::now());
                             let deferred = core.counters().deferred;
                             let outs = core.on_message(decoded);
+                            let progressed = !outs.is_empty();
                             pubs.publish_all(outs, &mut report).await;
                             // a deferred ping waits for the next one at most fault.lookahead_max_s
                             deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
-                            aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
+                            aiding_until = deadline(core.is_waiting_for_aiding(), progressed, aiding_until, max_aiding_wait);
                         }
                     }
                 }
@@ -460,16 +462,18 @@ impl<S: Future<Output = ()>, F: Future<Output = ()>> EventLoop<'_, S, F> {
                 Some(event) = depth.next() => {
                     let deferred = core.counters().deferred;
                     let outs = core.on_depth_event(event);
+                    let progressed = !outs.is_empty();
                     pubs.publish_all(outs, &mut report).await;
                     deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
-                    aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
+                    aiding_until = deadline(core.is_waiting_for_aiding(), progressed, aiding_until, max_aiding_wait);
                 }
                 Some(event) = attitude.next() => {
                     let deferred = core.counters().deferred;
                     let outs = core.on_attitude(event);
+                    let progressed = !outs.is_empty();
                     pubs.publish_all(outs, &mut report).await;
                     deferred_until = deadline(core.is_deferring(), deferred != core.counters().deferred, deferred_until, max_deferral);
-                    aiding_until = deadline(core.is_waiting_for_aiding(), false, aiding_until, max_aiding_wait);
+                    aiding_until = deadline(core.is_waiting_for_aiding(), progressed, aiding_until, max_aiding_wait);
                 }
                 Some((req_id, request)) = param_requests.next() => param_services.answer(node, req_id, request).await,
                 _ = diag_timer.tick() => {

@@ -5,7 +5,8 @@
 //! depth-rate row, a depth) message stamped at or after the ping's target
 //! stamp (`t + attitude.time_offset_s`, `t + depth.time_offset_s`) has
 //! arrived, until a DVL ping stamped more than the timeout after the target
-//! comes, or until [`NodeCore::flush_all`] (the node's timer after
+//! comes (a ping does not wait for an aiding that has not started or whose
+//! newest message is more than the timeout before its target), or until [`NodeCore::flush_all`] (the node's timer after
 //! [`NodeCore::max_aiding_wait`], the end of a recording). Released pings go,
 //! in stamp order, to the faulty-beam deferral (`defer`), so both compose:
 //! the aiding wait comes first. Without an attitude source no ping waits.
@@ -143,13 +144,15 @@ impl NodeCore {
     }
 
     /// Whether `d` can be stepped: no stamp, or for each aiding it waits for a
-    /// message at or after its target, or a DVL ping past the target's timeout.
+    /// message at or after its target, or a DVL ping past the target's
+    /// timeout, or an aiding that is not coming (none yet, or the newest more
+    /// than the timeout before the target: no message in order can bracket it).
     fn aiding_ready(&self, d: &Decoded) -> bool {
         let Ok(s) = &d.sample else { return true };
         let newest_dvl = self.newest_dvl_stamp_s.unwrap_or(s.stamp);
         let arrived = |newest: Option<f64>, offset_s: f64, timeout_s: f64| {
             let target = s.stamp + offset_s;
-            newest.is_some_and(|n| n >= target) || newest_dvl > target + timeout_s
+            newest.is_none_or(|n| n >= target || n < target - timeout_s) || newest_dvl > target + timeout_s
         };
         let a = &self.config().attitude;
         let d = &self.config().depth;
