@@ -17,7 +17,7 @@ use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::dvl_msgs::{self, DvlBeam};
-use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
+use dvl_gapfill_msgs::sensor_msgs::{FluidPressure, Imu};
 use dvl_gapfill_msgs::std_msgs::Header;
 use dvl_gapfill_msgs::{fixtures, marine_acoustic_msgs};
 use dvl_gapfill_ros::node::{self, make_context, qos_profile, type_name};
@@ -1127,4 +1127,84 @@ fn a_suspect_ping_with_no_next_one_is_published_after_the_lookahead_limit() {
     assert_eq!(last.header.stamp, hdr(100.9).stamp, "answers in order, the held one with its own stamp");
     assert_eq!(last.beam_source[2], GapFillStatus::SOURCE_EXCLUDED, "{:?}", last.beam_source);
     assert_eq!((report.counters.deferred, report.twists_published), (1, 10));
+}
+
+/// An `Imu` at `stamp` with orientation `[x, y, z, w]`.
+fn imu(stamp: f64, xyzw: [f64; 4]) -> Imu {
+    let [x, y, z, w] = xyzw;
+    Imu { header: hdr(stamp), orientation: dvl_gapfill_msgs::geometry_msgs::Quaternion { x, y, z, w }, ..Imu::default() }
+}
+
+#[test]
+fn a_live_attitude_stamped_late_holds_each_ping_until_it_comes_and_a_nan_one_is_refused() {
+    let _dds = dds_lock();
+    let domain = common::unique_domain();
+    let mut cfg = common::node_config(InputType::DvlBeams, domain);
+    let lossless = QosConfig { reliability: Reliability::Reliable, depth: 100 };
+    (cfg.qos_in, cfg.qos_out) = (lossless, lossless);
+    cfg.attitude.source = AttitudeSource::Imu;
+    cfg.attitude.world_frame = WorldFrame::Ned;
+    cfg.attitude.time_offset_s = 0.2; // the AHRS stamps 0.2 s late
+    let handle = node::spawn(cfg.clone()).expect("node");
+    let stamps = with_peer_statuses(&cfg, |_, publisher, attitude| {
+        Box::pin(async move {
+            // the attitude runs before the first ping (a ping does not wait for an attitude that has not started)
+            attitude.async_publish(imu(100.0, [0.0, 0.0, 0.0, 1.0])).await.expect("publish");
+            tokio::time::sleep(Duration::from_millis(300)).await;
+            for k in 0..10 {
+                let t = 100.0 + 0.2 * k as f64;
+                let ping = DvlBeams { header: hdr(t), velocity: beams_at(0.0), valid: [true; 4], ..Default::default() };
+                publisher.async_publish(ping).await.expect("publish");
+                tokio::time::sleep(Duration::from_millis(30)).await;
+                if k == 5 {
+                    attitude.async_publish(imu(t + 0.1, [f64::NAN, 0.0, 0.0, 1.0])).await.expect("publish");
+                }
+                attitude.async_publish(imu(t + 0.2, [0.0, 0.0, 0.0, 1.0])).await.expect("publish");
+            }
+        })
+    });
+    let report = handle.stop().expect("node stops");
+    assert_eq!(stamps.len(), 10, "every ping answered ({report:?})");
+    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "in stamp order: {stamps:?}");
+    let c = &report.counters;
+    assert_eq!((c.attitude_refused.not_finite, c.attitude_stale), (1, 0), "{c:?}");
+    assert!(c.aiding_waits >= 9, "each ping waited for the attitude stamped after it: {c:?}");
+}
+
+type PeerBody<'a> = std::pin::Pin<Box<dyn std::future::Future<Output = ()> + 'a>>;
+
+/// A peer with a DVL publisher, an attitude publisher and a status subscriber on
+/// `cfg`'s domain: runs `body`, then collects the node's status stamps (s) until
+/// there is one per ping or 10 s pass.
+fn with_peer_statuses(
+    cfg: &NodeConfig,
+    body: impl for<'a> FnOnce(&'a ros2_client::Node, &'a ros2_client::Publisher<DvlBeams>, &'a ros2_client::Publisher<Imu>) -> PeerBody<'a>,
+) -> Vec<f64> {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().expect("runtime");
+    rt.block_on(async {
+        let ctx = make_context(cfg.domain_id, true).expect("peer context");
+        let common::Peer { mut node, publisher, statuses, reliable } = common::Peer::<DvlBeams>::new(&ctx, cfg, "attitude_peer");
+        let at = node.create_topic(&Name::parse(&cfg.attitude.topic).expect("name"), type_name::<Imu>(), &reliable).expect("topic");
+        let attitude = node.create_publisher::<Imu>(&at, None).expect("publisher");
+        let spin = tokio::spawn(node.spinner().expect("spinner").spin());
+        tokio::time::timeout(Duration::from_secs(30), async {
+            publisher.wait_for_subscription(&node).await;
+            attitude.wait_for_subscription(&node).await;
+            statuses.wait_for_publisher(&node).await;
+        })
+        .await
+        .expect("discovery");
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let mut stream = Box::pin(statuses.async_stream());
+        body(&node, &publisher, &attitude).await;
+        let mut stamps = Vec::new();
+        while let Ok(Some(Ok((s, _)))) = tokio::time::timeout(Duration::from_secs(10), stream.next()).await {
+            stamps.push(s.header.stamp.to_secs_f64());
+            if stamps.len() >= 10 {
+                break;
+            }
+        }
+        spin.abort();
+        stamps
+    })
 }
