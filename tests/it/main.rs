@@ -21,6 +21,7 @@ mod node_params;
 mod noisy_bench;
 mod offline_params;
 mod rclpy_interop;
+mod replay_aiding;
 mod replay_bags;
 mod replay_live;
 mod replay_mask;

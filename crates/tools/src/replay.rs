@@ -29,7 +29,7 @@ pub use mask::{MaskError, MaskSpec, Masker};
 pub use options::{ReplayOptions, ReplayOutput, SampleRecord};
 pub use run::replay;
 pub use scorer::FullNees;
-pub use summary::{Episode, Summary};
+pub use summary::{AidingSummary, Episode, RefusalSummary, Summary};
 pub use topics::{input_topic, resolve_topic};
 
 /// Why a bag has no usable input topic for a configuration.
