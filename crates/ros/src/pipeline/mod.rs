@@ -1,6 +1,7 @@
 //! The node's message logic without DDS, shared by the live node and `replay`:
 //! payload → [`input::decode_input`] → [`NodeCore::on_message`] (engine step;
-//! a suspect four-beam ping is deferred to the next one, `defer`)
+//! with an attitude source a ping first waits for the aiding stamped after it,
+//! `wait`; a suspect four-beam ping is deferred to the next one, `defer`)
 //! → twist + [`GapFillStatus`](dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus)
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
 //! node publishes at sea (`tests/it/replay_live.rs`).

@@ -62,10 +62,16 @@ impl NodeCore {
         self.accept_depth(pushed, stamp, depth, restarts);
     }
 
-    /// An unstamped depth (`std_msgs/Float64`): valid at the latest DVL stamp.
+    /// An unstamped depth (`std_msgs/Float64`): valid at the latest DVL stamp
+    /// (with an attitude source, the latest offered, which may still wait:
+    /// the depth is then not older than the pings that wait for it).
     pub fn on_unstamped_depth(&mut self, depth: Option<f64>) {
         self.counters_mut().depth_msgs += 1;
-        let Some(t) = self.last_dvl_stamp_for_depth else { return };
+        let latest = match self.config().attitude.wanted() {
+            true => self.newest_dvl_stamp_s.or(self.last_dvl_stamp_for_depth),
+            false => self.last_dvl_stamp_for_depth,
+        };
+        let Some(t) = latest else { return };
         let mut restarts = 0;
         let pushed = self.depth_history.push_unstamped(t, depth, &mut restarts);
         self.accept_depth(pushed, t, depth, restarts);
@@ -345,6 +351,21 @@ mod tests {
         assert!(s.windows(2).all(|w| w[0] < w[1]), "{s:?}");
         assert_eq!(c.counters().deferred, 1, "the suspect ping was deferred once it had its aiding");
         assert_eq!(c.counters().attitude_stale, 0);
+    }
+
+    #[test]
+    fn an_unstamped_depth_takes_the_newest_ping_stamp_even_while_it_waits() {
+        let (mut c, g) = core(0.0, 1.0);
+        let mut cfg = c.config().clone();
+        cfg.depth.source = DepthSource::Depth;
+        c = NodeCore::new(Engine::new(cfg.engine.clone(), ModelBank::empty()).unwrap(), cfg);
+        c.on_attitude(pitch(9.5, 0.0));
+        c.on_depth_event(DepthEvent::Unstamped(Some(4.0))); // before any ping: dropped, counted
+        assert!(c.on_message(ping(&g, 10.0, 0.0)).is_empty(), "the attitude for 10.0 is not there yet");
+        assert!(c.on_depth_event(DepthEvent::Unstamped(Some(4.1))).is_empty(), "the depth came, the attitude not");
+        assert_eq!(c.depth_history.newest_stamp(), Some(10.0));
+        assert_eq!(stamps(&c.on_attitude(pitch(10.1, 0.0))), [10.0]);
+        assert_eq!(c.counters().depth_msgs, 2);
     }
 
     #[test]
