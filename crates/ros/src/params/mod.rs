@@ -581,6 +581,38 @@ mod tests {
     }
 
     #[test]
+    fn attitude_parameters_resolve_with_the_namespace_and_default_to_none() {
+        let d = NodeConfig::defaults(&RosEnv::default()).unwrap();
+        assert_eq!((d.attitude.source, d.attitude.world_frame, d.attitude.timeout_s), (AttitudeSource::None, WorldFrame::Enu, 1.0));
+        assert_eq!((d.attitude.time_offset_s, d.depth.time_offset_s, d.attitude.max_rate_dps), (0.0, 0.0, 180.0));
+        assert!(!d.topics().iter().any(|(k, _)| *k == "attitude.topic"), "no attitude topic without a source");
+        let args = RosArgs::parse([
+            "--ros-args",
+            "-r",
+            "__ns:=/auv",
+            "-p",
+            "attitude.source:=odometry",
+            "-p",
+            "attitude.world_frame:=ned",
+            "-p",
+            "attitude.dvl_to_body_rpy_deg:=[0.0, 180.0, 45.0]",
+            "-p",
+            "attitude.time_offset_s:=-0.25",
+            "-p",
+            "depth.time_offset_s:=0.5",
+        ])
+        .unwrap();
+        let c = NodeConfig::from_args(&args, &RosEnv::default()).unwrap();
+        assert_eq!((c.attitude.source, c.attitude.world_frame), (AttitudeSource::Odometry, WorldFrame::Ned));
+        assert_eq!(c.attitude.topic, "/auv/imu/data");
+        assert_eq!(c.attitude.dvl_to_body_rpy_deg, [0.0, 180.0, 45.0]);
+        assert_eq!((c.attitude.time_offset_s, c.depth.time_offset_s), (-0.25, 0.5));
+        assert!(c.topics().contains(&("attitude.topic", "/auv/imu/data")));
+        let bad = RosArgs::parse(["--ros-args", "-p", "attitude.time_offset_s:=9.0"]).unwrap();
+        assert!(NodeConfig::from_args(&bad, &RosEnv::default()).unwrap_err().to_string().contains("attitude.time_offset_s"));
+    }
+
+    #[test]
     fn bad_values_name_the_parameter() {
         for rule in ["geometry.signs:=[1, 1, 0.5, 1]", "geometry.azimuths_deg:=[0, 0, 0, 0]", "input.topic:=bad//name"] {
             let args = RosArgs::parse(["--ros-args", "-p", rule]).unwrap();
