@@ -1,10 +1,13 @@
 //! The node's message logic without DDS, shared by the live node and `replay`:
 //! payload → [`input::decode_input`] → [`NodeCore::on_message`] (engine step;
-//! a suspect four-beam ping is deferred to the next one, `defer`)
+//! with an attitude source a ping first waits for the aiding stamped after it,
+//! `wait`; a suspect four-beam ping is deferred to the next one, `defer`)
 //! → twist + [`GapFillStatus`](dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus)
 //! (+ `/diagnostics` on a timer). What replay measures offline is what the
 //! node publishes at sea (`tests/it/replay_live.rs`).
 
+pub mod aiding;
+pub mod attitude;
 pub mod beams_out;
 pub mod convert;
 mod core;
@@ -13,7 +16,9 @@ mod defer;
 mod guard;
 pub mod input;
 mod status;
+mod wait;
 
+pub use self::attitude::{decode_attitude, AttitudeEvent, AttitudeSource};
 pub use self::core::{level, Counters, NodeCore, Outputs};
 pub use self::input::{decode_depth, decode_input, DepthEvent, InputType};
 pub use self::status::{beam_covariance_row_major, twist_covariance};
