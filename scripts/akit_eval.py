@@ -29,21 +29,26 @@ Scores, computed here from the output MCAP (not only from replay's rows): on eve
 trajectory's dvl.csv velocity (= the ping's four-beam solution, the beams being synthesized),
 projected onto the open directions N (the orthonormal null space of the measured beams' rows
 of A, dimension 1 for two missing beams, 2 for three): e_o = Nᵀe, P_o = NᵀC N with C the
-twist's linear covariance. Open-direction RMSE = sqrt(Σ|e_o|² / Σ dim), pooled over every scored
-ping of every trajectory (RMS over pings, not the mean of per-trajectory RMS), m/s per open
-direction; NEES/dim = Σ e_oᵀP_o⁻¹e_o / Σ dim (1 = consistent). The measured-direction error
+twist's linear covariance. Open-direction RMSE = sqrt(Σ|e_o|² / pings), the RMS length of e_o as
+the noisy-DVL bench (docs/evaluation.md) defines it, pooled over every scored ping of every
+trajectory (RMS over pings, not the mean of per-trajectory RMS), m/s; NEES/dim = Σ e_oᵀP_o⁻¹e_o /
+Σ dim (1 = consistent, below 1 too cautious). The measured-direction error
 |e − N e_o| is reported too (0 when the fill honours the measured beams). replay's own row
 (`velocity_rmse`, `full_nees`, reference: the four-beam solution) is pooled alongside
 (`row_velocity_rmse`, `row_full_nees`: its 3-dimensional NEES with the reference's noise, which on
 synthesized beams (no four-beam residual, so no reference noise) is about the open-direction NEES,
 not 3× it: read NEES/dim from `nees_per_dim`).
 
-Time offset: the INS rows of this data set are late by about one DVL period (its README). The
-script fits, per trajectory, the shift s (rows, −3..3) minimising the RMS of R(k+s)·v_dvl(k) −
-v_ned(k+s), and reports offset_s = s × the median period (INS stamp minus the DVL stamp of the
-same instant). `--apply-offset` passes, per trajectory, the offset fitted on the OTHER given
-trajectories (leave one out; its own with one trajectory) as `-p depth.time_offset_s:=X -p
-attitude.time_offset_s:=X` (parameters of issue #40's core part: refused until they exist).
+Time offset: the INS rows of this data set are late on the DVL's (its README: by about one row).
+The script fits, per trajectory, the offset τ (rows, −3..3 in steps of 0.05) minimising the RMS
+of the body-frame forward and vertical components of R(k+τ)ᵀ·v_ned(k+τ) − v_dvl(k), the INS
+attitude and NED velocity linearly interpolated between rows (the lateral component is left out:
+the 1.8 m lever arm times the yaw rate dominates it), and reports offset_s = τ × the median
+period (INS stamp minus the DVL stamp of the same instant; + = INS late) with the best whole-row
+shift beside it. `--apply-offset` passes, per trajectory, the offset fitted on the OTHER given
+trajectories (their RMS curves pooled: leave one out; its own with one trajectory) as `-p
+depth.time_offset_s:=X -p attitude.time_offset_s:=X` (parameters of issue #40's core part:
+refused until they exist).
 
 Prints a markdown table (pattern × method: RMSE without / with the row, change %, NEES/dim
 with) and, with --json, writes every figure (per trajectory, pattern, method and setting, and
@@ -92,19 +97,24 @@ def open_basis(np, a, pattern):
     return vt[rank:, :].T
 
 
-def fit_shift(np, conv, dvl, gt, max_shift=3):
-    """RMS (m/s, per axis pooled) of R(k+s)·v_dvl(k) − v_ned(k+s) for s in −max_shift..max_shift."""
-    out = {}
+def fit_offset(np, conv, dvl, gt, max_rows=3.0, step=0.05):
+    """{τ (rows): RMS (m/s) of the body x and z components of R(k+τ)ᵀ·v_ned(k+τ) − v_dvl(k)}."""
+    dvl, gt = np.array(dvl), np.array(gt)
     n = min(len(dvl), len(gt))
-    for s in range(-max_shift, max_shift + 1):
-        ks = [k for k in range(n) if 0 <= k + s < n]
-        err = 0.0
-        for k in ks:
-            g = gt[k + s]
-            r = conv.rot_ned_frd(np, g[7], g[8], g[9])
-            d = r @ np.array(dvl[k][1:4]) - np.array(g[4:7])
-            err += float(d @ d)
-        out[s] = math.sqrt(err / (3 * len(ks)))
+    rows = np.arange(len(gt), dtype=float)
+    att = gt[:, 7:10].copy()
+    att[:, 2] = np.unwrap(att[:, 2])
+    out = {}
+    for tau in np.arange(-max_rows, max_rows + step / 2, step):
+        q = np.arange(n) + tau
+        ok = (q >= 0) & (q <= len(gt) - 1)
+        if ok.sum() < 10:
+            continue
+        v_ned = np.stack([np.interp(q[ok], rows, gt[:, 4 + j]) for j in range(3)], 1)
+        rpy = np.stack([np.interp(q[ok], rows, att[:, j]) for j in range(3)], 1)
+        v_body = np.array([conv.rot_ned_frd(np, *a).T @ v for a, v in zip(rpy, v_ned)])
+        e = v_body - dvl[:n][ok, 1:4]
+        out[round(float(tau), 4)] = float(np.sqrt(np.mean(e[:, [0, 2]] ** 2)))
     return out
 
 
@@ -135,7 +145,7 @@ def read_output(np, path):
 def score_run(np, a, pattern, out_mcap, truth):
     """Sums over the scored pings of one replay: n, dim sum, Σ|e_o|², Σ NEES, Σ|e_measured|²."""
     basis = open_basis(np, a, pattern)
-    acc = {"pings": 0, "dims": 0, "sse_open": 0.0, "nees_sum": 0.0, "nees_pings": 0, "sse_measured": 0.0, "no_twist": 0}
+    acc = {"pings": 0, "dims": 0, "sse_open": 0.0, "nees_sum": 0.0, "nees_pings": 0, "nees_dims": 0, "sse_measured": 0.0, "no_twist": 0}
     for ns, (pat, v, cov) in read_output(np, out_mcap).items():
         if pat != pattern or ns not in truth:
             continue
@@ -153,6 +163,7 @@ def score_run(np, a, pattern, out_mcap, truth):
         if np.all(np.isfinite(po)) and np.linalg.cond(po) < 1e12:
             acc["nees_sum"] += float(eo @ np.linalg.solve(po, eo))
             acc["nees_pings"] += 1
+            acc["nees_dims"] += basis.shape[1]
     return acc
 
 
@@ -175,17 +186,16 @@ def run_replay(cmd, log):
 
 def pooled(np, accs, rows):
     """Pooled figures of a list of per-run sums and replay rows."""
-    dims = sum(x["dims"] for x in accs)
     pings = sum(x["pings"] for x in accs)
     npings = sum(x["nees_pings"] for x in accs)
-    ndims = sum(x["dims"] for x in accs if x["nees_pings"])
+    ndims = sum(x["nees_dims"] for x in accs)
     rs = [r for r in rows if r and r.get("samples")]
     rn = sum(r["samples"] for r in rs)
     fn = [(r["full_nees"], r.get("full_nees_samples") or 0) for r in rs if r.get("full_nees") is not None]
     fns = sum(n for _, n in fn)
     return {
         "pings": pings,
-        "open_rmse": math.sqrt(sum(x["sse_open"] for x in accs) / dims) if dims else None,
+        "open_rmse": math.sqrt(sum(x["sse_open"] for x in accs) / pings) if pings else None,
         "measured_rmse": math.sqrt(sum(x["sse_measured"] for x in accs) / (3 * pings)) if pings else None,
         "nees_per_dim": sum(x["nees_sum"] for x in accs) / ndims if npings and ndims else None,
         "no_twist": sum(x["no_twist"] for x in accs),
@@ -289,13 +299,16 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
         bag = tmp / f"bag{i}"
         conv.convert(t, bag, conv.DEFAULT_EPOCH_S, False)
         truth = {conv.stamp_ns(conv.DEFAULT_EPOCH_S, r[0]): np.array(r[1:4]) for r in dvl}
-        shifts = fit_shift(np, conv, dvl, gt)
-        trajs.append({"dir": str(t), "bag": bag, "truth": truth, "shift_rms": shifts, "period_s": period_s(np, dvl)})
+        curve = fit_offset(np, conv, dvl, gt)
+        trajs.append({"dir": str(t), "bag": bag, "truth": truth, "offset_rms": curve, "period_s": period_s(np, dvl)})
     for i, tr in enumerate(trajs):
-        own = min(tr["shift_rms"], key=tr["shift_rms"].get)
+        curve = tr["offset_rms"]
+        own = min(curve, key=curve.get)
+        whole = min((k for k in curve if float(k).is_integer()), key=curve.get)
         others = [x for j, x in enumerate(trajs) if j != i] or [tr]
-        loo = min(tr["shift_rms"], key=lambda s: sum(x["shift_rms"][s] ** 2 for x in others))
-        tr["shift_rows"], tr["offset_s"] = own, own * tr["period_s"]
+        common = [k for k in curve if all(k in x["offset_rms"] for x in others)]
+        loo = min(common, key=lambda k: sum(x["offset_rms"][k] ** 2 for x in others))
+        tr["offset_rows"], tr["offset_s"], tr["whole_rows"] = own, own * tr["period_s"], int(whole)
         tr["loo_offset_s"] = loo * float(np.median([x["period_s"] for x in others]))
     jobs = []
     for i, tr in enumerate(trajs):
@@ -305,7 +318,7 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
                     stem = tmp / f"t{i}_{p}_{m}_{row}"
                     params = [f"engine.method:={m}", f"depth.rate_row:={row}"] + a.params
                     if a.apply_offset:
-                        params += [f"depth.time_offset_s:={tr['loo_offset_s']!r}", f"attitude.time_offset_s:={tr['loo_offset_s']!r}"]
+                        params += [f"depth.time_offset_s:={tr['loo_offset_s']:.6f}", f"attitude.time_offset_s:={tr['loo_offset_s']:.6f}"]
                     cmd = [str(a.bin), "replay", str(tr["bag"]), "-o", f"{stem}.mcap", "--mask", a.mask.replace("{p}", p), "--seed", "1",
                            "--json", f"{stem}.json", "--quiet", "--config", str(a.preset), "--model-dir", a.model_dir, "--ros-args"]
                     for q in params:
@@ -339,12 +352,14 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
             for row in ("false", "true"):
                 sel = [r for r in per_run if r["pattern"] == p and r["method"] == m and r["rate_row"] == row]
                 results[p][m][row] = pooled(np, [r["sums"] for r in sel], [r["row"] for r in sel])
-    offsets = [{"trajectory": t["dir"], "shift_rows": t["shift_rows"], "offset_s": t["offset_s"], "loo_offset_s": t["loo_offset_s"],
-                "shift_rms_mps": {str(k): v for k, v in t["shift_rms"].items()}} for t in trajs]
+    offsets = [{"trajectory": t["dir"], "offset_rows": t["offset_rows"], "offset_s": t["offset_s"], "whole_rows": t["whole_rows"],
+                "loo_offset_s": t["loo_offset_s"], "rms_xz_mps": {str(k): v for k, v in t["offset_rms"].items()}} for t in trajs]
     print(f"A-KIT, {len(trajs)} trajectories, mask {a.mask}, preset {a.preset.name}"
-          f"{', -p ' + ' -p '.join(a.params) if a.params else ''}; open-direction RMSE pooled over pings, m/s per open direction\n")
+          f"{', -p ' + ' -p '.join(a.params) if a.params else ''}; open-direction RMSE (RMS length of the open-direction error) pooled over pings, m/s\n")
     print(table(results, methods, patterns))
-    print("\nINS offset fit (rows; + = INS late): " + ", ".join(f"{Path(t['dir']).name} {t['shift_rows']:+d} ({t['offset_s']:+.4f} s)" for t in trajs))
+    print("\nINS offset fit (+ = INS late; rows, s, best whole row, RMS body x/z at the fit): "
+          + ", ".join(f"{Path(t['dir']).name} {t['offset_rows']:+.2f} ({t['offset_s']:+.3f} s, {t['whole_rows']:+d}, "
+                      f"{t['offset_rms'][t['offset_rows']]:.4f} m/s)" for t in trajs))
     if a.json:
         doc = {"trajectories": [t["dir"] for t in trajs], "bin": str(a.bin), "preset": str(a.preset), "params": a.params,
                "mask_template": a.mask, "model_dir": a.model_dir, "methods": methods, "patterns": patterns, "apply_offset": a.apply_offset,

@@ -9,6 +9,8 @@
 
 mod common;
 
+mod akit_bag;
+
 mod completed_beams;
 mod cyclone_peer;
 mod engine_behaviour;
