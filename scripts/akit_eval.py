@@ -23,6 +23,8 @@ protocol is e.g. `outage:10s:every=60s:pattern={p}:start=5s`. The two columns di
 config/presets/snapir_ins.yaml` (once the attitude.* parameters exist) or with `-p` pairs. With
 the default preset (teledyne_workhorse, no attitude) the row cannot be used, so both columns
 are the same: that is the check that the switch alone changes nothing.
+MODEL_DIR (--model-dir, default the repository's models/, the shipped Workhorse bank) may hold
+`{traj}` for a per-trajectory bank (leave one trajectory out: a bank trained without it).
 
 Scores, computed here from the output MCAP (not only from replay's rows): on every scored ping
 (the pattern's beams hidden, a twist published) the error e = v_twist − v_dvl against the
@@ -234,7 +236,8 @@ def parse_args(argv):
     ap.add_argument("--methods", default="model,hold,state_space", help="engine.method values, comma list")
     ap.add_argument("--patterns", default=",".join(PATTERNS), help="patterns, comma list (default the ten 2- and 3-missing)")
     ap.add_argument("--mask", default=DEFAULT_MASK, help=f"mask template, {{p}} = the pattern (default {DEFAULT_MASK})")
-    ap.add_argument("--model-dir", default=str(REPO / "models"), help="--model-dir of every replay (default the repository's models/; '' = none)")
+    ap.add_argument("--model-dir", default=str(REPO / "models"), help="--model-dir of every replay (default the repository's models/; '' = none); {traj} = the trajectory folder's "
+                         "name, for leave-one-out banks (e.g. banks/loo_{traj})")
     ap.add_argument("--jobs", type=int, default=2, choices=[1, 2], help="replays at once (default 2)")
     ap.add_argument("--apply-offset", action="store_true", help="pass the leave-one-out fitted INS offset as depth/attitude.time_offset_s")
     ap.add_argument("--json", type=Path, help="write every figure here")
@@ -320,7 +323,7 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
                     if a.apply_offset:
                         params += [f"depth.time_offset_s:={tr['loo_offset_s']:.6f}", f"attitude.time_offset_s:={tr['loo_offset_s']:.6f}"]
                     cmd = [str(a.bin), "replay", str(tr["bag"]), "-o", f"{stem}.mcap", "--mask", a.mask.replace("{p}", p), "--seed", "1",
-                           "--json", f"{stem}.json", "--quiet", "--config", str(a.preset), "--model-dir", a.model_dir, "--ros-args"]
+                           "--json", f"{stem}.json", "--quiet", "--config", str(a.preset), "--model-dir", a.model_dir.replace("{traj}", Path(tr["dir"]).name), "--ros-args"]
                     for q in params:
                         cmd += ["-p", q]
                     jobs.append((i, p, m, row, stem, cmd))
