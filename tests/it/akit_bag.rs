@@ -186,8 +186,8 @@ fn an_akit_folder_converts_to_a_bag_whose_replay_is_the_dvl_velocity_with_depth_
     for (k, (m, r)) in dvl_msgs.iter().zip(&rows).enumerate() {
         assert_eq!(stamp_ns(&m.header), stamps[k]);
         assert_eq!(m.header.frame_id, "dvl");
-        for i in 0..4 {
-            assert!((m.velocity[i] - a[i].dot(&r.v)).abs() < 1e-12, "row {k} beam {}: {} vs {}", i + 1, m.velocity[i], a[i].dot(&r.v));
+        for (i, (y, b)) in m.velocity.iter().zip(&a).enumerate() {
+            assert!((y - b.dot(&r.v)).abs() < 1e-12, "row {k} beam {}: {y} vs {}", i + 1, b.dot(&r.v));
         }
         assert!(m.valid.iter().all(|v| *v) && m.velocity_variance.iter().all(|v| v.is_nan()) && m.range.iter().all(|v| v.is_nan()));
         assert!(m.altitude.is_nan());
