@@ -12,8 +12,8 @@ into a bag in a temporary directory (removed at the end; nothing is written into
 repository), then for every pattern, method and depth-row setting it runs
 
     BIN replay BAG -o OUT.mcap --mask MASK --seed 1 --json OUT.json --quiet --config PRESET
-        --model-dir MODEL_DIR --ros-args -p engine.method:=METHOD -p depth.rate_row:=false|true
-        [-p NAME:=VALUE ...]
+        --model-dir MODEL_DIR --ros-args [-p NAME:=VALUE ...] -p engine.method:=METHOD
+        -p depth.rate_row:=false|true
 
 MASK is TEMPLATE with `{p}` replaced by the pattern; the default
 `outage:1s:every=2s:pattern={p}:start=1s` hides the pattern's beams on every other ping (single
@@ -319,7 +319,8 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
             for m in methods:
                 for row in ("false", "true"):
                     stem = tmp / f"t{i}_{p}_{m}_{row}"
-                    params = [f"engine.method:={m}", f"depth.rate_row:={row}"] + a.params
+                    # the user's pairs first: the method and the column switch win (later wins)
+                    params = a.params + [f"engine.method:={m}", f"depth.rate_row:={row}"]
                     if a.apply_offset:
                         params += [f"depth.time_offset_s:={tr['loo_offset_s']:.6f}", f"attitude.time_offset_s:={tr['loo_offset_s']:.6f}"]
                     cmd = [str(a.bin), "replay", str(tr["bag"]), "-o", f"{stem}.mcap", "--mask", a.mask.replace("{p}", p), "--seed", "1",
