@@ -10,13 +10,14 @@
 # Attitude: sensor_msgs/Imu orientation on `imu/data`, per REP-103/REP-145 (body FLU into world
 # ENU). The DVL frame of these bags is the data's body frame, x forward, y right, z down
 # (FRD): R_ned_frd * v_dvl matches the INS's NED velocity (the data's README; no fixed
-# misalignment over 0.7 deg), so the DVL-to-IMU-body rotation is a 180 deg roll about x.
-# Time offsets: on the A-KIT data the INS row k+1 fits the DVL row k (the INS stamps late by one
-# period, about 1.0025 s). That is a property of that data set, not of the vehicle: leave these
-# at 0.0 here and let `dvl_gapfill calibrate` fit them on your recording, or take the value
-# scripts/akit_eval.py fits and prints (its `offset_s`), and set them on the command line.
-# Until the attitude.* parameters are merged (issue #40, Deliver 1), `--config` with this
-# preset refuses the attitude keys: that is expected.
+# misalignment over 0.7 deg). attitude.dvl_to_body_rpy_deg is given in FRD axes (the node turns
+# an FLU body into FRD itself), so it stays at its default [0, 0, 0].
+# Time offsets: on the A-KIT data the INS stamps late (its row k+1 fits the DVL row k; the depth
+# rate agrees best at about 2 s, the rate over the second before t + offset). That is a property
+# of a data set, not of the vehicle: they stay at 0.0 here; `dvl_gapfill calibrate BAG --config
+# THIS` fits them on your recording (or scripts/akit_eval.py --apply-offset, leave-one-out), and
+# you set them with -p depth.time_offset_s:=... -p attitude.time_offset_s:=... A positive offset
+# holds each ping until its aiding has come (latency = the offset).
 /**:
   ros__parameters:
     input:

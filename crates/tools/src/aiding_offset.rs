@@ -17,6 +17,46 @@ use dvl_gapfill_core::vertical::down_in_dvl;
 /// at one aiding time, where the recording has them.
 pub type AidingAt = Option<(f64, UnitQuaternion<f64>)>;
 
+/// A recording's depth (stamp, s; depth, m) and attitude (stamp, s; DVL →
+/// NED) messages, in stamp order, paired as the node pairs them: the
+/// attitude slerped between its neighbours, the depth rate the difference of
+/// the depths interpolated at `t − period_s` and `t`; nothing where the
+/// neighbours are more than `max_gap_s` apart.
+#[derive(Debug, Clone, Default)]
+pub struct AidingSeries {
+    /// Depth messages.
+    pub depth_m: Vec<(f64, f64)>,
+    /// Attitude messages.
+    pub dvl_to_ned: Vec<(f64, UnitQuaternion<f64>)>,
+}
+
+/// The neighbours of `t` in `series` (stamp order), at most `max_gap_s` apart.
+fn neighbours<T: Copy>(series: &[(f64, T)], t: f64, max_gap_s: f64) -> Option<((f64, T), (f64, T))> {
+    let j = series.partition_point(|(s, _)| *s <= t);
+    let a = *series.get(j.checked_sub(1)?)?;
+    if a.0 == t {
+        return Some((a, a));
+    }
+    let b = *series.get(j)?;
+    (b.0 - a.0 <= max_gap_s).then_some((a, b))
+}
+
+impl AidingSeries {
+    /// The depth at `t`, m.
+    fn depth_at(&self, t: f64, max_gap_s: f64) -> Option<f64> {
+        let ((t0, d0), (t1, d1)) = neighbours(&self.depth_m, t, max_gap_s)?;
+        Some(if t1 > t0 { d0 + (d1 - d0) * (t - t0) / (t1 - t0) } else { d0 })
+    }
+
+    /// The depth rate over the `period_s` before `t` and the attitude at `t`.
+    pub fn at(&self, t: f64, period_s: f64, max_gap_s: f64) -> AidingAt {
+        let rate = (self.depth_at(t, max_gap_s)? - self.depth_at(t - period_s, max_gap_s)?) / period_s;
+        let ((t0, q0), (t1, q1)) = neighbours(&self.dvl_to_ned, t, max_gap_s)?;
+        let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
+        Some((rate, q0.try_slerp(&q1, w, 1e-9).unwrap_or(q0)))
+    }
+}
+
 /// The offsets tried, s: `min_s, min_s + step_s, …, max_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OffsetGrid {
@@ -59,26 +99,30 @@ pub struct OffsetFit {
     pub curve: Vec<(f64, f64, usize)>,
 }
 
-/// Fits the offset over four-beam solves `solves` (stamp, s; velocity, m/s,
-/// DVL frame): `pair(t)` gives the depth rate (m/s, positive descending) and
-/// the attitude (DVL → NED) at aiding time `t`, or `None` where the
-/// recording has none. Offsets where fewer than `min_pings` pings pair are
-/// not scored; `None` when no offset is.
-pub fn fit_offset(
-    grid: &OffsetGrid,
-    solves: &[(f64, Vector3<f64>)],
-    min_pings: usize,
-    mut pair: impl FnMut(f64) -> AidingAt,
-) -> Option<OffsetFit> {
+/// One recording for [`fit_offset`]: its four-beam solves (stamp, s;
+/// velocity, m/s, DVL frame) and its aiding at a time ([`AidingAt`]).
+pub struct Recording<'a> {
+    /// The four-beam solves.
+    pub solves: &'a [(f64, Vector3<f64>)],
+    /// The depth rate and attitude at aiding time `t`, where the recording has them.
+    pub aiding_at: Box<dyn FnMut(f64) -> AidingAt + 'a>,
+}
+
+/// Fits one offset over `recordings` (pooled: every paired ping counts
+/// once). Offsets where fewer than `min_pings` pings pair are not scored;
+/// `None` when no offset is.
+pub fn fit_offset(grid: &OffsetGrid, recordings: &mut [Recording<'_>], min_pings: usize) -> Option<OffsetFit> {
     let mut curve = Vec::new();
     for tau in grid.offsets() {
         let (mut sq, mut n) = (0.0, 0usize);
-        for (t, u) in solves {
-            if let Some((rate, q)) = pair(t + tau) {
-                let e = rate - down_in_dvl(&q).dot(u);
-                if e.is_finite() {
-                    sq += e * e;
-                    n += 1;
+        for rec in recordings.iter_mut() {
+            for (t, u) in rec.solves {
+                if let Some((rate, q)) = (rec.aiding_at)(t + tau) {
+                    let e = rate - down_in_dvl(&q).dot(u);
+                    if e.is_finite() {
+                        sq += e * e;
+                        n += 1;
+                    }
                 }
             }
         }
@@ -131,7 +175,9 @@ mod tests {
     #[test]
     fn the_fit_finds_how_late_the_aiding_is_stamped_between_grid_points() {
         for late_s in [0.0, 1.0, 1.37, -0.6] {
-            let fit = fit_offset(&OffsetGrid::default(), &solves(), 50, aiding(late_s)).unwrap();
+            let solves = solves();
+            let mut recs = [Recording { solves: &solves, aiding_at: Box::new(aiding(late_s)) }];
+            let fit = fit_offset(&OffsetGrid::default(), &mut recs, 50).unwrap();
             assert!((fit.offset_s - late_s).abs() < 0.02, "{late_s}: {}", fit.offset_s);
             assert!(fit.rms_mps < 0.002, "{}", fit.rms_mps);
             if late_s != 0.0 {
@@ -141,8 +187,24 @@ mod tests {
     }
 
     #[test]
+    fn a_series_pairs_like_the_node_interpolated_and_not_across_gaps() {
+        let series = AidingSeries {
+            depth_m: vec![(0.0, 10.0), (1.0, 10.5), (2.0, 11.5), (9.0, 12.0)],
+            dvl_to_ned: vec![(0.0, UnitQuaternion::identity()), (2.0, UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0))],
+        };
+        let (rate, q) = series.at(1.5, 1.0, 2.0).unwrap();
+        assert!((rate - 0.75).abs() < 1e-12, "{rate}");
+        assert!((q.euler_angles().2 - 0.75).abs() < 1e-12);
+        assert_eq!(series.at(2.0, 1.0, 2.0).map(|a| a.0), Some(1.0), "at a message's stamp");
+        assert_eq!(series.at(3.0, 1.0, 2.0), None, "a 7 s gap");
+        assert_eq!(series.at(-0.5, 1.0, 2.0), None, "before the first");
+    }
+
+    #[test]
     fn without_aiding_there_is_no_fit() {
-        assert_eq!(fit_offset(&OffsetGrid::default(), &solves(), 1, |_| None), None);
+        let solves = solves();
+        let mut recs = [Recording { solves: &solves, aiding_at: Box::new(|_| None) }];
+        assert_eq!(fit_offset(&OffsetGrid::default(), &mut recs, 1), None);
         assert_eq!(OffsetGrid { min_s: 0.0, max_s: 1.0, step_s: 0.5 }.offsets(), vec![0.0, 0.5, 1.0]);
     }
 }
