@@ -65,7 +65,9 @@ pub struct ReplayArgs {
     /// Seed of the mask.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Write the mask's score rows (eval --json schema, wrapped with the mask spec) here.
+    /// Write the mask's score rows (eval --json schema, wrapped with the mask spec) here;
+    /// with an attitude source also `dead_reckoning`: each masked stretch dead-reckoned
+    /// per method against the unmasked run (end error, m and % of distance, and a summary).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Write a markdown + PNG report into this directory.
@@ -269,13 +271,17 @@ fn run_one(shared: &Shared, job: &Job, progress: bool, log: &mut String) -> Resu
 /// what was written goes into `log`.
 fn write_extras(a: &ReplayArgs, job: &Job, out: &ReplayOutput, opts: &ReplayOptions, log: &mut String) -> Result<(), CliError> {
     if let Some(j) = &job.json {
-        let doc = serde_json::json!({
+        let mut doc = serde_json::json!({
             "bag": job.bag.display().to_string(),
             "mask": opts.mask,
             "seed": a.seed,
             "reference": "four-beam solution of the same ping",
             "rows": out.rows.iter().map(score_row_json).collect::<Vec<_>>(),
         });
+        // only with an attitude source: readers of the older schema see the same keys
+        if let Some(dr) = &out.dead_reckoning {
+            doc["dead_reckoning"] = serde_json::to_value(dr).map_err(|e| CliError::Runtime(e.to_string()))?;
+        }
         let text = serde_json::to_string_pretty(&doc).map_err(|e| CliError::Runtime(e.to_string()))?;
         write_atomic(j, text.as_bytes()).map_err(CliError::io(j))?;
         *log += &format!("wrote {}\n", j.display());

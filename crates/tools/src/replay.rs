@@ -10,9 +10,13 @@
 //!   configured method and, on the same pings, the other methods (`model`,
 //!   `hold`, `adaptive_hold`, `average`, `virtual_beam`; one extra [`NodeCore`] each); `--json FILE` writes
 //!   `{"mask": {...}, "seed": N, "bag": "...", "rows": [eval::Row, ...]}`.
+//! * With `--mask` and an attitude source, every method's published velocity
+//!   is dead-reckoned through each masked stretch against the unmasked run
+//!   ([`dead_reckoning`]): the horizontal position error at the stretch's end.
 //! * A MissBeamNet CSV (`.csv`) is accepted as the bag: rows become
 //!   `DvlBeams` at 1 Hz, stamps `k·1 s`, on the input topic.
 
+pub mod dead_reckoning;
 mod input_bag;
 pub mod mask;
 mod options;
@@ -24,6 +28,7 @@ mod scorer;
 mod summary;
 mod topics;
 
+pub use dead_reckoning::DeadReckoning;
 pub use input_bag::{csv_bag, pings_bag};
 pub use mask::{MaskError, MaskSpec, Masker};
 pub use options::{ReplayOptions, ReplayOutput, SampleRecord};

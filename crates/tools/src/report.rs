@@ -5,13 +5,18 @@
 //! Files: `report.md`, `velocity.png` (components over time, ±2σ band,
 //! filled spans shaded), `beams.png` (measured vs filled beams),
 //! `patterns.png` (pattern timeline) and, with a mask, `error_hist.png`
-//! (histogram of |v − v₄| on the masked pings).
+//! (histogram of |v − v₄| on the masked pings) and, with a mask and an
+//! attitude source, `dead_reckoning.png` (each method's horizontal position
+//! error at each masked stretch's end, [`dead_reckoning`]).
+
+pub mod dead_reckoning;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use plotters::prelude::*;
 
+pub use self::dead_reckoning::DEAD_RECKONING_PNG;
 use crate::replay::{ReplayOptions, ReplayOutput, SampleRecord};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_msgs::dvl_gapfill_msgs::GapFillStatus;
@@ -183,6 +188,17 @@ pub fn write_report(dir: &Path, out: &ReplayOutput, o: &ReplayOptions) -> Result
             md.push_str(&format!("| {} | {} | {} | {:.4} | {:.4} |\n", r.method, r.pattern, r.samples, r.beam_rmse, r.velocity_rmse));
         }
         md.push('\n');
+        let dr = out.dead_reckoning.as_ref().filter(|d| d.scored().count() > 0);
+        let png = match dr {
+            Some(d) => {
+                let p = dir.join("dead_reckoning.png");
+                dead_reckoning::png(&p, d, t0)?;
+                files.push(p);
+                Some("dead_reckoning.png")
+            }
+            None => None,
+        };
+        md.push_str(&dead_reckoning::markdown(out.dead_reckoning.as_ref(), t0, png));
     }
     md.push_str(
         "## Velocity\n\n![velocity](velocity.png)\n\n## Beams\n\n![beams](beams.png)\n\n## Patterns\n\n![patterns](patterns.png)\n\n",

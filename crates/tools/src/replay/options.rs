@@ -4,6 +4,7 @@
 
 use nalgebra::Vector3;
 
+use super::dead_reckoning::DeadReckoning;
 use super::mask::MaskSpec;
 use super::summary::Summary;
 use dvl_gapfill_core::geometry::BEAMS;
@@ -73,4 +74,8 @@ pub struct ReplayOutput {
     pub rows: Vec<Row>,
     /// Per-sample records (when `keep_records`).
     pub records: Vec<SampleRecord>,
+    /// With `--mask` and an attitude source: every method's published
+    /// velocity dead-reckoned through the masked stretches against the
+    /// unmasked run ([`super::dead_reckoning`]); `None` otherwise.
+    pub dead_reckoning: Option<DeadReckoning>,
 }

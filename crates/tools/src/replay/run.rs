@@ -14,7 +14,7 @@ use super::scorer::{FullNees, Scorer};
 use super::summary::Episode;
 use super::topics::{dropped_topics, find_topics};
 use super::ReplayError;
-use dvl_gapfill_core::engine::{CleanSample, Engine, EngineConfig};
+use dvl_gapfill_core::engine::{CleanSample, DvlSample, Engine, EngineConfig};
 use dvl_gapfill_core::faults;
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
@@ -33,6 +33,8 @@ struct MaskedPing {
     flagged: bool,
     masked: Pattern,
     decoded: Decoded,
+    /// The sample before the mask (the dead reckoning's unmasked run steps it).
+    unmasked: Result<DvlSample, String>,
 }
 
 /// What [`mask_ping`] judges a full ping's beams with: is it a scoring reference?
@@ -65,6 +67,7 @@ fn mask_ping(decoded: Decoded, test: ReferenceTest<'_>, masker: Option<&mut Mask
         (Some(m), true) => m.pattern_at(header.stamp.to_secs_f64()),
         _ => Pattern::ALL_MEASURED,
     };
+    let unmasked = sample.clone();
     let sample = sample.map(|x| x.masked(masked));
     // a beam that lost bottom lock has no range either
     for i in masked.missing_beams() {
@@ -78,6 +81,7 @@ fn mask_ping(decoded: Decoded, test: ReferenceTest<'_>, masker: Option<&mut Mask
         flagged,
         masked,
         decoded: Decoded { sample, header, device_velocity_mps, extras },
+        unmasked,
     }
 }
 
@@ -117,7 +121,7 @@ fn answer<W: Write + Seek>(ctx: Ctx<'_, W>, answer: Answer<'_>, tally: Tally<'_>
     let Answer { ping, log_time_ns, outputs } = answer;
     let Tally { res, episode, last_diag_s: last_diag } = tally;
     if let Some(sc) = ctx.scorer {
-        sc.on_sample(&outputs, &ping.decoded, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);
+        sc.on_sample(&outputs, &ping.decoded, &ping.unmasked, ping.reference.map(|r| (&ping.full_beams, r)), ping.masked);
     }
     let stamp = ping.decoded.header.stamp.to_secs_f64();
     res.summary.on_sample(stamp, &outputs, episode);
@@ -239,7 +243,8 @@ pub fn replay<W: Write + Seek>(bag: &Bag, mut out: Option<&mut McapBagWriter<W>>
         res.summary.outage_scales = core.engine().outage_scales();
         res.summary.beam_noise_ratio = Some(core.engine().beam_noise_ratio());
     }
-    if let Some(sc) = scorer {
+    if let Some(mut sc) = scorer {
+        res.dead_reckoning = sc.dead_reckoning();
         res.summary.reference_beam_sigma_mps = sc.beam_variance().map(f64::sqrt);
         res.rows = sc.rows(o.mask.as_ref().map(MaskSpec::outage_s).unwrap_or(0.0));
         res.summary.full_nees = FullNees::pool(&res.rows);

@@ -1,13 +1,16 @@
 //! Scoring a masked replay: the other methods run on the same pings
 //! ([`Scorer`]), every fill scored against the ping's four-beam solution, and
-//! the full-state NEES pooled per method and missing count ([`FullNees`]).
+//! the full-state NEES pooled per method and missing count ([`FullNees`]);
+//! with an attitude source, every method's velocity dead-reckoned through the
+//! masked stretches against an unmasked run ([`super::dead_reckoning`]).
 
 use std::collections::BTreeMap;
 
 use nalgebra::{Matrix3, Vector3};
 
+use super::dead_reckoning::{DeadReckoner, DeadReckoning, PingVelocities};
 use super::ReplayError;
-use dvl_gapfill_core::engine::{Engine, Method};
+use dvl_gapfill_core::engine::{DvlSample, Engine, Method};
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::model::ModelBank;
 use dvl_gapfill_core::pattern::Pattern;
@@ -59,6 +62,11 @@ impl FullNees {
     }
 }
 
+/// The velocity a method published with `o` (`None` when it published no twist).
+fn published_velocity(o: &Outputs) -> Option<Vector3<f64>> {
+    o.twist.as_ref().and(o.step.as_ref()?.velocity)
+}
+
 /// The other methods run on the same (masked) pings, and the score sums.
 ///
 /// # Full-state NEES
@@ -92,6 +100,9 @@ pub(super) struct Scorer {
     /// Σ over four-beam pings of the unit-weight residual Σᵢ rᵢ², and their count.
     residual_ss: f64,
     residual_n: usize,
+    /// With an attitude source: the unmasked run (the same pings, all beams)
+    /// and the dead reckoning of every method against it.
+    reckoning: Option<(NodeCore, DeadReckoner)>,
 }
 
 impl Scorer {
@@ -111,25 +122,49 @@ impl Scorer {
             pending: Vec::new(),
             residual_ss: 0.0,
             residual_n: 0,
+            reckoning: Self::truth_run(cfg, bank)?,
         })
     }
 
+    /// The unmasked run and the reckoner, where an attitude source is configured.
+    fn truth_run(cfg: &NodeConfig, bank: &ModelBank) -> Result<Option<(NodeCore, DeadReckoner)>, ReplayError> {
+        if !cfg.attitude.wanted() {
+            return Ok(None);
+        }
+        let engine = Engine::new(cfg.engine.clone(), bank.clone()).map_err(NodeError::from)?;
+        Ok(Some((NodeCore::new(engine, cfg.clone()), DeadReckoner::new(cfg.engine.method.name()))))
+    }
+
+    /// Every core the scorer steps: the other methods' and the unmasked run's.
+    fn cores(&mut self) -> impl Iterator<Item = &mut NodeCore> {
+        self.extra.iter_mut().map(|(_, c)| c).chain(self.reckoning.iter_mut().map(|(c, _)| c))
+    }
+
     pub(super) fn on_depth(&mut self, event: DepthEvent) {
-        for (_, c) in self.extra.iter_mut() {
+        for c in self.cores() {
             // the other methods step each ping when the node answers it (`on_input`): nothing waits here
             let _ = c.on_depth_event(event);
         }
     }
 
     pub(super) fn on_attitude(&mut self, event: AttitudeEvent) {
-        for (_, c) in self.extra.iter_mut() {
+        for c in self.cores() {
             let _ = c.on_attitude(event);
         }
     }
 
     /// Runs the other methods on `sample` and scores every method's fill of
-    /// the hidden beams against the ping's four-beam truth.
-    pub(super) fn on_sample(&mut self, primary: &Outputs, sample: &Decoded, truth: Option<(&[f64; BEAMS], Vector3<f64>)>, masked: Pattern) {
+    /// the hidden beams against the ping's four-beam truth; with an attitude
+    /// source, steps the unmasked run on `unmasked` (the ping before the
+    /// mask) and dead-reckons every method's published velocity.
+    pub(super) fn on_sample(
+        &mut self,
+        primary: &Outputs,
+        sample: &Decoded,
+        unmasked: &Result<DvlSample, String>,
+        truth: Option<(&[f64; BEAMS], Vector3<f64>)>,
+        masked: Pattern,
+    ) {
         if let Some((beams, reference)) = truth {
             let ss: f64 = (0..BEAMS).map(|i| (beams[i] - self.geometry.row(i).dot(&reference)).powi(2)).sum();
             if ss.is_finite() {
@@ -141,13 +176,29 @@ impl Scorer {
         if let Some((beams, reference)) = scored {
             self.add_score(self.primary, masked, primary, beams, &reference);
         }
+        let mut published = Vec::with_capacity(self.extra.len() + 1);
+        published.push((self.primary.name(), published_velocity(primary)));
         for j in 0..self.extra.len() {
             let (m, c) = &mut self.extra[j];
             let m = *m;
             let out = c.on_input(sample.sample.clone(), &sample.header);
+            published.push((m.name(), published_velocity(&out)));
             if let Some((beams, reference)) = scored {
                 self.add_score(m, masked, &out, beams, &reference);
             }
+        }
+        if let Some((core, reckoner)) = self.reckoning.as_mut() {
+            let out = core.on_input(unmasked.clone(), &sample.header);
+            let dvl_to_ned = unmasked.as_ref().ok().and(core.last_aiding().0);
+            let pattern = masked.name();
+            reckoner.on_ping(&PingVelocities {
+                stamp_s: sample.header.stamp.to_secs_f64(),
+                masked: masked.is_partial(),
+                pattern: &pattern,
+                dvl_to_ned,
+                truth_mps: published_velocity(&out),
+                methods_mps: &published,
+            });
         }
     }
 
@@ -164,6 +215,12 @@ impl Scorer {
     /// before any four-beam ping).
     pub(super) fn beam_variance(&self) -> Option<f64> {
         (self.residual_n > 0).then(|| self.residual_ss / self.residual_n as f64)
+    }
+
+    /// The dead reckoning through the masked stretches (`None` without an
+    /// attitude source); call once, at the end.
+    pub(super) fn dead_reckoning(&mut self) -> Option<DeadReckoning> {
+        self.reckoning.take().map(|(_, r)| r.finish())
     }
 
     pub(super) fn rows(mut self, outage_s: f64) -> Vec<Row> {
