@@ -22,6 +22,7 @@ mod noisy_bench;
 mod offline_params;
 mod rclpy_interop;
 mod replay_bags;
+mod replay_dead_reckoning;
 mod replay_live;
 mod replay_mask;
 mod replay_monitor;
