@@ -262,7 +262,11 @@ fn run_one(shared: &Shared, job: &Job, progress: bool, log: &mut String) -> Resu
             out.summary.dropped_topics.join(", ")
         );
     }
-    *log += &format!("{}\nwrote {}\n", out.summary.text(), job.output.display());
+    *log += &format!("{}\n", out.summary.text());
+    if let Some(dr) = &out.dead_reckoning {
+        *log += &dr.text();
+    }
+    *log += &format!("wrote {}\n", job.output.display());
     write_extras(a, job, &out, &opts, log)?;
     check_scored(a, &out, log)
 }

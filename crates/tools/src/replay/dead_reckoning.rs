@@ -153,6 +153,32 @@ impl DeadReckoning {
         self.stretches.iter().filter(|s| s.complete && !s.methods.is_empty())
     }
 
+    /// The summary as text lines (the end of replay's printed summary).
+    pub fn text(&self) -> String {
+        let mut s = format!(
+            "dead reckoning through {} masked stretches ({} scored, {} without attitude), horizontal end error vs the unmasked run:\n",
+            self.stretches.len(),
+            self.scored().count(),
+            self.stretches_without_attitude
+        );
+        for m in &self.summary {
+            let pct = |x: Option<f64>| x.map(|v| format!("{v:.1} %")).unwrap_or_else(|| "-".into());
+            s.push_str(&format!(
+                "  {:13} mean {:.2} m ({}), RMS {:.2} m ({}), max {:.2} m ({}) over {} stretches{}\n",
+                m.method,
+                m.mean_m,
+                pct(m.mean_pct),
+                m.rms_m,
+                pct(m.rms_pct),
+                m.max_m,
+                pct(m.max_pct),
+                m.stretches,
+                if m.method == self.primary { " (published)" } else { "" }
+            ));
+        }
+        s
+    }
+
     /// The summary row of `method`.
     pub fn summary_of(&self, method: &str) -> Option<&MethodSummary> {
         self.summary.iter().find(|s| s.method == method)
