@@ -25,6 +25,7 @@ mod offline_params;
 mod rclpy_interop;
 mod replay_aiding;
 mod replay_bags;
+mod replay_dead_reckoning;
 mod replay_live;
 mod replay_mask;
 mod replay_monitor;
