@@ -47,7 +47,8 @@ of the body-frame forward and vertical components of R(k+τ)ᵀ·v_ned(k+τ) −
 attitude and NED velocity linearly interpolated between rows (the lateral component is left out:
 the 1.8 m lever arm times the yaw rate dominates it), and reports offset_s = τ × the median
 period (INS stamp minus the DVL stamp of the same instant; + = INS late) with the best whole-row
-shift beside it. `--apply-offset` passes, per trajectory, the offset fitted on the OTHER given
+shift beside it (`--offset-by calibrate`: the offset `dvl_gapfill calibrate` fits on the other
+trajectories' bags instead, the depth rate as the node pairs it). `--apply-offset` passes, per trajectory, the offset fitted on the OTHER given
 trajectories (their RMS curves pooled: leave one out; its own with one trajectory) as `-p
 depth.time_offset_s:=X -p attitude.time_offset_s:=X` (parameters of issue #40's core part:
 refused until they exist).
@@ -240,6 +241,9 @@ def parse_args(argv):
                          "name, for leave-one-out banks (e.g. banks/loo_{traj})")
     ap.add_argument("--jobs", type=int, default=2, choices=[1, 2], help="replays at once (default 2)")
     ap.add_argument("--apply-offset", action="store_true", help="pass the leave-one-out fitted INS offset as depth/attitude.time_offset_s")
+    ap.add_argument("--offset-by", choices=["ins_velocity", "calibrate"], default="ins_velocity",
+                    help="how --apply-offset fits it: the INS velocity against the DVL's (this script), or `dvl_gapfill calibrate` "
+                         "on the other trajectories' bags (the depth rate against the four-beam solves, as the node pairs them)")
     ap.add_argument("--json", type=Path, help="write every figure here")
     ap.add_argument("--verbose", action="store_true", help="print every replay command line")
     a = ap.parse_args(argv)
@@ -294,6 +298,15 @@ def main(argv=None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def calibrate_offset(a, bags) -> float:
+    """The offset `dvl_gapfill calibrate BAGS --config PRESET` fits (the node's own pairing)."""
+    out = subprocess.run([str(a.bin), "calibrate", *map(str, bags), "--config", str(a.preset)], capture_output=True, text=True)
+    for line in out.stdout.splitlines():
+        if line.strip().startswith("time_offset_s:"):
+            return float(line.split(":", 1)[1])
+    raise SystemExit(f"akit_eval.py: calibrate found no offset (exit {out.returncode}): {out.stderr.strip()}")
+
+
 def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
     trajs = []
     for i, t in enumerate(a.trajectories):
@@ -313,6 +326,8 @@ def evaluate(a, np, conv, a_mat, tmp, methods, patterns) -> int:
         loo = min(common, key=lambda k: sum(x["offset_rms"][k] ** 2 for x in others))
         tr["offset_rows"], tr["offset_s"], tr["whole_rows"] = own, own * tr["period_s"], int(whole)
         tr["loo_offset_s"] = loo * float(np.median([x["period_s"] for x in others]))
+        if a.offset_by == "calibrate":
+            tr["loo_offset_s"] = calibrate_offset(a, [x["bag"] for x in others])
     jobs = []
     for i, tr in enumerate(trajs):
         for p in patterns:

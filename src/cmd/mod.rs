@@ -2,6 +2,7 @@
 //! I/O and calls the libraries.
 
 pub mod calibrate;
+mod calibrate_aiding;
 pub mod demo;
 pub mod eval;
 pub mod monitor;

@@ -20,8 +20,8 @@ pub type AidingAt = Option<(f64, UnitQuaternion<f64>)>;
 /// A recording's depth (stamp, s; depth, m) and attitude (stamp, s; DVL →
 /// NED) messages, in stamp order, paired as the node pairs them: the
 /// attitude slerped between its neighbours, the depth rate the difference of
-/// the depths interpolated at `t − period_s` and `t`; nothing where the
-/// neighbours are more than `max_gap_s` apart.
+/// the depths interpolated at `t − period_s` and `t`; nothing where a
+/// neighbour is more than `max_gap_s` away (the node's `*.timeout_s`).
 #[derive(Debug, Clone, Default)]
 pub struct AidingSeries {
     /// Depth messages.
@@ -30,7 +30,7 @@ pub struct AidingSeries {
     pub dvl_to_ned: Vec<(f64, UnitQuaternion<f64>)>,
 }
 
-/// The neighbours of `t` in `series` (stamp order), at most `max_gap_s` apart.
+/// The neighbours of `t` in `series` (stamp order), each at most `max_gap_s` from it.
 fn neighbours<T: Copy>(series: &[(f64, T)], t: f64, max_gap_s: f64) -> Option<((f64, T), (f64, T))> {
     let j = series.partition_point(|(s, _)| *s <= t);
     let a = *series.get(j.checked_sub(1)?)?;
@@ -38,7 +38,7 @@ fn neighbours<T: Copy>(series: &[(f64, T)], t: f64, max_gap_s: f64) -> Option<((
         return Some((a, a));
     }
     let b = *series.get(j)?;
-    (b.0 - a.0 <= max_gap_s).then_some((a, b))
+    (t - a.0 <= max_gap_s && b.0 - t <= max_gap_s).then_some((a, b))
 }
 
 impl AidingSeries {
@@ -196,7 +196,7 @@ mod tests {
         assert!((rate - 0.75).abs() < 1e-12, "{rate}");
         assert!((q.euler_angles().2 - 0.75).abs() < 1e-12);
         assert_eq!(series.at(2.0, 1.0, 2.0).map(|a| a.0), Some(1.0), "at a message's stamp");
-        assert_eq!(series.at(3.0, 1.0, 2.0), None, "a 7 s gap");
+        assert_eq!(series.at(3.0, 1.0, 2.0), None, "7 s to the next depth");
         assert_eq!(series.at(-0.5, 1.0, 2.0), None, "before the first");
     }
 

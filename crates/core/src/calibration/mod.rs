@@ -248,7 +248,6 @@ impl Calibrator {
             let masked = c.masked(p);
             let mut errs = [None; SLOTS];
             let mut cands = [None; SLOTS];
-            let chosen = self.score.method(p, self.configured);
             for (j, m) in self.score.candidates(p) {
                 cands[j] = Some(m);
             }
@@ -265,12 +264,6 @@ impl Calibrator {
                     e.velocity.ok().map(|v| ShadowFill { velocity_mps: v, covariance_m2ps2: e.covariance, beams_mps: e.beams })
                 };
                 let Some(fill) = fill else { continue };
-                if let (true, Some(cov)) = (m == chosen && p.measured_count() <= 2, fill.covariance_m2ps2) {
-                    let open = est.open_basis(p).clone();
-                    let trial = ShadowTrial { pattern: p, clean: &masked, open: &open, truth_mps: &truth.velocity_mps };
-                    let config = est.config().depth_row;
-                    est.depth_aid_mut().observe_shadow(&config, trial, &fill.velocity_mps, &cov);
-                }
                 let reference_noise = match (m, &base_fills) {
                     (Method::StateSpace, Some(shadows)) => state_space_reference_noise(p, truth, shadows),
                     _ => truth.covariance_m2ps2,
@@ -278,6 +271,26 @@ impl Calibrator {
                 errs[j] = Some(shadow_error(est, p, c, truth, &fill, &reference_noise));
             }
             self.score.update(p, c.stamp, &errs);
+            self.try_depth_row(est, w, &masked, truth, age);
+        }
+    }
+
+    /// Scores the depth-rate row on the fill the engine would publish for
+    /// `masked` (its plan: method and covariance factors) against `truth`
+    /// ([`crate::vertical::DepthAid::observe_shadow`]); nothing without depth
+    /// and attitude or where three beams or more are measured.
+    fn try_depth_row(&self, est: &mut Estimator, w: &Window, masked: &CleanSample, truth: &Truth, age: f64) {
+        let p = masked.pattern;
+        if p.measured_count() > 2 || masked.depth_rate_mps.is_none() || masked.dvl_to_ned.is_none() {
+            return;
+        }
+        let plan = self.plan(p, age).0;
+        let e = est.fill(masked, age, w, &plan);
+        if let (Ok(v), Some(cov)) = (e.velocity, e.covariance) {
+            let open = est.open_basis(p).clone();
+            let trial = ShadowTrial { pattern: p, clean: masked, open: &open, truth_mps: &truth.velocity_mps };
+            let config = est.config().depth_row;
+            est.depth_aid_mut().observe_shadow(&config, trial, &v, &cov);
         }
     }
 
