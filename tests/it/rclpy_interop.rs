@@ -56,6 +56,7 @@ rclpy_checks!(
     parameters_get,
     parameters_describe,
     fluid_pressure_depth,
+    imu_attitude,
     dvl_beams_filled_twist,
     completed_beams,
     type_hashes,

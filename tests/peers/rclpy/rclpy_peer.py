@@ -2,7 +2,7 @@
 """Interop checks of the dvl_gapfill node against real ROS 2 rclpy + rmw_fastrtps_cpp (Fast DDS).
 
 Starts the node binary (remapped: ``--ros-args -r __node:=x -r __ns:=/y``, FluidPressure
-depth input on) and runs one named check per function below, each with bounded waits.
+depth input and Imu attitude input on) and runs one named check per function below, each with bounded waits.
 rclpy, the message packages and dvl_gapfill_msgs (built from this repo's msg/ with rosidl)
 come from ``scripts/ros2_setup.sh``; nothing needs a ROS install.
 
@@ -91,16 +91,17 @@ class Peer:
         from geometry_msgs.msg import TwistWithCovarianceStamped
         from marine_acoustic_msgs.msg import Dvl
         from rcl_interfaces.msg import Log
-        from sensor_msgs.msg import FluidPressure
+        from sensor_msgs.msg import FluidPressure, Imu
 
         self.rclpy = rclpy
-        self.DvlBeams, self.GapFillStatus, self.FluidPressure = DvlBeams, GapFillStatus, FluidPressure
+        self.DvlBeams, self.GapFillStatus, self.FluidPressure, self.Imu = DvlBeams, GapFillStatus, FluidPressure, Imu
         self.node_bin = node_bin
         self.log = tempfile.NamedTemporaryFile(prefix="dvl_gapfill_node_", suffix=".log", delete=False)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain), RUST_LOG=os.environ.get("RUST_LOG", "info"))
         self.proc = subprocess.Popen(
             [node_bin, "node", "--ros-args", "-r", f"__node:={NODE_NAME}", "-r", f"__ns:={NAMESPACE}",
-             "-p", "depth.source:=fluid_pressure", "-p", "diagnostics.period_s:=0.5"],
+             "-p", "depth.source:=fluid_pressure", "-p", "diagnostics.period_s:=0.5",
+             "-p", "attitude.source:=imu", "-p", "attitude.world_frame:=ned"],
             stdout=self.log, stderr=subprocess.STDOUT, env=env)
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context, domain_id=domain)
@@ -122,9 +123,11 @@ class Peer:
                                          durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.beams_pub = n.create_publisher(DvlBeams, f"{NAMESPACE}/dvl/beams", 10)
         self.pressure_pub = n.create_publisher(FluidPressure, f"{NAMESPACE}/pressure", 10)
+        self.imu_pub = n.create_publisher(Imu, f"{NAMESPACE}/imu/data", 10)
         self.stamp = 1_700_000_000
         if not self.spin_until(lambda: self.node_in_graph() and self.beams_pub.get_subscription_count() > 0
-                               and self.pressure_pub.get_subscription_count() > 0, startup_timeout):
+                               and self.pressure_pub.get_subscription_count() > 0
+                               and self.imu_pub.get_subscription_count() > 0, startup_timeout):
             raise RuntimeError(f"the node did not appear in {startup_timeout} s (graph: "
                                f"{n.get_node_names_and_namespaces()}){self.node_log_tail()}")
         self.spin_for(0.5)
@@ -168,13 +171,19 @@ class Peer:
         """Leave a gap larger than window.max_gap_s so the node starts a fresh history."""
         self.stamp += seconds
 
-    def publish_beams(self, valid_patterns, with_pressure_depth=None, period=0.05):
+    def publish_beams(self, valid_patterns, with_pressure_depth=None, period=0.05, with_attitude=False):
         """Publishes one DvlBeams per entry (a list of 4 valid flags), 1 s of header time apart;
         returns their stamps (s). With `with_pressure_depth` (m) a FluidPressure of that depth
-        with the same stamp goes first."""
+        with the same stamp goes first; with `with_attitude` a level Imu orientation too."""
         stamps = []
         for valid in valid_patterns:
             self.stamp += 1
+            if with_attitude:
+                q = self.Imu()
+                q.header.stamp.sec = self.stamp
+                q.header.frame_id = "imu_link"
+                q.orientation.w = 1.0
+                self.imu_pub.publish(q)
             if with_pressure_depth is not None:
                 p = self.FluidPressure()
                 p.header.stamp.sec = self.stamp
@@ -327,6 +336,8 @@ def declared_parameters():
     walk("", doc["dvl_gapfill"]["ros__parameters"])
     out["depth.source"] = "fluid_pressure"
     out["diagnostics.period_s"] = 0.5
+    out["attitude.source"] = "imu"
+    out["attitude.world_frame"] = "ned"
     return out
 
 
@@ -414,7 +425,42 @@ def check_fluid_pressure_depth(p):
     s, kv = latest()
     assert ok, (f"diagnostics do not show the depth: depth messages {kv.get('depth messages')!r} (before {before}), "
                 f"depth age {kv.get('depth age vs DVL stamp [s]')!r}, message {s.message if s else None!r}")
-    assert "missing or stale" not in s.message, f"diagnostics: {s.message!r}"
+    assert f"depth on {NAMESPACE}/pressure missing or stale" not in s.message, f"diagnostics: {s.message!r}"
+
+
+@check
+def check_imu_attitude(p):
+    """sensor_msgs/Imu on /y/imu/data is the attitude (attitude.source imu): paired with each ping, counted."""
+    subs = p.node.get_subscriptions_info_by_topic(f"{NAMESPACE}/imu/data")
+    assert any(i.node_name == NODE_NAME and i.topic_type == "sensor_msgs/msg/Imu" for i in subs), \
+        f"no Imu subscription of {FQN}: {[(i.node_name, i.topic_type) for i in subs]}"
+
+    def latest():
+        for arr in reversed(p.diagnostics):
+            for s in arr.status:
+                if s.name.endswith("DVL gap fill"):
+                    return s, {v.key: v.value for v in s.values}
+        return None, {}
+    p.spin_until(lambda: latest()[0] is not None, 10)
+    kv0 = latest()[1]
+    before, stale = int(kv0.get("attitude messages", "0") or 0), int(kv0.get("samples without attitude", "0") or 0)
+    p.jump_stamps()
+    stamps = p.publish_beams([FULL] * 4, with_pressure_depth=12.5, with_attitude=True)
+    st = p.wait_statuses(stamps)
+    assert set(st) == set(stamps), f"statuses for {len(st)} of {len(stamps)} samples{p.node_log_tail()}"
+
+    def counted():
+        s, kv = latest()
+        try:
+            return (s is not None and int(kv.get("attitude messages", "0")) >= before + len(stamps)
+                    and kv.get("last stamp [s]", "").startswith(str(stamps[-1])))
+        except ValueError:
+            return False
+    ok = p.spin_until(counted, 10)
+    s, kv = latest()
+    assert ok, f"diagnostics do not count the attitude: {kv.get('attitude messages')!r} (before {before}), {s.message if s else None!r}"
+    assert int(kv.get("samples without attitude", "0")) == stale, f"pings without attitude: {kv.get('samples without attitude')!r} (before {stale})"
+    assert kv.get("attitude messages refused", "").startswith("not finite 0, non-unit 0"), kv.get("attitude messages refused")
 
 
 # (f)
@@ -441,6 +487,8 @@ def check_dvl_beams_filled_twist(p):
             fill == "hold" and got[:2] == (pattern, sources) and (got[2], got[3]) in filled)
         assert ok, f"status at {stamp}: {got}, expected {(pattern, sources, fill, state)} (or a model fill)"
         assert s.header.frame_id == "dvl_link"
+        # the depth-rate row's use (the last field): no depth or attitude here, none used
+        assert s.depth_row in ("not_needed", "no_depth", "no_attitude"), f"status at {stamp}: depth_row {s.depth_row!r}"
     hold = [st[t] for t in stamps[-2:]]
     assert all(s.outage_age > 0 and (s.reason or s.fill == "model") for s in hold), \
         f"filled statuses: {[(s.fill, s.reason, s.outage_age) for s in hold]}"
