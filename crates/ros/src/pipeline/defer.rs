@@ -52,7 +52,7 @@ impl NodeCore {
     }
 
     /// The deferred ping stepped with `next`, counted when it kept its four beams.
-    fn step_deferred(&mut self, deferred: Decoded, next: Option<&DvlSample>) -> Outputs {
+    pub(super) fn step_deferred(&mut self, deferred: Decoded, next: Option<&DvlSample>) -> Outputs {
         let out = self.step_decoded(deferred, next);
         if out.step.as_ref().is_some_and(|s| s.excluded.is_none() && s.pattern == Pattern::ALL_MEASURED) {
             self.counters_mut().deferred_kept_four_beams += 1;

@@ -140,11 +140,19 @@ impl NodeCore {
 
     /// Pings at the front of the wait whose aiding is there (all when `all`),
     /// offered to the deferral in order.
+    /// A ping the faulty-beam deferral holds goes as soon as its successor is
+    /// here, even while that one still waits for its aiding (the successor's
+    /// beams are what it is decided with).
     fn release_waiting(&mut self, all: bool) -> Vec<Outputs> {
         let mut out = Vec::new();
         while self.waiting.front().is_some_and(|d| all || self.aiding_ready(d)) {
             let Some(d) = self.waiting.pop_front() else { break };
             out.extend(self.offer(d));
+        }
+        if let Some(next) = self.waiting.front().filter(|_| self.is_deferring()).map(|d| d.sample.clone().ok()) {
+            if let Some(deferred) = self.deferral.take() {
+                out.push(self.step_deferred(deferred, next.as_ref()));
+            }
         }
         out
     }
@@ -366,6 +374,30 @@ mod tests {
         assert_eq!(c.depth_history.newest_stamp(), Some(10.0));
         assert_eq!(stamps(&c.on_attitude(pitch(10.1, 0.0))), [10.0]);
         assert_eq!(c.counters().depth_msgs, 2);
+    }
+
+    #[test]
+    fn a_deferred_ping_is_decided_with_its_successor_while_that_one_waits_for_its_attitude() {
+        let (mut c, g) = core(0.05, 0.1);
+        for t in [49.86, 49.96] {
+            c.on_attitude(pitch(t, 0.0));
+        }
+        let mut out = Vec::new();
+        for k in 0..8 {
+            let t = 50.0 + 0.1 * k as f64;
+            out.extend(c.on_message(ping(&g, t, if k == 5 { 0.2 } else { 0.0 })));
+            if k < 6 {
+                // the attitude of ping 6 and later is late: ping 5 is deferred, and goes when 6 arrives
+                out.extend(c.on_attitude(pitch(t + 0.06, 0.0)));
+            }
+        }
+        let s = stamps(&out);
+        assert_eq!(s.len(), 6, "pings 0..5 answered, 6 and 7 wait: {s:?}");
+        let deferred = out[5].step.as_ref().unwrap();
+        assert_eq!(deferred.source[2], dvl_gapfill_core::window::BeamSource::Excluded);
+        assert_eq!(c.counters().deferred, 1);
+        assert!(c.is_waiting_for_aiding() && !c.is_deferring());
+        assert_eq!(stamps(&c.flush_all()).len(), 2);
     }
 
     #[test]
