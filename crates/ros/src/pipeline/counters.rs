@@ -59,7 +59,7 @@ pub struct Counters {
     /// Samples with an attitude source but no attitude paired (missing or
     /// stale: none within `attitude.timeout_s` on both sides of the target).
     pub attitude_stale: u64,
-    /// Pings held for aiding stamped after them ([`NodeCore::on_message`]).
+    /// Pings held for aiding stamped after them ([`super::NodeCore::on_message`]).
     pub aiding_waits: u64,
     /// Input messages DDS delivered but that could not be decoded (corrupt,
     /// wrong type, or declaring more data than they hold).

@@ -27,7 +27,7 @@ use dvl_gapfill_core::fixed::Fixed;
 impl NodeCore {
     /// One decoded input message: the outputs it releases, in stamp order
     /// (none while it waits for its aiding; module docs). Without an attitude
-    /// source this is the faulty-beam deferral's [`NodeCore::offer`] alone.
+    /// source this is the faulty-beam deferral's `offer` alone.
     pub fn on_message(&mut self, decoded: Decoded) -> Vec<Outputs> {
         let mut released = Vec::new();
         if let Ok(s) = &decoded.sample {
