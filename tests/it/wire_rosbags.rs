@@ -20,9 +20,11 @@ use dvl_gapfill_msgs::builtin_interfaces::Time;
 use dvl_gapfill_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use dvl_gapfill_msgs::dvl_gapfill_msgs::{DvlBeams, GapFillStatus};
 use dvl_gapfill_msgs::dvl_msgs::{self, DvlBeam};
+use dvl_gapfill_msgs::geometry_msgs::{Point, Pose, PoseWithCovariance, Quaternion};
 use dvl_gapfill_msgs::geometry_msgs::{Twist, TwistWithCovariance, TwistWithCovarianceStamped, Vector3};
 use dvl_gapfill_msgs::marine_acoustic_msgs;
-use dvl_gapfill_msgs::sensor_msgs::FluidPressure;
+use dvl_gapfill_msgs::nav_msgs::Odometry;
+use dvl_gapfill_msgs::sensor_msgs::{FluidPressure, Imu};
 use dvl_gapfill_msgs::std_msgs::{Float64, Header};
 use dvl_gapfill_msgs::{decode, encode, schema_text, RosMessage};
 
@@ -128,6 +130,30 @@ fn rosbags_and_rust_agree_on_every_message() {
     c.check("twist_with_covariance", twist_cov());
     c.check("twist_with_covariance_stamped", TwistWithCovarianceStamped { header: hdr(5, 6, "base_link"), twist: twist_cov() });
     c.check("fluid_pressure", FluidPressure { header: hdr(3, 4, "p"), fluid_pressure: 201_325.0, variance: 25.0 });
+    c.check(
+        "imu",
+        Imu {
+            header: hdr(7, 8, "imu"),
+            orientation: Quaternion { x: 0.125, y: -0.25, z: 0.5, w: 0.8 },
+            orientation_covariance: std::array::from_fn(|k| k as f64 * 0.5),
+            angular_velocity: v(0.01, 0.02, 0.03),
+            angular_velocity_covariance: [-1.0; 9],
+            linear_acceleration: v(0.0, 0.0, 9.81),
+            linear_acceleration_covariance: [2.0; 9],
+        },
+    );
+    c.check(
+        "odometry",
+        Odometry {
+            header: hdr(1, 2, "odom"),
+            child_frame_id: "base_link".into(),
+            pose: PoseWithCovariance {
+                pose: Pose { position: Point { x: 1.5, y: -2.5, z: 30.0 }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 } },
+                covariance: std::array::from_fn(|k| k as f64 * 0.25),
+            },
+            twist: twist_cov(),
+        },
+    );
     c.check("key_value", KeyValue::new("k", "value"));
     c.check("diagnostic_status", status());
     let stale = DiagnosticStatus { level: DiagnosticStatus::STALE, name: "x".into(), ..DiagnosticStatus::default() };

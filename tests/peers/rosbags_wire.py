@@ -88,6 +88,33 @@ def samples(ts):
             "sensor_msgs/msg/FluidPressure",
             T["sensor_msgs/msg/FluidPressure"](header=header(3, 4, "p"), fluid_pressure=201325.0, variance=25.0),
         ),
+        "imu": (
+            "sensor_msgs/msg/Imu",
+            T["sensor_msgs/msg/Imu"](
+                header=header(7, 8, "imu"),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.125, y=-0.25, z=0.5, w=0.8),
+                orientation_covariance=f64([k * 0.5 for k in range(9)]),
+                angular_velocity=vec3(0.01, 0.02, 0.03),
+                angular_velocity_covariance=f64([-1.0] * 9),
+                linear_acceleration=vec3(0.0, 0.0, 9.81),
+                linear_acceleration_covariance=f64([2.0] * 9),
+            ),
+        ),
+        "odometry": (
+            "nav_msgs/msg/Odometry",
+            T["nav_msgs/msg/Odometry"](
+                header=header(1, 2, "odom"),
+                child_frame_id="base_link",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=T["geometry_msgs/msg/Pose"](
+                        position=T["geometry_msgs/msg/Point"](x=1.5, y=-2.5, z=30.0),
+                        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.6, w=0.8),
+                    ),
+                    covariance=f64([k * 0.25 for k in range(36)]),
+                ),
+                twist=twist_cov,
+            ),
+        ),
         "key_value": ("diagnostic_msgs/msg/KeyValue", kv(key="k", value="value")),
         "diagnostic_status": ("diagnostic_msgs/msg/DiagnosticStatus", status),
         "diagnostic_array": (
