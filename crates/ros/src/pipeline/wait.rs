@@ -160,13 +160,15 @@ impl NodeCore {
     /// Whether `d` can be stepped: no stamp, or for each aiding it waits for a
     /// message at or after its target, or a DVL ping past the target's
     /// timeout, or an aiding that is not coming (none yet, or the newest more
-    /// than the timeout before the target: no message in order can bracket it).
+    /// than the timeout before the newest DVL ping: the topic stopped; not
+    /// before the target, which a late-stamped aiding's newest message always
+    /// is by about the offset).
     fn aiding_ready(&self, d: &Decoded) -> bool {
         let Ok(s) = &d.sample else { return true };
         let newest_dvl = self.newest_dvl_stamp_s.unwrap_or(s.stamp);
         let arrived = |newest: Option<f64>, offset_s: f64, timeout_s: f64| {
             let target = s.stamp + offset_s;
-            newest.is_none_or(|n| n >= target || n < target - timeout_s) || newest_dvl > target + timeout_s
+            newest.is_none_or(|n| n >= target || n < newest_dvl - timeout_s) || newest_dvl > target + timeout_s
         };
         let a = &self.config().attitude;
         let d = &self.config().depth;
@@ -327,16 +329,31 @@ mod tests {
     }
 
     #[test]
-    fn a_later_dvl_ping_past_the_timeout_or_the_flush_releases_a_ping_without_aiding() {
+    fn a_later_dvl_ping_past_the_timeout_or_a_stopped_topic_releases_a_ping_without_aiding() {
         let (mut c, g) = core(0.0, 1.0);
         c.on_attitude(pitch(9.5, 0.0));
         assert!(c.on_message(ping(&g, 10.0, 0.0)).is_empty());
         assert!(c.on_message(ping(&g, 10.5, 0.0)).is_empty());
-        // 11.5 > 10.0 + 1.0 s: 10.0 goes, 10.5 still may get an attitude
-        assert_eq!(stamps(&c.on_message(ping(&g, 11.5, 0.0))), [10.0]);
-        assert_eq!(stamps(&c.flush_all()), [10.5, 11.5]);
+        // 11.5 > 10.0 + 1.0 s: 10.0 goes; the newest attitude (9.5) is now more than its
+        // timeout before the newest ping: the topic stopped, nothing waits for it
+        assert_eq!(stamps(&c.on_message(ping(&g, 11.5, 0.0))), [10.0, 10.5, 11.5]);
+        assert!(c.flush_all().is_empty());
         assert_eq!(c.counters().attitude_stale, 3);
         assert!(!c.is_waiting_for_aiding());
+    }
+
+    #[test]
+    fn an_aiding_stamped_later_than_its_timeout_is_waited_for_not_taken_as_stopped() {
+        // an INS stamping 2 s late with a 1 s timeout: its newest message always trails the target by 2 s
+        let (mut c, g) = core(2.0, 1.0);
+        let mut out = Vec::new();
+        for k in 0..6 {
+            let t = 100.0 + k as f64;
+            out.extend(c.on_attitude(pitch(t, 0.0)));
+            out.extend(c.on_message(ping(&g, t, 0.0)));
+        }
+        assert_eq!(stamps(&out), [100.0, 101.0, 102.0, 103.0], "each released by the attitude two seconds on");
+        assert_eq!(c.counters().attitude_stale, 0);
     }
 
     #[test]
