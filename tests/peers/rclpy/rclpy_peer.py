@@ -445,6 +445,16 @@ def check_imu_attitude(p):
     kv0 = latest()[1]
     before, stale = int(kv0.get("attitude messages", "0") or 0), int(kv0.get("samples without attitude", "0") or 0)
     p.jump_stamps()
+    # an attitude half a second before the first ping after the jump: messages on two topics may
+    # arrive in either order, and the node does not wait for an attitude whose newest message is
+    # more than its timeout (1 s) older than the newest ping (a stopped topic); without this the
+    # first ping could come before its Imu and find the topic stopped 10 s back
+    q = p.Imu()
+    q.header.stamp.sec, q.header.stamp.nanosec = p.stamp, 500_000_000
+    q.header.frame_id = "imu_link"
+    q.orientation.w = 1.0
+    p.imu_pub.publish(q)
+    p.spin_for(0.3)
     stamps = p.publish_beams([FULL] * 4, with_pressure_depth=12.5, with_attitude=True)
     st = p.wait_statuses(stamps)
     assert set(st) == set(stamps), f"statuses for {len(st)} of {len(stamps)} samples{p.node_log_tail()}"
