@@ -6,7 +6,6 @@
 use dvl_gapfill_core::geometry::{BeamGeometry, BEAMS};
 use dvl_gapfill_core::pattern::Pattern;
 use dvl_gapfill_ros::params::{DepthSource, NodeConfig};
-use dvl_gapfill_ros::pipeline::attitude::{dvl_to_ned, unit_quaternion};
 use dvl_gapfill_ros::pipeline::{decode_attitude, decode_depth, decode_input, AttitudeSource, DepthEvent};
 use dvl_gapfill_tools::aiding_offset::{fit_offset, AidingSeries, OffsetFit, OffsetGrid, Recording};
 use dvl_gapfill_tools::bag::Bag;
@@ -35,7 +34,6 @@ pub(super) fn read(bag: &Bag, config: &NodeConfig, bag_name: &str) -> Result<Aid
     };
     let (input, depth, attitude) = (topic(&config.input_topic)?, topic(&config.depth.topic)?, topic(&config.attitude.topic)?);
     let mut rec = AidedRecording { solves: Vec::new(), series: AidingSeries::default() };
-    let mounting = config.attitude.dvl_to_body();
     for m in &bag.messages {
         if m.topic == input {
             let Some(s) = decode_input(config.input_type, &m.data).ok().and_then(|d| d.sample.ok()) else { continue };
@@ -45,28 +43,27 @@ pub(super) fn read(bag: &Bag, config: &NodeConfig, bag_name: &str) -> Result<Aid
                 }
             }
         } else if m.topic == depth {
-            if let Some(DepthEvent::Stamped(t, Some(d))) = decode_depth(&config.depth, &m.data) {
+            if let Some(DepthEvent::Stamped(t, d)) = decode_depth(&config.depth, &m.data) {
                 rec.series.depth_m.push((t, d));
             }
         } else if m.topic == attitude {
-            let Some(e) = decode_attitude(config.attitude.source, &m.data) else { continue };
-            if let Ok(q) = unit_quaternion(e.xyzw) {
-                rec.series.dvl_to_ned.push((e.stamp_s, dvl_to_ned(&q, config.attitude.world_frame, &mounting)));
+            if let Some(e) = decode_attitude(config.attitude.source, &m.data) {
+                rec.series.attitude_xyzw.push((e.stamp_s, e.xyzw));
             }
         }
     }
-    rec.series.depth_m.sort_by(|a, b| a.0.total_cmp(&b.0));
-    rec.series.dvl_to_ned.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rec.solves.sort_by(|a, b| a.0.total_cmp(&b.0));
     Ok(rec)
 }
 
 /// Fits one offset over `recordings` and prints it with the parameters to set.
 pub(super) fn fit_and_print(config: &NodeConfig, recordings: &[AidedRecording]) -> Result<OffsetFit, CliError> {
-    let period_s = config.engine.sample_period_s;
-    let max_gap_s = config.depth.timeout_s.min(config.attitude.timeout_s);
     let mut recs: Vec<Recording<'_>> = recordings
         .iter()
-        .map(|r| Recording { solves: &r.solves, aiding_at: Box::new(move |t| r.series.at(t, period_s, max_gap_s)) })
+        .map(|r| {
+            let stamps: Vec<f64> = r.solves.iter().map(|(t, _)| *t).collect();
+            Recording { solves: &r.solves, paired: Box::new(move |tau| r.series.pair(config, &stamps, tau)) }
+        })
         .collect();
     let fit = fit_offset(&OffsetGrid::default(), &mut recs, 30).ok_or_else(|| {
         CliError::Usage(format!(

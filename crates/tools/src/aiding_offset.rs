@@ -12,48 +12,55 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use dvl_gapfill_core::vertical::down_in_dvl;
+use dvl_gapfill_ros::params::NodeConfig;
+use dvl_gapfill_ros::pipeline::aiding::{AttitudeHistory, DepthHistory, HISTORY_S};
+use dvl_gapfill_ros::pipeline::attitude::dvl_to_ned;
 
 /// The depth rate (m/s, positive descending) and the attitude (DVL → NED)
 /// at one aiding time, where the recording has them.
 pub type AidingAt = Option<(f64, UnitQuaternion<f64>)>;
 
-/// A recording's depth (stamp, s; depth, m) and attitude (stamp, s; DVL →
-/// NED) messages, in stamp order, paired as the node pairs them: the
-/// attitude slerped between its neighbours, the depth rate the difference of
-/// the depths interpolated at `t − period_s` and `t`; nothing where a
-/// neighbour is more than `max_gap_s` away (the node's `*.timeout_s`).
+/// A recording's depth (stamp, s; depth, m, `None` when the message holds
+/// none) and attitude (stamp, s; orientation `[x, y, z, w]` as received)
+/// messages, in the order they came. [`AidingSeries::pair`] streams them
+/// through the node's own histories ([`AttitudeHistory`], [`DepthHistory`])
+/// and pairs each ping as the node does (`NodeCore`): the same checks,
+/// slerp, depth slope, timeouts and DVL → NED conversion.
 #[derive(Debug, Clone, Default)]
 pub struct AidingSeries {
     /// Depth messages.
-    pub depth_m: Vec<(f64, f64)>,
+    pub depth_m: Vec<(f64, Option<f64>)>,
     /// Attitude messages.
-    pub dvl_to_ned: Vec<(f64, UnitQuaternion<f64>)>,
-}
-
-/// The neighbours of `t` in `series` (stamp order), each at most `max_gap_s` from it.
-fn neighbours<T: Copy>(series: &[(f64, T)], t: f64, max_gap_s: f64) -> Option<((f64, T), (f64, T))> {
-    let j = series.partition_point(|(s, _)| *s <= t);
-    let a = *series.get(j.checked_sub(1)?)?;
-    if a.0 == t {
-        return Some((a, a));
-    }
-    let b = *series.get(j)?;
-    (t - a.0 <= max_gap_s && b.0 - t <= max_gap_s).then_some((a, b))
+    pub attitude_xyzw: Vec<(f64, [f64; 4])>,
 }
 
 impl AidingSeries {
-    /// The depth at `t`, m.
-    fn depth_at(&self, t: f64, max_gap_s: f64) -> Option<f64> {
-        let ((t0, d0), (t1, d1)) = neighbours(&self.depth_m, t, max_gap_s)?;
-        Some(if t1 > t0 { d0 + (d1 - d0) * (t - t0) / (t1 - t0) } else { d0 })
-    }
-
-    /// The depth rate over the `period_s` before `t` and the attitude at `t`.
-    pub fn at(&self, t: f64, period_s: f64, max_gap_s: f64) -> AidingAt {
-        let rate = (self.depth_at(t, max_gap_s)? - self.depth_at(t - period_s, max_gap_s)?) / period_s;
-        let ((t0, q0), (t1, q1)) = neighbours(&self.dvl_to_ned, t, max_gap_s)?;
-        let w = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.0 };
-        Some((rate, q0.try_slerp(&q1, w, 1e-9).unwrap_or(q0)))
+    /// The aiding of pings stamped `stamps` (ascending) at `stamp + offset_s`,
+    /// paired with `config`'s parameters (its own offsets are not used).
+    pub fn pair(&self, config: &NodeConfig, stamps: &[f64], offset_s: f64) -> Vec<AidingAt> {
+        let (a, d) = (&config.attitude, &config.depth);
+        let mut attitude = AttitudeHistory::new(a.max_rate_dps, HISTORY_S);
+        let mut depth = DepthHistory::new(config.engine.max_beam_mps, HISTORY_S);
+        let (mut next_a, mut next_d, mut restarts) = (0, 0, 0u64);
+        let mounting = a.dvl_to_body();
+        stamps
+            .iter()
+            .map(|t| {
+                let target = t + offset_s;
+                // every message the pairing at `target` can use: up to a timeout after it
+                while let Some(&(ts, xyzw)) = self.attitude_xyzw.get(next_a).filter(|(ts, _)| *ts <= target + a.timeout_s) {
+                    let _ = attitude.push(ts, xyzw, &mut restarts);
+                    next_a += 1;
+                }
+                while let Some(&(ts, dm)) = self.depth_m.get(next_d).filter(|(ts, _)| *ts <= target + d.timeout_s) {
+                    let _ = depth.push(ts, dm, &mut restarts);
+                    next_d += 1;
+                }
+                let rate = depth.rate(target, config.engine.sample_period_s, d.timeout_s)?;
+                let q = attitude.at(target, a.timeout_s)?;
+                Some((rate, dvl_to_ned(&q, a.world_frame, &mounting)))
+            })
+            .collect()
     }
 }
 
@@ -100,12 +107,13 @@ pub struct OffsetFit {
 }
 
 /// One recording for [`fit_offset`]: its four-beam solves (stamp, s;
-/// velocity, m/s, DVL frame) and its aiding at a time ([`AidingAt`]).
+/// velocity, m/s, DVL frame, ascending) and their aiding at an offset.
 pub struct Recording<'a> {
     /// The four-beam solves.
     pub solves: &'a [(f64, Vector3<f64>)],
-    /// The depth rate and attitude at aiding time `t`, where the recording has them.
-    pub aiding_at: Box<dyn FnMut(f64) -> AidingAt + 'a>,
+    /// The depth rate and attitude of every solve at offset `τ` (s), in
+    /// solve order ([`AidingSeries::pair`]).
+    pub paired: Box<dyn FnMut(f64) -> Vec<AidingAt> + 'a>,
 }
 
 /// Fits one offset over `recordings` (pooled: every paired ping counts
@@ -116,8 +124,8 @@ pub fn fit_offset(grid: &OffsetGrid, recordings: &mut [Recording<'_>], min_pings
     for tau in grid.offsets() {
         let (mut sq, mut n) = (0.0, 0usize);
         for rec in recordings.iter_mut() {
-            for (t, u) in rec.solves {
-                if let Some((rate, q)) = (rec.aiding_at)(t + tau) {
+            for ((_, u), aiding) in rec.solves.iter().zip((rec.paired)(tau)) {
+                if let Some((rate, q)) = aiding {
                     let e = rate - down_in_dvl(&q).dot(u);
                     if e.is_finite() {
                         sq += e * e;
@@ -167,16 +175,19 @@ mod tests {
         (0..300).map(|k| (k as f64, Vector3::new(1.5, 0.0, w_mps(k as f64)))).collect()
     }
 
-    /// Its aiding, stamped `late_s` late: level, so the depth rate is the DVL's z.
-    fn aiding(late_s: f64) -> impl FnMut(f64) -> AidingAt {
-        move |t: f64| (t > late_s && t < 300.0 + late_s).then(|| (w_mps(t - late_s), UnitQuaternion::identity()))
+    /// Its aiding at offset `τ`, stamped `late_s` late: level, so the depth rate is the DVL's z.
+    fn aiding(late_s: f64, solves: &[(f64, Vector3<f64>)]) -> impl FnMut(f64) -> Vec<AidingAt> + '_ {
+        move |tau: f64| {
+            let at = |t: f64| (t > late_s && t < 300.0 + late_s).then(|| (w_mps(t - late_s), UnitQuaternion::identity()));
+            solves.iter().map(|(t, _)| at(t + tau)).collect()
+        }
     }
 
     #[test]
     fn the_fit_finds_how_late_the_aiding_is_stamped_between_grid_points() {
         for late_s in [0.0, 1.0, 1.37, -0.6] {
             let solves = solves();
-            let mut recs = [Recording { solves: &solves, aiding_at: Box::new(aiding(late_s)) }];
+            let mut recs = [Recording { solves: &solves, paired: Box::new(aiding(late_s, &solves)) }];
             let fit = fit_offset(&OffsetGrid::default(), &mut recs, 50).unwrap();
             assert!((fit.offset_s - late_s).abs() < 0.02, "{late_s}: {}", fit.offset_s);
             assert!(fit.rms_mps < 0.002, "{}", fit.rms_mps);
@@ -188,22 +199,28 @@ mod tests {
 
     #[test]
     fn a_series_pairs_like_the_node_interpolated_and_not_across_gaps() {
+        let yaw = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
         let series = AidingSeries {
-            depth_m: vec![(0.0, 10.0), (1.0, 10.5), (2.0, 11.5), (9.0, 12.0)],
-            dvl_to_ned: vec![(0.0, UnitQuaternion::identity()), (2.0, UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0))],
+            depth_m: vec![(0.0, Some(10.0)), (1.0, Some(10.5)), (2.0, Some(11.5)), (9.0, Some(12.0))],
+            attitude_xyzw: vec![(0.0, [0.0, 0.0, 0.0, 1.0]), (2.0, [yaw.i, yaw.j, yaw.k, yaw.w])],
         };
-        let (rate, q) = series.at(1.5, 1.0, 2.0).unwrap();
+        // NED world and FRD body, no mounting: the orientation is the DVL's; period 1 s, timeouts 2 s
+        let mut config = NodeConfig::defaults(&dvl_gapfill_ros::params::RosEnv::default()).expect("defaults");
+        config.attitude.world_frame = dvl_gapfill_ros::pipeline::attitude::WorldFrame::Ned;
+        (config.attitude.timeout_s, config.depth.timeout_s, config.engine.sample_period_s) = (2.0, 2.0, 1.0);
+        let paired = series.pair(&config, &[-0.5, 1.5, 2.0, 3.0], 0.0);
+        let (rate, q) = paired[1].unwrap();
         assert!((rate - 0.75).abs() < 1e-12, "{rate}");
         assert!((q.euler_angles().2 - 0.75).abs() < 1e-12);
-        assert_eq!(series.at(2.0, 1.0, 2.0).map(|a| a.0), Some(1.0), "at a message's stamp");
-        assert_eq!(series.at(3.0, 1.0, 2.0), None, "7 s to the next depth");
-        assert_eq!(series.at(-0.5, 1.0, 2.0), None, "before the first");
+        assert_eq!(paired[2].map(|a| a.0), Some(1.0), "at a message's stamp");
+        assert_eq!(paired[3], None, "7 s to the next depth");
+        assert_eq!(paired[0], None, "before the first");
     }
 
     #[test]
     fn without_aiding_there_is_no_fit() {
         let solves = solves();
-        let mut recs = [Recording { solves: &solves, aiding_at: Box::new(|_| None) }];
+        let mut recs = [Recording { solves: &solves, paired: Box::new(|_| vec![None; solves.len()]) }];
         assert_eq!(fit_offset(&OffsetGrid::default(), &mut recs, 1), None);
         assert_eq!(OffsetGrid { min_s: 0.0, max_s: 1.0, step_s: 0.5 }.offsets(), vec![0.0, 0.5, 1.0]);
     }

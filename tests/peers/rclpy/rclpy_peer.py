@@ -145,6 +145,14 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.05)
         return cond()
 
+    def latest_gap_fill_status(self):
+        """The newest `DVL gap fill` DiagnosticStatus received and its key/values ((None, {}) before any)."""
+        for arr in reversed(self.diagnostics):
+            for s in arr.status:
+                if s.name.endswith("DVL gap fill"):
+                    return s, {v.key: v.value for v in s.values}
+        return None, {}
+
     def spin_for(self, seconds):
         self.spin_until(lambda: False, seconds)
 
@@ -399,12 +407,7 @@ def check_fluid_pressure_depth(p):
     assert any(i.node_name == NODE_NAME and i.topic_type == "sensor_msgs/msg/FluidPressure" for i in subs), \
         f"no FluidPressure subscription of {FQN}: {[(i.node_name, i.topic_type) for i in subs]}"
 
-    def latest():
-        for arr in reversed(p.diagnostics):
-            for s in arr.status:
-                if s.name.endswith("DVL gap fill"):
-                    return s, {v.key: v.value for v in s.values}
-        return None, {}
+    latest = p.latest_gap_fill_status
     p.spin_until(lambda: latest()[0] is not None, 10)
     before = int(latest()[1].get("depth messages", "0") or 0)
     p.jump_stamps()
@@ -435,12 +438,7 @@ def check_imu_attitude(p):
     assert any(i.node_name == NODE_NAME and i.topic_type == "sensor_msgs/msg/Imu" for i in subs), \
         f"no Imu subscription of {FQN}: {[(i.node_name, i.topic_type) for i in subs]}"
 
-    def latest():
-        for arr in reversed(p.diagnostics):
-            for s in arr.status:
-                if s.name.endswith("DVL gap fill"):
-                    return s, {v.key: v.value for v in s.values}
-        return None, {}
+    latest = p.latest_gap_fill_status
     p.spin_until(lambda: latest()[0] is not None, 10)
     kv0 = latest()[1]
     before, stale = int(kv0.get("attitude messages", "0") or 0), int(kv0.get("samples without attitude", "0") or 0)
